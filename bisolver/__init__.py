@@ -1,0 +1,31 @@
+"""bisolver: 3D boundary-integral solver for a lipid vesicle in Stokes flow.
+
+Non-dimensional throughout: lengths by a = sqrt(A / 4 pi), time by mu_out a^3 / kappa,
+tension by kappa / a^2, traction by kappa / a^3. Public names are imported lazily so that
+``import bisolver`` is cheap; see ``../shared/CONTRACT.md`` for the contract.
+"""
+from __future__ import annotations
+
+from ._lazy import lazy_exports
+
+__version__ = "0.1.0"
+
+_EXPORTS = {
+    # surface (issue 2)
+    "Vesicle": "vesicle:Vesicle",
+    "make_vesicle": "vesicle:make_vesicle",
+    "icosphere": "mesh:icosphere",
+    # dynamics (issue 3)
+    "LAOE": "flows:LAOE",
+    "PlanarExtension": "flows:PlanarExtension",
+    "LinearFlow": "flows:LinearFlow",
+    "simulate": "dynamics:simulate",
+    "SolverSettings": "dynamics:SolverSettings",
+    "Trajectory": "trajectory:Trajectory",
+    # analysis (issue 4)
+    "classify_regime": "analysis.regimes:classify_regime",
+    "fourier_modes": "analysis.fourier:fourier_modes",
+}
+
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)
+__all__ = sorted(_EXPORTS)

@@ -1,0 +1,1 @@
+"""Subcommands of the ``bisolver`` command (one module each: add_arguments, run)."""

@@ -1,0 +1,1 @@
+"""Subcommands of the ``stokestrap`` command (one module each: add_arguments, run)."""
