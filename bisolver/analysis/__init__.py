@@ -1,0 +1,1 @@
+"""Analysis of trajectories: limit cycles, regimes, Fourier rheology, quasi-spherical theory."""
