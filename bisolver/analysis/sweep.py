@@ -1,0 +1,222 @@
+"""Phase-diagram sweeps over (Ca, De) grids: local process pool or a Dask cluster, resumable.
+
+Each grid point runs one LAOE simulation and is reduced to a row (regime, D_max, D_min,
+limit-cycle status, wall time). Rows are appended to the CSV as points finish, so a killed
+sweep keeps its finished points and a rerun skips them.
+"""
+from __future__ import annotations
+
+import csv
+import os
+import time
+import warnings
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any, Iterable
+
+import numpy as np
+
+MODELS = ("bi", "qs")
+COLUMNS = ("nu", "lam", "Ca", "De", "model", "level", "cycles", "regime", "D_max", "D_min",
+           "asymmetry", "converged", "cycles_run", "wall_s", "error")
+
+
+def parse_grid(text: str, name: str) -> np.ndarray:
+    """Grid from 'start:stop:count' (inclusive linspace), 'start:stop:count:log', or 'a,b,c'."""
+    try:
+        if ":" in text:
+            parts = text.split(":")
+            if len(parts) not in (3, 4) or (len(parts) == 4 and parts[3] != "log"):
+                raise ValueError
+            a, b, n = float(parts[0]), float(parts[1]), int(parts[2])
+            if n < 1 or a <= 0 or b < a:
+                raise ValueError
+            return np.geomspace(a, b, n) if len(parts) == 4 else np.linspace(a, b, n)
+        vals = np.array([float(x) for x in text.split(",")])
+        if (vals <= 0).any():
+            raise ValueError
+        return vals
+    except ValueError:
+        raise ValueError(f"{name}: expected 'start:stop:count[:log]' with 0 < start <= stop and count >= 1, "
+                         f"or a comma-separated list of positive numbers; got {text!r}") from None
+
+
+@dataclass(frozen=True)
+class SweepPoint:
+    """One simulation of a sweep (solver units)."""
+
+    nu: float
+    lam: float
+    Ca: float
+    De: float
+    model: str = "bi"
+    level: int = 3
+    cycles: float = 6.0
+    A0: float = 0.5          # quasi-spherical model only: start D / (L_inf - 1)
+
+    def key(self) -> tuple:
+        return (round(self.nu, 10), round(self.lam, 10), round(self.Ca, 10), round(self.De, 10), self.model,
+                int(self.level), round(self.cycles, 10))
+
+
+@dataclass
+class SweepSpec:
+    """A (Ca, De) grid at fixed nu and lambda."""
+
+    nu: float
+    Ca: Iterable[float]
+    De: Iterable[float]
+    lam: float = 1.0
+    model: str = "bi"
+    level: int = 3
+    cycles: float = 6.0
+    A0: float = 0.5
+    points: list[SweepPoint] = field(init=False)
+
+    def __post_init__(self) -> None:
+        if not 0 < self.nu <= 1:
+            raise ValueError(f"nu must be in (0, 1], got {self.nu}")
+        if not self.lam > 0:
+            raise ValueError(f"lam must be > 0, got {self.lam}")
+        if self.model not in MODELS:
+            raise ValueError(f"model must be one of {MODELS}, got {self.model!r}")
+        if not self.cycles >= 2:
+            raise ValueError(f"cycles must be >= 2 to detect a limit cycle, got {self.cycles}")
+        self.Ca = [float(x) for x in self.Ca]
+        self.De = [float(x) for x in self.De]
+        self.points = [SweepPoint(self.nu, self.lam, c, d, self.model, self.level, self.cycles, self.A0)
+                       for d in self.De for c in self.Ca]
+
+
+def run_point(p: SweepPoint) -> dict[str, Any]:
+    """Simulate one grid point and reduce it to a row; a failure is a row with its error."""
+    from types import SimpleNamespace
+
+    from .regimes import analyse_regime
+
+    t0 = time.perf_counter()
+    row: dict[str, Any] = {k: v for k, v in asdict(p).items() if k in COLUMNS}
+    try:
+        if p.model == "qs":
+            from .quasispherical import simulate_quasispherical
+            t, D = simulate_quasispherical(p.nu, p.Ca, p.De, p.lam, cycles=p.cycles, A0=p.A0)
+            traj: Any = SimpleNamespace(t=t, D=D, attrs={"De": p.De})
+        else:
+            import bisolver
+            v = bisolver.make_vesicle(nu=p.nu, level=p.level, shape="prolate", relax=True)
+            traj = bisolver.simulate(v, bisolver.LAOE(Ca=p.Ca, De=p.De), lam=p.lam, t_end=p.cycles / p.De)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            r = analyse_regime(traj)
+        row.update(regime=r.regime, D_max=r.D_max, D_min=r.D_min, asymmetry=r.asymmetry,
+                   converged=bool(r.converged), cycles_run=r.cycles, error="")
+    except Exception as exc:  # a failed point is recorded, never silently dropped
+        row.update(regime="failed", D_max=np.nan, D_min=np.nan, asymmetry=np.nan, converged=False,
+                   cycles_run=0, error=f"{type(exc).__name__}: {exc}"[:300])
+    row["wall_s"] = time.perf_counter() - t0
+    return row
+
+
+def _done_keys(path: Path) -> set[tuple]:
+    if not path.exists():
+        return set()
+    keys = set()
+    with path.open() as fh:
+        for r in csv.DictReader(fh):
+            if r.get("regime") in (None, "", "failed"):
+                continue   # failed points are retried
+            keys.add(SweepPoint(float(r["nu"]), float(r["lam"]), float(r["Ca"]), float(r["De"]), r["model"],
+                                int(float(r["level"])), float(r["cycles"])).key())
+    return keys
+
+
+def run_sweep(spec: SweepSpec, out: str | Path, workers: int | None = None, scheduler: str | None = None,
+              progress: bool = True) -> "Any":
+    """Run every point of ``spec`` not yet in ``out`` (CSV); return the full table (pandas).
+
+    ``scheduler`` is a Dask scheduler address ("tcp://host:8786", or a ``distributed.Client``);
+    otherwise a local process pool with ``workers`` processes (default: all cores; 1 runs inline).
+    """
+    import pandas as pd
+    from tqdm.auto import tqdm
+
+    out = Path(out)
+    done = _done_keys(out)
+    todo = [p for p in spec.points if p.key() not in done]
+    new_file = not out.exists() or out.stat().st_size == 0
+    fh = out.open("a", newline="")
+    writer = csv.DictWriter(fh, fieldnames=COLUMNS, extrasaction="ignore")
+    if new_file:
+        writer.writeheader()
+        fh.flush()
+    bar = tqdm(total=len(todo), desc="sweep", unit="pt", disable=not progress or not todo)
+
+    def record(row: dict[str, Any]) -> None:
+        writer.writerow(row)
+        fh.flush()
+        bar.update(1)
+        bar.set_postfix_str(f"Ca={row['Ca']:.3g} De={row['De']:.3g} {row['regime']}")
+
+    try:
+        if scheduler is not None:
+            from distributed import Client, as_completed as dask_completed
+            client = scheduler if isinstance(scheduler, Client) else Client(scheduler)
+            try:
+                futures = client.map(run_point, todo, pure=False)
+                for fut in dask_completed(futures):
+                    record(fut.result())
+            finally:
+                if not isinstance(scheduler, Client):
+                    client.close()
+        elif workers == 1 or len(todo) <= 1:
+            for p in todo:
+                record(run_point(p))
+        else:
+            n = workers or os.cpu_count() or 1
+            with ProcessPoolExecutor(max_workers=n) as pool:
+                futs = [pool.submit(run_point, p) for p in todo]
+                for fut in as_completed(futs):
+                    record(fut.result())
+    finally:
+        bar.close()
+        fh.close()
+    return pd.read_csv(out)
+
+
+def plot_phase_diagram(table: Any, out: str | Path, lam: float | None = None) -> Path:
+    """Regimes in the (De, Ca) plane with the analytic boundaries (Eqs. CaDe1, CaDe2).
+
+    D0 for the analytic lines is the largest D_max of the runs (the paper takes it from its
+    runs at the highest Ca and De).
+    """
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from .quasispherical import phase_boundaries
+
+    df = table[table["regime"] != "failed"]
+    lam = float(df["lam"].iloc[0]) if lam is None else lam
+    fig, ax = plt.subplots(figsize=(5, 4))
+    style = {"symmetrical": ("o", "tab:blue"), "reorienting": ("s", "tab:orange"), "pulsating": ("^", "tab:green")}
+    for reg, (m, c) in style.items():
+        d = df[df["regime"] == reg]
+        ax.scatter(d["De"], d["Ca"], marker=m, color=c, label=reg, s=28,
+                   facecolors=[c if cv else "none" for cv in d["converged"].astype(bool)] if len(d) else None)
+    if len(df):
+        D0 = float(np.clip(df["D_max"].max(), 1e-3, 0.999))
+        s1, s2 = phase_boundaries(D0, lam)
+        de = np.linspace(0, df["De"].max() * 1.05, 50)
+        ax.plot(de, s1 * de, "k--", lw=1, label=f"Eq. CaDe1: Ca = {s1:.2f} De")
+        ax.plot(de, s2 * de, "k-", lw=1, label=f"Eq. CaDe2: Ca = {s2:.2f} De")
+        ax.set_ylim(0, df["Ca"].max() * 1.05)
+        ax.set_title(f"nu = {df['nu'].iloc[0]:g}, lambda = {lam:g}, D0 = {D0:.3f} ({df['model'].iloc[0]})")
+    ax.set_xlabel("De")
+    ax.set_ylabel("Ca")
+    ax.legend(fontsize=7, loc="upper left")
+    fig.tight_layout()
+    out = Path(out)
+    fig.savefig(out, dpi=120)
+    plt.close(fig)
+    return out

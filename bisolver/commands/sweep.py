@@ -1,0 +1,44 @@
+"""``bisolver sweep``: regimes over a (Ca, De) grid, resumable, locally or on a Dask cluster.
+
+For a SLURM cluster, start a scheduler with dask-jobqueue (``SLURMCluster(...).scale(n)``)
+and pass its address with ``--scheduler``; see docs/sweeps.md.
+"""
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--nu", type=float, required=True, help="reduced volume (0, 1]")
+    p.add_argument("--ca", required=True, help="Ca grid: start:stop:count[:log] or a,b,c")
+    p.add_argument("--de", required=True, help="De grid: start:stop:count[:log] or a,b,c")
+    p.add_argument("--lam", type=float, default=1.0, help="viscosity ratio (default 1)")
+    p.add_argument("--cycles", type=float, default=6.0, help="flow cycles per point (default 6)")
+    p.add_argument("--level", type=int, default=3, help="mesh level for the BI model (default 3)")
+    p.add_argument("--model", choices=("bi", "qs"), default="bi",
+                   help="bi: boundary integral (default); qs: quasi-spherical theory (seconds)")
+    p.add_argument("--out", required=True, help="CSV table; finished points in it are skipped")
+    p.add_argument("--plot", default=None, help="also write the phase diagram PNG here")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--workers", type=int, default=None, help="local processes (default: all cores)")
+    g.add_argument("--scheduler", default=None, help="Dask scheduler address, e.g. tcp://host:8786")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..analysis.sweep import SweepSpec, parse_grid, plot_phase_diagram, run_sweep
+
+    if args.workers is not None and args.workers < 1:
+        raise ValueError(f"--workers must be >= 1, got {args.workers}")
+    spec = SweepSpec(nu=args.nu, Ca=parse_grid(args.ca, "--ca"), De=parse_grid(args.de, "--de"), lam=args.lam,
+                     model=args.model, level=args.level, cycles=args.cycles)
+    t0 = time.perf_counter()
+    table = run_sweep(spec, args.out, workers=args.workers, scheduler=args.scheduler, progress=not args.no_progress)
+    if args.plot:
+        plot_phase_diagram(table, args.plot)
+    counts = table["regime"].value_counts().to_dict()
+    summary = ", ".join(f"{k} {v}" for k, v in sorted(counts.items()))
+    print(f"sweep: {len(table)} points in {Path(args.out)} ({summary}) in {time.perf_counter() - t0:.1f} s")
+    return 0
