@@ -1,0 +1,66 @@
+"""Scene files: validation names the key and the allowed range; SI <-> Ca, De conversion."""
+import pytest
+
+import stokestrap
+from stokestrap.config import ConfigError
+from stokestrap.constants import bending_time_s
+
+
+def test_defaults_and_conversion():
+    s = stokestrap.Scene()
+    # a = 10 um, mu = 0.030 Pa s, kappa = 22.3 kT at 22 C: mu a^3 / kappa ~ 330 s (PHYSICS.md)
+    assert s.bending_time_s == pytest.approx(330, rel=0.01)
+    assert s.Ca == pytest.approx(1.0 * s.bending_time_s)
+    assert s.De == pytest.approx(s.bending_time_s / 2.0)
+    nd = stokestrap.Scene.from_dict({"vesicle": {"radius_um": 5.0}, "protocol": {"Ca": 20.0, "De": 10.0}})
+    assert nd.eps0_per_s == pytest.approx(20.0 / bending_time_s(5e-6))
+    assert nd.period_s == pytest.approx(bending_time_s(5e-6) / 10.0)
+    assert nd.duration_s == pytest.approx(10.0 + 2 * nd.period_s)
+
+
+def test_needs_only_what_is_named():
+    s = stokestrap.Scene.from_dict({"vesicle": {"model": "tracer"}, "device": {"regulators": "ideal"},
+                                    "protocol": {"eps0_per_s": 1.0, "period_s": 2.0}})
+    n = s.needs()
+    assert not n["shape_solver"] and not n["rendering"] and not n["regulator_dynamics"]
+    b = stokestrap.Scene.from_dict({"vesicle": {"model": "bi"}, "imaging": {"mode": "rendered"},
+                                    "protocol": {"eps0_per_s": 1.0, "period_s": 2.0}})
+    assert b.needs()["shape_solver"] and b.needs()["rendering"]
+
+
+def test_toml_round_trip(tmp_path):
+    p = tmp_path / "s.toml"
+    p.write_text('name = "demo"\n[vesicle]\nmodel = "quasi-spherical"\nnu = 0.85\n'
+                 '[protocol]\neps0_per_s = 2.0\nperiod_s = 4.0\ncycles = 3\n')
+    s = stokestrap.Scene.from_toml(p)
+    assert s.name == "demo" and s.vesicle.nu == 0.85 and s.protocol.cycles == 3.0
+    assert stokestrap.Scene.from_dict(s.to_dict()) == s
+
+
+@pytest.mark.parametrize("data, words", [
+    ({"vesicle": {"colour": "red"}}, ["unknown key vesicle.colour", "radius_um"]),
+    ({"vesicle": {"nu": 1.3}}, ["vesicle.nu", "out of range", "<= 1.0"]),
+    ({"vesicle": {"radius_um": -2}}, ["vesicle.radius_um", "um"]),
+    ({"vesicle": {"model": "droplet"}}, ["vesicle.model", "'bi'"]),
+    ({"protocol": {"cycles": 2}}, ["protocol", "missing value"]),
+    ({"protocol": {"eps0_per_s": 1, "period_s": 2, "Ca": 3}}, ["not both"]),
+    ({"fluid": {"viscosity_pa_s": -0.03}}, ["fluid.viscosity_pa_s", "Pa s"]),
+    ({"controller": {"period_s": 0.9}}, ["controller.period_s", "period/4"]),
+    ({"vesicle": {"level": 2.5}}, ["vesicle.level", "integer"]),
+    ({"detector": {}}, ["unknown section [detector]"]),
+])
+def test_bad_scenes_fail_with_clear_messages(data, words):
+    data.setdefault("protocol", {"eps0_per_s": 1.0, "period_s": 2.0})
+    with pytest.raises(ConfigError) as err:
+        stokestrap.Scene.from_dict(data)
+    for w in words:
+        assert w in str(err.value)
+
+
+def test_bad_toml_file(tmp_path):
+    p = tmp_path / "broken.toml"
+    p.write_text("[vesicle\nnu = 0.9")
+    with pytest.raises(ConfigError, match="not valid TOML"):
+        stokestrap.Scene.from_toml(p)
+    with pytest.raises(ConfigError, match="not found"):
+        stokestrap.Scene.from_toml(tmp_path / "missing.toml")
