@@ -1,0 +1,58 @@
+"""What every trap controller sees and returns, and the LAOE strain-rate reference.
+
+controller.command(t_s, obs) -> four pressure commands in Pa (left, right, bottom, top).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Optional, Protocol
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class LAOEReference:
+    """eps_x(t) = -eps0 sin(2 pi t / T) (1/s); x is compressional in the first half cycle."""
+
+    eps0_per_s: float
+    period_s: float
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.eps0_per_s) and self.eps0_per_s >= 0):
+            raise ValueError(f"eps0_per_s: must be >= 0 1/s, got {self.eps0_per_s}")
+        if not (math.isfinite(self.period_s) and self.period_s > 0):
+            raise ValueError(f"period_s: must be > 0 s, got {self.period_s}")
+
+    @property
+    def omega(self) -> float:
+        return 2.0 * math.pi / self.period_s
+
+    def eps_x(self, t_s) -> np.ndarray:
+        """Instantaneous reference eps_x (1/s)."""
+        return -self.eps0_per_s * np.sin(self.omega * np.asarray(t_s, dtype=float))
+
+    def mean_eps_x(self, t_s, dt_s: float) -> np.ndarray:
+        """Mean of eps_x over [t, t + dt] (1/s), analytic."""
+        t = np.asarray(t_s, dtype=float)
+        w = self.omega
+        return self.eps0_per_s * (np.cos(w * (t + dt_s)) - np.cos(w * t)) / (w * dt_s)
+
+
+@dataclass(frozen=True)
+class Observation:
+    """Input of a controller at time t_s: the raw measurement (um, None if missed) and the
+    estimator's state (model units, see control.model) with its position in um."""
+
+    t_s: float
+    measured_um: Optional[np.ndarray]
+    state: np.ndarray
+    position_um: np.ndarray
+
+
+class Controller(Protocol):
+    """A trap controller: four pressure commands (Pa) from an observation."""
+
+    name: str
+
+    def command(self, t_s: float, obs: Observation) -> np.ndarray: ...

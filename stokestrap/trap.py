@@ -1,0 +1,219 @@
+"""Closed-loop Stokes trap with a pluggable vesicle-centre model and measurement.
+
+Every control period Ts (default 30 ms, seed paper): measure the centre (true position plus
+centroid noise by default), update the Kalman filter, ask the controller for four pressure
+commands, which act after the loop latency through the regulators; between control instants
+the plant (regulators, cross-slot flow, vesicle centre) is integrated on a fine step dt_sim.
+The realised strain rate is compared with eps_x = -eps0 sin(2 pi t / T).
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import asdict, dataclass, field
+from typing import Callable, Optional
+
+import numpy as np
+
+from .constants import PSI_PA
+from .control.base import LAOEReference, Observation
+from .control.metrics import compute_metrics
+from .control.estimator import EstimatorConfig, TrapEstimator
+from .control.model import KPA, UM, TrapModel
+from .control.mpc import MPCConfig, MPCController
+from .control.pi import FeedforwardController, PIConfig, PIController, PressureLimits
+from .device.crossslot import CrossSlot, FlowState
+from .device.regulator import PressureRegulator
+from .vesicle_point import PointVesicle, VesicleCentreModel
+
+CONTROLLERS = ("mpc", "pi", "none")
+REGULATORS = ("lagged", "ideal")
+
+Measurement = Callable[[float, VesicleCentreModel, np.random.Generator], Optional[np.ndarray]]
+
+
+@dataclass
+class NoisyCentroid:
+    """Default measurement: the true centre (m) plus Gaussian noise of sigma noise_um per axis."""
+
+    noise_um: float = 0.02
+
+    def __call__(self, t_s: float, vesicle: VesicleCentreModel, rng: np.random.Generator) -> np.ndarray:
+        return np.asarray(vesicle.position_m, dtype=float)[:2] + self.noise_um * UM * rng.standard_normal(2)
+
+
+@dataclass
+class TrapConfig:
+    """Everything run_trap needs (SI at the edges; names carry units).
+
+    period_s: LAOE period T; eps0_per_s: amplitude; cycles: number of periods; radius_um: vesicle
+    radius; controller "mpc" | "pi" | "none"; regulators "lagged" | "ideal"; centroid_noise_um:
+    1-sigma per axis; control_period_s (<= T/10); latency_s: image-to-actuation delay of the
+    loop (< control_period_s... any value >= 0 works, it is an input delay); dt_sim_s: plant
+    step (control_period_s must be a multiple); pressures in Pa (base: net positive mean);
+    pressure_noise_pa: white noise on each realised pressure, held per control period;
+    drift_um_per_s: constant background velocity (slow drift); escape_radius_um.
+    """
+
+    period_s: float = 2.0
+    eps0_per_s: float = 1.0
+    cycles: float = 3.0
+    radius_um: float = 10.0
+    controller: str = "mpc"
+    regulators: str = "lagged"
+    centroid_noise_um: float = 0.02
+    seed: int = 0
+    control_period_s: float = 0.030
+    latency_s: float = 0.020
+    dt_sim_s: float = 0.0005
+    p_min_pa: float = 0.02 * PSI_PA
+    p_max_pa: float = 0.40 * PSI_PA
+    base_pa: Optional[float] = None
+    rate_limit_pa_per_s: float = 2.0 * PSI_PA
+    pressure_noise_pa: float = 0.0
+    drift_um_per_s: tuple[float, float] = (0.0, 0.0)
+    initial_position_um: tuple[float, float] = (0.0, 0.0)
+    escape_radius_um: float = 5.0
+    brownian: bool = True
+    viscosity_pa_s: float = 0.030
+    mpc: MPCConfig = field(default_factory=MPCConfig)
+    pi: PIConfig = field(default_factory=PIConfig)
+    estimator: Optional[EstimatorConfig] = None
+    regulator: Optional[PressureRegulator] = None    # overrides `regulators` when given
+
+    def __post_init__(self) -> None:
+        def need(cond: bool, name: str, rng: str) -> None:
+            if not cond:
+                raise ValueError(f"{name}: must be {rng}, got {getattr(self, name)!r}")
+        need(math.isfinite(self.period_s) and self.period_s > 0, "period_s", "> 0 s")
+        need(math.isfinite(self.eps0_per_s) and self.eps0_per_s >= 0, "eps0_per_s", ">= 0 1/s")
+        need(math.isfinite(self.cycles) and 0 < self.cycles <= 1000, "cycles", "in (0, 1000]")
+        need(0.1 <= self.radius_um <= 1000, "radius_um", "in [0.1, 1000] um")
+        need(self.controller in CONTROLLERS, "controller", f"one of {CONTROLLERS}")
+        need(self.regulators in REGULATORS, "regulators", f"one of {REGULATORS}")
+        need(self.centroid_noise_um >= 0 and math.isfinite(self.centroid_noise_um), "centroid_noise_um", ">= 0 um")
+        need(0 < self.control_period_s <= self.period_s / 10, "control_period_s",
+             f"in (0, period_s/10 = {self.period_s / 10:g}] s (at least 10 updates per LAOE period)")
+        need(0 <= self.latency_s <= 10 * self.control_period_s, "latency_s", "in [0, 10 control_period_s] s")
+        need(0 < self.dt_sim_s <= self.control_period_s, "dt_sim_s", f"in (0, control_period_s = {self.control_period_s}] s")
+        ratio = self.control_period_s / self.dt_sim_s
+        need(abs(ratio - round(ratio)) < 1e-6, "dt_sim_s", "a divisor of control_period_s")
+        need(self.viscosity_pa_s > 0 and math.isfinite(self.viscosity_pa_s), "viscosity_pa_s", "> 0 Pa s")
+        need(self.pressure_noise_pa >= 0, "pressure_noise_pa", ">= 0 Pa")
+        need(self.escape_radius_um > 0, "escape_radius_um", "> 0 um")
+        if self.base_pa is None:
+            self.base_pa = 0.5 * (self.p_min_pa + self.p_max_pa)
+        self.limits = PressureLimits(self.p_min_pa, self.p_max_pa, self.base_pa, self.rate_limit_pa_per_s)
+        eps_max = CrossSlot(viscosity_pa_s=self.viscosity_pa_s).max_strain_rate_per_s(self.p_min_pa, self.p_max_pa)
+        need(self.eps0_per_s < eps_max, "eps0_per_s",
+             f"< {eps_max:.3g} 1/s, the largest strain rate the pressure bounds allow")
+        if self.estimator is None:
+            self.estimator = EstimatorConfig(measurement_noise_um=max(self.centroid_noise_um, 1e-3))
+
+
+@dataclass
+class TrapResult:
+    """Records of one run: control-step arrays (t_s, position_um true/measured/estimated,
+    command_pa, solve_ms) and fine-step arrays (t_fine_s, eps_x_per_s, eps_ref_per_s,
+    pressure_pa, position_fine_um), plus the metrics dict."""
+
+    config: TrapConfig
+    t_s: np.ndarray
+    position_um: np.ndarray
+    measured_um: np.ndarray
+    estimate_um: np.ndarray
+    command_pa: np.ndarray
+    solve_ms: np.ndarray
+    t_fine_s: np.ndarray
+    eps_x_per_s: np.ndarray
+    eps_ref_per_s: np.ndarray
+    pressure_pa: np.ndarray
+    position_fine_um: np.ndarray
+    escaped_at_s: Optional[float]
+    metrics: dict = field(default_factory=dict)
+
+
+def _make_regulator(cfg: TrapConfig) -> PressureRegulator:
+    if cfg.regulator is not None:
+        return cfg.regulator
+    return PressureRegulator() if cfg.regulators == "lagged" else PressureRegulator.ideal()
+
+
+def run_trap(period_s: float = 2.0, eps0_per_s: float = 1.0, cycles: float = 3, radius_um: float = 10.0,
+             controller: str = "mpc", regulators: str = "lagged", centroid_noise_um: float = 0.02,
+             seed: int = 0, *, vesicle: Optional[VesicleCentreModel] = None,
+             measure: Optional[Measurement] = None, crossslot: Optional[CrossSlot] = None,
+             config: Optional[TrapConfig] = None, **options) -> TrapResult:
+    """Run the closed-loop trap; keyword options are TrapConfig fields (see there).
+
+    vesicle: any VesicleCentreModel (default PointVesicle(radius_um)); measure(t_s, vesicle,
+    rng) -> centre in m or None (default NoisyCentroid(centroid_noise_um)); config replaces all
+    scalar arguments. Returns a TrapResult with .metrics.
+    """
+    cfg = config or TrapConfig(period_s=period_s, eps0_per_s=eps0_per_s, cycles=cycles, radius_um=radius_um,
+                               controller=controller, regulators=regulators,
+                               centroid_noise_um=centroid_noise_um, seed=seed, **options)
+    rng = np.random.default_rng(cfg.seed)
+    cs = crossslot or CrossSlot(viscosity_pa_s=cfg.viscosity_pa_s)
+    reg = _make_regulator(cfg)
+    Ts, dt = cfg.control_period_s, cfg.dt_sim_s
+    sub = int(round(Ts / dt))
+    ref = LAOEReference(cfg.eps0_per_s, cfg.period_s)
+    lim = cfg.limits
+    if vesicle is None:
+        vesicle = PointVesicle(radius_um=cfg.radius_um, viscosity_pa_s=cfg.viscosity_pa_s, brownian=cfg.brownian,
+                               position_m=np.asarray(cfg.initial_position_um) * UM)
+    measure = measure or NoisyCentroid(cfg.centroid_noise_um)
+
+    # plant regulators: one SISO model per port on the fine step, loop latency as input delay
+    plant = reg.discrete(dt, cfg.latency_s)
+    xi = np.tile(plant.steady_state(np.array([lim.base_pa]))[:, None], (1, 4))      # (n, 4)
+    model = TrapModel(cs, reg, Ts, cfg.latency_s)
+    s0 = model.rest_state(np.full(4, lim.base_pa), np.asarray(cfg.initial_position_um))
+    est = TrapEstimator(model, s0, cfg.estimator)
+    if cfg.controller == "mpc":
+        ctrl = MPCController(model, ref, lim, cfg.mpc)
+    elif cfg.controller == "pi":
+        ctrl = PIController(cs, ref, lim, Ts, cfg.pi)
+    else:
+        ctrl = FeedforwardController(cs, ref, lim, Ts)
+
+    n_steps = int(round(cfg.cycles * cfg.period_s / Ts))
+    g_s, G_t = cs.strain_gain, cs.translation_gain
+    drift = np.asarray(cfg.drift_um_per_s, dtype=float) * UM
+    rec_t, rec_pos, rec_meas, rec_est, rec_u, rec_ms = [], [], [], [], [], []
+    f_t = np.empty(n_steps * sub)
+    f_eps = np.empty(n_steps * sub)
+    f_p = np.empty((n_steps * sub, 4))
+    f_pos = np.empty((n_steps * sub, 2))
+    escaped_at = None
+    j = 0
+    for k in range(n_steps):
+        t = k * Ts
+        z = measure(t, vesicle, rng)
+        z_um = None if z is None else np.asarray(z, dtype=float)[:2] / UM
+        est.update(z_um)
+        obs = Observation(t, z_um, est.state.copy(), est.position_um)
+        t0 = time.perf_counter()
+        u = np.asarray(ctrl.command(t, obs), dtype=float)
+        ms = (time.perf_counter() - t0) * 1e3
+        est.predict(u / KPA)
+        rec_t.append(t); rec_pos.append(np.asarray(vesicle.position_m)[:2] / UM); rec_meas.append(z_um if z_um is not None else [np.nan] * 2)
+        rec_est.append(obs.position_um); rec_u.append(u); rec_ms.append(getattr(ctrl, "last_solve_ms", ms))
+        noise = cfg.pressure_noise_pa * rng.standard_normal(4) if cfg.pressure_noise_pa > 0 else 0.0
+        for i in range(sub):
+            tf = t + i * dt
+            pbar = (plant.Cavg @ xi)[0] + plant.Davg[0, 0] * u + noise
+            xi = plant.Ad @ xi + plant.Bd @ u[None, :]
+            flow = FlowState(float(g_s @ pbar), G_t @ pbar + drift)
+            f_t[j] = tf; f_eps[j] = flow.eps_x_per_s; f_p[j] = pbar; f_pos[j] = np.asarray(vesicle.position_m)[:2] / UM
+            j += 1
+            vesicle.advance(tf, dt, flow, rng)
+        if escaped_at is None and np.hypot(*(np.asarray(vesicle.position_m)[:2] / UM)) > cfg.escape_radius_um:
+            escaped_at = t + Ts
+            break
+    res = TrapResult(cfg, np.array(rec_t), np.array(rec_pos), np.array(rec_meas, dtype=float), np.array(rec_est),
+                     np.array(rec_u), np.array(rec_ms), f_t[:j], f_eps[:j], ref.eps_x(f_t[:j]), f_p[:j], f_pos[:j],
+                     escaped_at)
+    res.metrics = compute_metrics(res, ctrl)
+    return res
