@@ -1,0 +1,127 @@
+"""Figures of a trajectory in the paper's styles: D(t) with the strain rate, Lissajous curves
+of D, N1 and N2 against Ca_x (the cycle in four quarters), stress versus time, Fourier spectra,
+and shape snapshots over a cycle.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+QUARTER_STYLES = ("-", "--", "-.", ":")
+
+
+def _plt():
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    return plt
+
+
+def _period(traj: Any) -> float | None:
+    De = float(traj.attrs.get("De", 0) or 0)
+    return 1.0 / De if De > 0 else None
+
+
+def plot_deformation(ax, traj: Any) -> None:
+    """D(t) and the instantaneous strain rate Ca_x/Ca (paper's Fig. deform_comp)."""
+    Ca = float(traj.attrs.get("Ca", 1.0) or 1.0)
+    ax.plot(traj.t, traj.D, color="tab:purple", label="D")
+    ax.plot(traj.t, np.asarray(traj.Ca_x) / Ca, "k:", lw=1, label=r"$\dot\epsilon/Ca$")
+    ax.set_xlabel("t")
+    ax.set_ylabel("D")
+    ax.legend(fontsize=7)
+
+
+def plot_lissajous(ax, traj: Any, name: str = "D", last_cycles: int = 1) -> None:
+    """y against Ca_x over the last cycle(s), each quarter of the cycle in its own line style."""
+    t, x, y = np.asarray(traj.t), np.asarray(traj.Ca_x), np.asarray(getattr(traj, name))
+    P = _period(traj)
+    if P is not None and t[-1] - t[0] >= P:
+        keep = t >= t[-1] - last_cycles * P - 1e-12
+        t, x, y = t[keep], x[keep], y[keep]
+        q = np.floor(((t / P) % 1.0) * 4).astype(int) % 4
+        for k in range(4):
+            m = q == k
+            ax.plot(np.where(m, x, np.nan), np.where(m, y, np.nan), QUARTER_STYLES[k], color="tab:purple",
+                    label=f"{k}/4-{k + 1}/4 T")
+        ax.legend(fontsize=6)
+    else:
+        ax.plot(x, y, color="tab:purple")
+    ax.set_xlabel(r"$Ca_x$")
+    ax.set_ylabel(name)
+
+
+def plot_stress(ax, traj: Any) -> None:
+    """N1, N2 against time with the strain-rate direction."""
+    Ca = float(traj.attrs.get("Ca", 1.0) or 1.0)
+    ax.plot(traj.t, traj.N1, label="N1")
+    ax.plot(traj.t, traj.N2, label="N2")
+    ax.plot(traj.t, 10 * np.asarray(traj.Ca_x) / Ca, "k:", lw=1, label="rigid sphere N1")
+    ax.set_xlabel("t")
+    ax.set_ylabel("normal stress differences")
+    ax.legend(fontsize=7)
+
+
+def plot_spectrum(ax, traj: Any, n: int = 7) -> None:
+    """Fourier amplitudes of N1 and N2 at harmonics 1..n (limit cycle)."""
+    from .fourier import fourier_modes
+    k = np.arange(1, n + 1)
+    for off, name in ((-0.18, "N1"), (0.18, "N2")):
+        try:
+            ax.bar(k + off, fourier_modes(traj, name, n=n), width=0.35, label=name)
+        except ValueError:
+            pass
+    ax.set_xlabel("harmonic k")
+    ax.set_ylabel("|f(k)|")
+    ax.set_yscale("log")
+    ax.legend(fontsize=7)
+
+
+def plot_trajectory(traj: Any, out: str | Path) -> Path:
+    """Six-panel summary figure of a run: D(t), D Lissajous, N1/N2(t), N1 and N2 Lissajous, spectra."""
+    plt = _plt()
+    fig, axes = plt.subplots(2, 3, figsize=(13, 7))
+    plot_deformation(axes[0, 0], traj)
+    plot_lissajous(axes[0, 1], traj, "D")
+    plot_stress(axes[0, 2], traj)
+    plot_lissajous(axes[1, 0], traj, "N1")
+    plot_lissajous(axes[1, 1], traj, "N2")
+    if _period(traj) is not None and traj.t[-1] - traj.t[0] >= _period(traj):
+        plot_spectrum(axes[1, 2], traj)
+    else:
+        axes[1, 2].set_axis_off()
+    a = traj.attrs
+    fig.suptitle(f"nu = {a.get('nu', '?')}, Ca = {a.get('Ca', '?')}, De = {a.get('De', '?')}, "
+                 f"lambda = {a.get('lam', '?')}, level {a.get('level', '?')}")
+    fig.tight_layout()
+    out = Path(out)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
+def plot_snapshots(traj: Any, out: str | Path, n: int = 8) -> Path:
+    """Shapes over the last cycle projected on the x-y plane (the view of the microscope)."""
+    plt = _plt()
+    if not traj.shape_t:
+        raise ValueError("the trajectory holds no shape snapshots (run with snapshots on)")
+    ts = np.asarray(traj.shape_t)
+    P = _period(traj) or (ts[-1] - ts[0])
+    pick = np.searchsorted(ts, np.linspace(max(ts[0], ts[-1] - P), ts[-1], n))
+    pick = np.clip(pick, 0, len(ts) - 1)
+    fig, axes = plt.subplots(1, n, figsize=(1.7 * n, 2.0))
+    for ax, i in zip(np.atleast_1d(axes), pick):
+        v = np.asarray(traj.shape_vertices[i])
+        ax.scatter(v[:, 0], v[:, 1], s=1, c=v[:, 2], cmap="viridis")
+        ax.set_aspect("equal")
+        ax.set_xlim(-2, 2)
+        ax.set_ylim(-2, 2)
+        ax.set_axis_off()
+        ax.set_title(f"{((ts[i] / P) % 1):.2f} T", fontsize=8)
+    fig.tight_layout()
+    out = Path(out)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
