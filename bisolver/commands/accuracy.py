@@ -1,0 +1,38 @@
+"""``bisolver accuracy``: the accuracy-versus-cost table of the solver (docs/accuracy.md)."""
+from __future__ import annotations
+
+import argparse
+import time
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--nu", type=float, default=0.9)
+    p.add_argument("--ca", type=float, default=10.0)
+    p.add_argument("--de", type=float, default=1.0)
+    p.add_argument("--lam", type=float, default=1.0)
+    p.add_argument("--cycles", type=float, default=1.0)
+    p.add_argument("--levels", default="2,3,4", help="mesh levels, comma separated (2..5)")
+    p.add_argument("--tols", default="1e-2,1e-3,1e-4", help="step tolerances, comma separated")
+    p.add_argument("--out", default="docs", help="folder for accuracy.csv, accuracy.md, accuracy.png")
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..analysis.accuracy import AccuracyCase, accuracy_table, write_accuracy_outputs
+
+    try:
+        levels = [int(x) for x in args.levels.split(",")]
+        tols = [float(x) for x in args.tols.split(",")]
+    except ValueError:
+        raise ValueError("--levels must be integers and --tols numbers, comma separated") from None
+    if not levels or any(not 1 <= lv <= 5 for lv in levels):
+        raise ValueError(f"--levels must lie in 1..5, got {args.levels}")
+    if any(not 0 < t < 1 for t in tols):
+        raise ValueError(f"--tols must lie in (0, 1), got {args.tols}")
+    case = AccuracyCase(nu=args.nu, Ca=args.ca, De=args.de, lam=args.lam, cycles=args.cycles)
+    t0 = time.perf_counter()
+    table = accuracy_table(case, levels, tols)
+    paths = write_accuracy_outputs(table, args.out, case)
+    best = table[~table["reference"]].sort_values("wall_s")
+    print(f"accuracy: {len(table)} runs in {time.perf_counter() - t0:.1f} s; table {paths['md']}, plot {paths['png']}; "
+          f"cheapest run D error {best['D_err'].iloc[0]:.2g} in {best['wall_s'].iloc[0]:.2g} s")
+    return 0
