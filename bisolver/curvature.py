@@ -1,0 +1,331 @@
+"""Discrete curvature and surface operators on a closed, outward-oriented triangle mesh.
+
+Discretisation (the same one the bending energy in ``helfrich`` uses, so H, W and the force
+agree with each other):
+
+* vertex areas A_i: circumcentric (Voronoi) areas, A_i = (1/8) sum_j (cot a_ij + cot b_ij)
+  |x_i - x_j|^2; they sum exactly to the mesh area and are the quadrature weights of vertex
+  values. (Barycentric areas were tried first: with them H_i does not converge pointwise on
+  the icosphere - 15 % error on the sphere at every level - and the force diverges, because
+  on a sphere theta_e = (circumcentric dual edge)/R, i.e. M_i = A_i^Voronoi / R exactly.)
+* mean curvature (Juelicher 1993): H_i = M_i / A_i with the integrated mean curvature
+  M_i = (1/4) sum over the edges e at i of l_e theta_e, theta_e the signed dihedral angle
+  between the two face normals (positive where the surface is convex), so that
+  sum_i M_i = int H dA exactly for a polyhedron. H = +1 on the unit sphere.
+* Gaussian curvature: angle deficit K_i = (2 pi - sum of the angles at i) / A_i
+  (Gauss-Bonnet: sum K_i A_i = 4 pi exactly on a genus-0 mesh);
+* Laplace-Beltrami: the cotangent formula (Delta_s u)_i = (1/(2 A_i)) sum_j
+  (cot a_ij + cot b_ij)(u_j - u_i);
+* surface gradient: P1 gradient on each triangle, area-weighted average to the vertices.
+
+Why edge/dihedral (Juelicher) curvature: the bending force must be the exact gradient of a
+discrete energy (variational, energy-conserving) and stay accurate on the meshes we use.
+Guckenberger et al. (2016) and Bian, Litvinov & Koumoutsakos (2020) compared discretisations
+and found the plain cotangent-formula force (Laplacian of the mean-curvature normal) the
+least robust on irregular meshes, while the variational Juelicher energy gives accurate
+energies and forces; its gradient needs only dihedral-angle, length and area derivatives,
+which are closed-form and vectorise. The measured orders are in docs/surface_accuracy.md.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+
+from .geometry import face_areas, face_vectors, triangle_angles
+
+
+@dataclass(frozen=True)
+class Topology:
+    """Edge adjacency of a closed manifold triangle mesh.
+
+    For edge e = (i, j): f1 is the face traversing i -> j (opposite vertex k), f2 the face
+    traversing j -> i (opposite vertex l).
+    """
+
+    n_vertices: int
+    i: np.ndarray
+    j: np.ndarray
+    k: np.ndarray
+    l: np.ndarray
+    f1: np.ndarray
+    f2: np.ndarray
+
+
+_TOPO_CACHE: dict[tuple, Topology] = {}
+
+
+def topology(n_vertices: int, faces: np.ndarray) -> Topology:
+    """Edge adjacency of ``faces`` (cached on the face array's contents)."""
+    f = np.ascontiguousarray(faces, dtype=np.int64)
+    key = (n_vertices, f.shape, hash(f.tobytes()))
+    topo = _TOPO_CACHE.get(key)
+    if topo is not None:
+        return topo
+    m = len(f)
+    src = f.reshape(-1)                               # half-edge k of face q: f[q,k] -> f[q,k+1]
+    dst = f[:, [1, 2, 0]].reshape(-1)
+    opp = f[:, [2, 0, 1]].reshape(-1)
+    face = np.repeat(np.arange(m), 3)
+    fwd = src < dst
+    key_f = src[fwd] * n_vertices + dst[fwd]
+    key_b = dst[~fwd] * n_vertices + src[~fwd]
+    of, ob = np.argsort(key_f), np.argsort(key_b)
+    if len(key_f) != len(key_b) or not np.array_equal(key_f[of], key_b[ob]):
+        raise ValueError("faces: mesh is not a closed, consistently oriented manifold")
+    idx_f = np.flatnonzero(fwd)[of]
+    idx_b = np.flatnonzero(~fwd)[ob]
+    topo = Topology(n_vertices, src[idx_f], dst[idx_f], opp[idx_f], opp[idx_b], face[idx_f], face[idx_b])
+    if len(_TOPO_CACHE) > 32:
+        _TOPO_CACHE.clear()
+    _TOPO_CACHE[key] = topo
+    return topo
+
+
+def corner_cotangents(v: np.ndarray, f: np.ndarray) -> np.ndarray:
+    """cot of the interior angle at each corner (M, 3); corner q sits at vertex f[:, q]."""
+    out = np.empty((len(f), 3))
+    for q in range(3):
+        a = v[f[:, (q + 1) % 3]] - v[f[:, q]]
+        b = v[f[:, (q + 2) % 3]] - v[f[:, q]]
+        out[:, q] = np.einsum("ij,ij->i", a, b) / np.linalg.norm(np.cross(a, b), axis=1)
+    return out
+
+
+def vertex_area_weights(v: np.ndarray, f: np.ndarray) -> np.ndarray:
+    """Circumcentric (Voronoi) vertex areas A_i (N,); they sum exactly to the mesh area.
+
+    Per triangle, corner q gets (|e_{q+1}|^2 cot_{q+1} + |e_{q+2}|^2 cot_{q+2}) / 8 with e_m
+    the edge opposite corner m. Obtuse triangles give a signed (still exact in sum) split;
+    the meshes we use keep angles well below 90 degrees.
+    """
+    cot = corner_cotangents(v, f)
+    L = np.stack([np.sum((v[f[:, (m + 2) % 3]] - v[f[:, (m + 1) % 3]]) ** 2, axis=1) for m in range(3)], axis=1)
+    lc = L * cot
+    part = np.stack([lc[:, 1] + lc[:, 2], lc[:, 2] + lc[:, 0], lc[:, 0] + lc[:, 1]], axis=1) / 8.0
+    return np.bincount(f.reshape(-1), part.reshape(-1), len(v))
+
+
+def dihedral_angles(v: np.ndarray, topo: Topology, fn: np.ndarray) -> np.ndarray:
+    """Signed dihedral angle theta_e between unit face normals (> 0 on convex edges)."""
+    n1, n2 = fn[topo.f1], fn[topo.f2]
+    e = v[topo.j] - v[topo.i]
+    e /= np.linalg.norm(e, axis=1)[:, None]
+    s = np.einsum("ij,ij->i", np.cross(n1, n2), e)
+    c = np.einsum("ij,ij->i", n1, n2)
+    return np.arctan2(s, c)
+
+
+def integrated_mean_curvature(v: np.ndarray, f: np.ndarray) -> np.ndarray:
+    """M_i = (1/4) sum_{e at i} l_e theta_e (N,); sum_i M_i approximates int H dA."""
+    topo = topology(len(v), f)
+    fv = face_vectors(v, f)
+    fn = fv / np.linalg.norm(fv, axis=1)[:, None]
+    le = np.linalg.norm(v[topo.j] - v[topo.i], axis=1)
+    w = 0.25 * le * dihedral_angles(v, topo, fn)
+    return np.bincount(topo.i, w, len(v)) + np.bincount(topo.j, w, len(v))
+
+
+def mean_curvature(v: np.ndarray, f: np.ndarray, method: str = "fit") -> np.ndarray:
+    """Mean curvature H_i (N,), +1 on the unit sphere.
+
+    ``method="fit"`` (default): local quartic fit (pointwise convergent, see below);
+    ``"juelicher"``: M_i / A_i, the curvature inside the discrete energy (exact on a
+    sphere-inscribed mesh, but O(1) errors at creases of stretched meshes).
+    """
+    if method == "fit":
+        return fitted_curvature(v, f).H
+    if method == "juelicher":
+        return integrated_mean_curvature(v, f) / vertex_area_weights(v, f)
+    raise ValueError(f"method must be 'fit' or 'juelicher', got {method!r}")
+
+
+def gaussian_curvature(v: np.ndarray, f: np.ndarray) -> np.ndarray:
+    """Gaussian curvature K_i = (2 pi - sum of angles at i) / A_i (N,)."""
+    ang = triangle_angles(v, f)
+    s = np.bincount(f.reshape(-1), ang.reshape(-1), len(v))
+    return (2.0 * np.pi - s) / vertex_area_weights(v, f)
+
+
+def cotangent_weights(v: np.ndarray, f: np.ndarray) -> sp.csr_matrix:
+    """Symmetric matrix C with C_ij = (cot a_ij + cot b_ij)/2 off the diagonal, rows summing to 0."""
+    n = len(v)
+    rows, cols, vals = [], [], []
+    for k in range(3):
+        i, j, o = f[:, (k + 1) % 3], f[:, (k + 2) % 3], f[:, k]
+        a, b = v[i] - v[o], v[j] - v[o]
+        cot = np.einsum("ij,ij->i", a, b) / np.linalg.norm(np.cross(a, b), axis=1)
+        rows += [i, j]
+        cols += [j, i]
+        vals += [0.5 * cot, 0.5 * cot]
+    C = sp.coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n)).tocsr()
+    return (C - sp.diags(np.asarray(C.sum(axis=1)).ravel())).tocsr()
+
+
+def laplace_beltrami_matrix(v: np.ndarray, f: np.ndarray) -> sp.csr_matrix:
+    """Laplace-Beltrami operator (N, N): (L u)_i = (Delta_s u)_i, per unit area.
+
+    L = diag(1/A_i) C with the cotangent matrix C; negative semi-definite in the A-weighted
+    inner product, L @ const = 0. Units: 1/length^2.
+    """
+    return (sp.diags(1.0 / vertex_area_weights(v, f)) @ cotangent_weights(v, f)).tocsr()
+
+
+def face_gradient_basis(v: np.ndarray, f: np.ndarray) -> np.ndarray:
+    """Gradients of the three P1 hat functions on each face, (M, 3, 3): [face, corner, xyz].
+
+    grad phi_k = n x (x_{k+2} - x_{k+1}) / (2 A_f), tangent to the face.
+    """
+    fv = face_vectors(v, f)
+    dbl = np.linalg.norm(fv, axis=1)
+    n = fv / dbl[:, None]
+    out = np.empty((len(f), 3, 3))
+    for k in range(3):
+        e = v[f[:, (k + 2) % 3]] - v[f[:, (k + 1) % 3]]
+        out[:, k, :] = np.cross(n, e) / dbl[:, None]
+    return out
+
+
+def surface_gradient_matrices(v: np.ndarray, f: np.ndarray) -> tuple[sp.csr_matrix, sp.csr_matrix, sp.csr_matrix]:
+    """Sparse (Gx, Gy, Gz), each (N, N): vertex surface gradient of a P1 scalar.
+
+    (grad_s s)_i = sum_f A_f grad(s|_f) / sum_f A_f over the faces at i, so that
+    grad_s sigma = stack(Gx@sigma, Gy@sigma, Gz@sigma) and
+    div_s u = Gx@u[:,0] + Gy@u[:,1] + Gz@u[:,2]. Units: 1/length.
+    """
+    n = len(v)
+    g = face_gradient_basis(v, f)
+    af = face_areas(v, f)
+    wsum = np.bincount(f.reshape(-1), np.repeat(af, 3), n)
+    rows = np.repeat(f, 3, axis=1).reshape(-1)          # vertex receiving the average
+    cols = np.tile(f, (1, 3)).reshape(-1)               # vertex whose value is differentiated
+    out = []
+    for d in range(3):
+        vals = (af[:, None, None] * np.broadcast_to(g[:, None, :, d], (len(f), 3, 3))).reshape(-1)
+        vals = vals / wsum[rows]
+        out.append(sp.coo_matrix((vals, (rows, cols)), shape=(n, n)).tocsr())
+    return out[0], out[1], out[2]
+
+
+# --------------------------------------------------------------------------------------
+# Local surface fitting (pointwise-accurate H, K, n and Delta_s H)
+# --------------------------------------------------------------------------------------
+# Pointwise H from the Juelicher/cotangent formulas is inconsistent on meshes that are not
+# locally symmetric (the icosphere's coarse-edge creases, stretched spheroids: measured O(1)
+# errors at a few vertices), and the force, a fourth derivative of position, then diverges.
+# Fitting a polynomial height function z = h(u, w) over the k-ring in the tangent frame of
+# each vertex is consistent on any mesh: a degree-4 fit gives second derivatives to O(h^3);
+# fitting the resulting H values with the same stencil gives Delta_s H to O(h).
+
+_FIT_DEGREE = 4
+_FIT_RINGS = 2
+
+
+def _monomials(u: np.ndarray, w: np.ndarray, degree: int) -> tuple[np.ndarray, list[tuple[int, int]]]:
+    """Design matrix of u^p w^q, p + q <= degree (last axis), and the exponent list."""
+    exps = [(p, d - p) for d in range(degree + 1) for p in range(d, -1, -1)]
+    up = [np.ones_like(u)]
+    wp = [np.ones_like(w)]
+    for _ in range(degree):
+        up.append(up[-1] * u)
+        wp.append(wp[-1] * w)
+    out = np.empty(u.shape + (len(exps),))
+    for k, (p, q) in enumerate(exps):
+        np.multiply(up[p], wp[q], out=out[..., k])
+    return out, exps
+
+
+_RING_CACHE: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
+
+
+def k_ring(n_vertices: int, faces: np.ndarray, rings: int) -> tuple[np.ndarray, np.ndarray]:
+    """Padded k-ring stencils: (idx (N, R) int, mask (N, R) bool); row i starts with i itself."""
+    topo = topology(n_vertices, faces)
+    key = (n_vertices, faces.shape, hash(np.ascontiguousarray(faces).tobytes()), rings)
+    hit = _RING_CACHE.get(key)
+    if hit is not None:
+        return hit
+    n = n_vertices
+    adj = sp.coo_matrix((np.ones(2 * len(topo.i)), (np.r_[topo.i, topo.j], np.r_[topo.j, topo.i])), shape=(n, n)).tocsr()
+    reach = sp.identity(n, format="csr")
+    step = (adj + sp.identity(n)).tocsr()
+    for _ in range(rings):
+        reach = (reach @ step).tocsr()
+    reach.sort_indices()
+    counts = np.diff(reach.indptr)
+    R = int(counts.max())
+    idx = np.repeat(np.arange(n)[:, None], R, axis=1)
+    mask = np.zeros((n, R), dtype=bool)
+    for i in range(n):
+        nb = reach.indices[reach.indptr[i]:reach.indptr[i + 1]]
+        nb = np.r_[i, nb[nb != i]]
+        idx[i, :len(nb)] = nb
+        mask[i, :len(nb)] = True
+    if len(_RING_CACHE) > 16:
+        _RING_CACHE.clear()
+    _RING_CACHE[key] = (idx, mask)
+    return idx, mask
+
+
+@dataclass(frozen=True)
+class FittedCurvature:
+    """Pointwise differential geometry from local fits: H, K, outward n and Delta_s H."""
+
+    H: np.ndarray
+    K: np.ndarray
+    normals: np.ndarray
+    laplacian_H: np.ndarray
+
+
+def fitted_curvature(v: np.ndarray, f: np.ndarray, degree: int = _FIT_DEGREE, rings: int = _FIT_RINGS) -> FittedCurvature:
+    """H, K, n and Delta_s H at every vertex by weighted least-squares polynomial fits.
+
+    Height fit z = h(u, w) in the frame (t1, t2, n0) of the area-weighted vertex normal n0;
+    H = -div(grad h / sqrt(1 + |grad h|^2)) / 2 and K = det(Hess h) / (1 + |grad h|^2)^2 at
+    the vertex (H = +1 on the unit sphere, outward normals). Delta_s H: the same fit of the
+    H values; at the origin of a height-function chart with grad h = 0 the metric is flat to
+    first order, so Delta_s F = F_uu + F_ww (the small tilt of n0 is corrected for below).
+    """
+    from .geometry import vertex_normals
+
+    n = len(v)
+    idx, mask = k_ring(n, f, rings)
+    n0 = vertex_normals(v, f)
+    helper = np.where(np.abs(n0[:, [0]]) < 0.9, np.array([[1.0, 0, 0]]), np.array([[0, 1.0, 0]]))
+    t1 = np.cross(n0, helper)
+    t1 /= np.linalg.norm(t1, axis=1)[:, None]
+    t2 = np.cross(n0, t1)
+    d = v[idx] - v[:, None, :]                              # (N, R, 3)
+    u = np.einsum("nrk,nk->nr", d, t1)
+    w = np.einsum("nrk,nk->nr", d, t2)
+    z = np.einsum("nrk,nk->nr", d, n0)
+    hs = np.sqrt(np.sum(mask * (u * u + w * w), axis=1) / np.maximum(mask.sum(axis=1) - 1, 1))  # stencil scale
+    us, ws = u / hs[:, None], w / hs[:, None]
+    X, exps = _monomials(us, ws, degree)                    # (N, R, P)
+    r2 = us * us + ws * ws
+    wt = np.where(mask, np.exp(-0.5 * r2 / 4.0), 0.0)
+    wt[:, 0] = 10.0                                         # anchor the fit at the vertex itself
+    Xt = (X * wt[..., None]).transpose(0, 2, 1)             # X^T W, (N, P, R)
+    Minv = np.linalg.inv(Xt @ X)                            # weighted normal equations, (N, P, P)
+    col = {e: k for k, e in enumerate(exps)}
+
+    def derivs(values: np.ndarray) -> tuple[np.ndarray, ...]:
+        c = (Minv @ (Xt @ values[..., None]))[..., 0]
+        s1, s2 = 1.0 / hs, 1.0 / hs ** 2
+        return (c[:, col[(1, 0)]] * s1, c[:, col[(0, 1)]] * s1,
+                2.0 * c[:, col[(2, 0)]] * s2, c[:, col[(1, 1)]] * s2, 2.0 * c[:, col[(0, 2)]] * s2)
+
+    hu, hw, huu, huw, hww = derivs(z)
+    g = 1.0 + hu * hu + hw * hw
+    H = -((1.0 + hw * hw) * huu - 2.0 * hu * hw * huw + (1.0 + hu * hu) * hww) / (2.0 * g ** 1.5)
+    K = (huu * hww - huw * huw) / g ** 2
+    nrm = (-hu[:, None] * t1 - hw[:, None] * t2 + n0) / np.sqrt(g)[:, None]
+    Fu, Fw, Fuu, Fuw, Fww = derivs(H[idx])
+    # metric of the chart at the origin: g_ab = delta_ab + h_a h_b (tilt O(h^3) after fitting);
+    # Delta_s F = g^{ab} F_ab - g^{ab} Gamma^c_ab F_c with Gamma^c_ab = h_c h_ab / g
+    gi = np.array([[1.0 + hw * hw, -hu * hw], [-hu * hw, 1.0 + hu * hu]]) / g
+    trace = gi[0, 0] * Fuu + 2.0 * gi[0, 1] * Fuw + gi[1, 1] * Fww
+    mean_h = gi[0, 0] * huu + 2.0 * gi[0, 1] * huw + gi[1, 1] * hww
+    lap = trace - mean_h * (hu * Fu + hw * Fw) / g
+    return FittedCurvature(H=H, K=K, normals=nrm, laplacian_H=lap)

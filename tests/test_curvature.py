@@ -1,0 +1,172 @@
+"""Discrete curvature and surface operators against analytic spheres and spheroids."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from bisolver import curvature as C
+from bisolver import shapes as S
+from bisolver.mesh import icosphere
+
+
+def spheroid_mesh(level: int, a: float, c: float, axis: int = 2):
+    """Icosphere vertices mapped affinely onto the spheroid (vertices lie exactly on it)."""
+    v, f = icosphere(level)
+    s = np.full(3, a)
+    s[axis] = c
+    return v * s, f
+
+
+def order(errors) -> np.ndarray:
+    e = np.asarray(errors)
+    return np.log2(e[:-1] / e[1:])   # each level halves h
+
+
+@pytest.mark.parametrize("method", ["fit", "juelicher"])
+def test_sphere_mean_curvature_is_one_and_converges(method):
+    errs = []
+    for level in (2, 3, 4):
+        v, f = icosphere(level)
+        errs.append(np.abs(C.mean_curvature(v, f, method=method) - 1.0).max())
+    p = order(errs)
+    print(f"sphere H ({method}) max errors {errs}, orders {p}")
+    assert errs[-1] < 2e-3
+    assert p.min() > 1.8
+
+
+def test_sphere_radius_scaling():
+    v, f = icosphere(3)
+    H = C.mean_curvature(2.5 * v, f)
+    np.testing.assert_allclose(H, 1 / 2.5, rtol=5e-3)
+    K = C.gaussian_curvature(2.5 * v, f)
+    np.testing.assert_allclose(K, 1 / 2.5 ** 2, rtol=2e-2)
+
+
+def test_gauss_bonnet_exact_and_sphere_K():
+    errs = []
+    for level in (2, 3, 4):
+        v, f = icosphere(level)
+        K = C.gaussian_curvature(v, f)
+        A = C.vertex_area_weights(v, f)
+        assert abs(np.sum(K * A) - 4 * np.pi) < 1e-10
+        errs.append(np.abs(K - 1).max())
+    print("sphere K errors", errs, "orders", order(errs))
+    assert order(errs).min() > 1.8
+
+
+def test_vertex_areas_sum_to_area():
+    v, f = spheroid_mesh(3, 0.8, 1.4)
+    from bisolver.geometry import total_area
+    assert abs(C.vertex_area_weights(v, f).sum() - total_area(v, f)) < 1e-12
+    assert C.vertex_area_weights(v, f).min() > 0
+
+
+def _poles_equator(v, axis):
+    r = np.linalg.norm(np.delete(v, axis, axis=1), axis=1)
+    pole = np.argmax(v[:, axis])
+    eq = np.flatnonzero(np.abs(v[:, axis]) < 1e-12)
+    return pole, eq
+
+
+@pytest.mark.parametrize("nu", [0.95, 0.8, 0.7])
+@pytest.mark.parametrize("shape", ["prolate", "oblate"])
+def test_spheroid_H_at_poles_and_equator(nu, shape):
+    a, c = S.spheroid_semi_axes(nu, shape)
+    v, f = spheroid_mesh(4, a, c)
+    pole, eq = _poles_equator(v, 2)
+    H = C.mean_curvature(v, f)
+    t = S.spheroid_parameter(v, a, c)
+    Hex = S.spheroid_H(t, a, c)
+    # analytic values at pole and equator in closed form
+    assert np.isclose(Hex[pole], c / a ** 2)
+    assert np.allclose(Hex[eq], 0.5 * (a / c ** 2 + 1 / a))
+    assert abs(H[pole] - Hex[pole]) < 5e-3 * Hex[pole]
+    assert np.abs(H[eq] - Hex[eq]).max() < 5e-3 * Hex[eq][0]
+
+
+@pytest.mark.parametrize("shape", ["prolate", "oblate"])
+def test_spheroid_H_order_levels_2_to_4(shape):
+    a, c = S.spheroid_semi_axes(0.8, shape)
+    emax, emean = [], []
+    for level in (2, 3, 4):
+        v, f = spheroid_mesh(level, a, c)
+        e = np.abs(C.mean_curvature(v, f) - S.spheroid_H(S.spheroid_parameter(v, a, c), a, c))
+        emax.append(e.max())
+        emean.append(e.mean())
+    print(f"{shape} H max {emax} orders {order(emax)}; mean {emean} orders {order(emean)}")
+    assert order(emax)[-1] > 2.0
+    assert order(emean)[-1] > 2.0
+
+
+def test_fitted_K_and_normals_on_spheroid():
+    a, c = S.spheroid_semi_axes(0.85, "prolate")
+    v, f = spheroid_mesh(4, a, c)
+    fc = C.fitted_curvature(v, f)
+    t = S.spheroid_parameter(v, a, c)
+    Kex = S.spheroid_K(t, a, c)
+    assert np.abs(fc.K - Kex).max() < 1e-2 * Kex.max()
+    n = S.spheroid_normals(v, a, c)
+    assert np.abs(np.einsum("ij,ij->i", fc.normals, n) - 1).max() < 1e-5
+
+
+def test_laplace_beltrami_of_coordinates_on_sphere():
+    """Delta_s x = -2 H n = -2 x on the unit sphere; L 1 = 0; C symmetric, negative semi-definite.
+
+    The cotangent formula is only first order pointwise on the icosphere (non-regular valence
+    and triangle shapes, cf. Xu 2004); measured orders 0.92, 0.98.
+    """
+    errs = []
+    for level in (2, 3, 4):
+        v, f = icosphere(level)
+        L = C.laplace_beltrami_matrix(v, f)
+        assert np.abs(L @ np.ones(len(v))).max() < 1e-10
+        errs.append(np.abs(L @ v + 2 * v).max())
+    print("Delta_s x errors", errs, "orders", order(errs))
+    assert errs[-1] < 1e-2 and order(errs).min() > 0.85
+    Cm = C.cotangent_weights(v, f)
+    assert abs(Cm - Cm.T).max() < 1e-12
+    u = np.random.default_rng(1).standard_normal(len(v))
+    assert u @ (Cm @ u) < 0
+
+
+def test_laplace_beltrami_of_spherical_harmonic():
+    """Y = 3z^2 - 1 (l = 2) on the unit sphere: Delta_s Y = -6 Y.
+
+    Measured: the mean error converges (order ~1.6), the max error stalls near 3 % of
+    |Delta_s Y|max = 12 at a few irregular vertices (a known limit of the cotangent formula).
+    """
+    emax, emean = [], []
+    for k in (2, 3, 4):
+        v, f = icosphere(k)
+        Y = 3 * v[:, 2] ** 2 - 1
+        e = np.abs(C.laplace_beltrami_matrix(v, f) @ Y + 6 * Y)
+        emax.append(e.max())
+        emean.append(e.mean())
+    print("Delta_s Y max", emax, "mean", emean, "orders", order(emean))
+    assert order(emean).min() > 1.4 and emean[-1] < 0.02
+    assert emax[-1] < 0.04 * 12
+
+
+def test_surface_gradient_and_divergence():
+    """grad_s z = e_z - z n on the unit sphere; div_s x = 2 on any closed surface."""
+    errs = []
+    for level in (2, 3, 4):
+        v, f = icosphere(level)
+        Gx, Gy, Gz = C.surface_gradient_matrices(v, f)
+        g = np.stack([Gx @ v[:, 2], Gy @ v[:, 2], Gz @ v[:, 2]], axis=1)
+        ex = np.array([0, 0, 1.0]) - v[:, [2]] * v
+        errs.append(np.abs(g - ex).max())
+        assert np.abs(Gx @ np.ones(len(v))).max() < 1e-12
+    print("grad_s z errors", errs, "orders", order(errs))
+    assert errs[-1] < 8e-3 and order(errs).min() > 0.9   # measured orders 1.49, 1.07
+    a, c = S.spheroid_semi_axes(0.8, "oblate")
+    v, f = spheroid_mesh(3, a, c)
+    Gx, Gy, Gz = C.surface_gradient_matrices(v, f)
+    div = Gx @ v[:, 0] + Gy @ v[:, 1] + Gz @ v[:, 2]
+    np.testing.assert_allclose(div, 2.0, atol=1e-10)   # exact: P1 gradient of a linear field
+
+
+def test_topology_rejects_open_mesh():
+    v, f = icosphere(1)
+    with pytest.raises(ValueError, match="faces"):
+        C.topology(len(v), f[:-1])
