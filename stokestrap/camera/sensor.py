@@ -1,0 +1,83 @@
+"""Camera sensor: expected photons per pixel -> digital frame (ADU).
+
+electrons ~ Poisson(QE * photons + dark * t) (shot noise), + Normal(0, read_noise_e),
+clipped to [0, full_well_e]; ADU = round(offset + gain * electrons), clipped to
+[0, 2^bit_depth - 1]. Noise models: "poisson" exact (numpy Generator; slow, ~14 ms at 512x512); "gaussian" the
+normal approximation N(lam, lam + read^2); "auto" (default) exact Poisson where the mean is
+below 30 e- and elsewhere lam + sqrt(lam + read^2) * (B - 64)/sqrt(32) with B the number of
+set bits in 128 random bits (Binomial(128, 1/2): exact mean and variance, skewness 0 against
+Poisson's 1/sqrt(lam) < 0.18, excess kurtosis -1/64, steps of 0.18 sigma): about 5x faster
+than numpy's normals, which is what makes 200 frames/s.
+"""
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+POISSON_EXACT_BELOW_E = 30.0
+
+
+def expected_electrons(photons: np.ndarray, qe: float, dark_e: float) -> np.ndarray:
+    """Mean electrons per pixel, QE * photons + dark, float32 (photons is overwritten)."""
+    photons *= np.float32(qe)
+    photons += np.float32(dark_e)
+    return photons
+
+
+def digitise(electrons: np.ndarray, *, gain: float, offset: float, full_well: float,
+             max_adu: int) -> np.ndarray:
+    """ADU = round(offset + gain * clip(e, 0, full_well)), clipped to [0, max_adu]; uint8/uint16."""
+    np.clip(electrons, 0.0, full_well, out=electrons)
+    electrons *= np.float32(gain)
+    electrons += np.float32(offset)
+    np.clip(electrons, 0.0, float(max_adu), out=electrons)
+    dtype = np.uint8 if max_adu <= 255 else np.uint16
+    return np.rint(electrons, out=electrons).astype(dtype)
+
+
+def add_noise(lam_e: np.ndarray, rng: np.random.Generator, read_noise_e: float,
+              model: str = "auto") -> np.ndarray:
+    """Sample electrons for mean lam_e (float32, modified in place and returned)."""
+    if model == "none":
+        return lam_e
+    if model == "poisson":
+        e = rng.poisson(lam_e).astype(np.float32)
+        if read_noise_e > 0:
+            e += np.float32(read_noise_e) * rng.standard_normal(e.shape, dtype=np.float32)
+        return e
+    if model == "gaussian":
+        z = rng.standard_normal(lam_e.shape, dtype=np.float32)
+        z *= np.sqrt(lam_e + np.float32(read_noise_e ** 2))
+        z += lam_e
+        return z
+    if model != "auto":
+        raise ValueError(f"noise: must be 'auto', 'poisson', 'gaussian' or 'none', got {model!r}")
+    low = lam_e < POISSON_EXACT_BELOW_E
+    n_low = int(np.count_nonzero(low))
+    lam_low = lam_e[low] if n_low else None
+    bits = rng.bit_generator.random_raw(2 * lam_e.size).reshape(2, -1)
+    z = np.empty_like(lam_e)
+    _binomial_normal(bits[0], bits[1], lam_e.ravel(), np.float32(read_noise_e ** 2), z.reshape(-1))
+    if n_low:
+        e_low = rng.poisson(lam_low).astype(np.float32)
+        if read_noise_e > 0:
+            e_low += np.float32(read_noise_e) * rng.standard_normal(n_low, dtype=np.float32)
+        z[low] = e_low
+    return z
+
+
+@numba.njit(cache=True, inline="always")
+def _popcount64(x):
+    x = x - ((x >> np.uint64(1)) & np.uint64(0x5555555555555555))
+    x = (x & np.uint64(0x3333333333333333)) + ((x >> np.uint64(2)) & np.uint64(0x3333333333333333))
+    x = (x + (x >> np.uint64(4))) & np.uint64(0x0F0F0F0F0F0F0F0F)
+    return (x * np.uint64(0x0101010101010101)) >> np.uint64(56)
+
+
+@numba.njit(cache=True)
+def _binomial_normal(b0, b1, lam, read2, out):
+    """out = lam + sqrt(lam + read2) * (popcount(b0) + popcount(b1) - 64) / sqrt(32)."""
+    k = np.float32(1.0 / np.sqrt(32.0))
+    for i in range(lam.size):
+        c = np.float32(_popcount64(b0[i]) + _popcount64(b1[i])) - np.float32(64.0)
+        out[i] = lam[i] + c * k * np.sqrt(lam[i] + read2)

@@ -1,0 +1,119 @@
+"""Subpixel membrane contour from a ring image: polar resampling, radial ridge peak, Fourier smoothing.
+
+Around a centre c the (pre-blurred) image is resampled on rays theta_j, radii r_i (cv2.remap,
+bilinear). On every ray the brightest sample is refined by the three-point Gaussian fit
+    dr = h (ln I- - ln I+) / (2 (ln I- - 2 ln I0 + ln I+))
+(exact for a sampled Gaussian ridge; background is subtracted first). Outliers beyond
+3.5 robust sigma of a first fit are dropped and r(theta) is fitted by least squares with
+    r(theta) = c0 + sum_{k=1..K} (a_k cos k theta + b_k sin k theta),
+which smooths the contour: pixel noise on r would otherwise inflate the arc length.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+
+@dataclass(frozen=True)
+class RingContour:
+    """Fourier contour about centre (cx, cy) in pixels: r(theta) = design(theta) @ coef."""
+
+    cx: float
+    cy: float
+    coef: np.ndarray          # (2K+1,): c0, a1, b1, ..., aK, bK
+    theta: np.ndarray         # angles of the rays used (valid ones)
+    r: np.ndarray             # subpixel peak radius on those rays, px
+    residual_px: float        # robust std of r about the fit, px
+    n_rays: int               # rays sampled
+    peak_contrast: float      # median ring peak above background, ADU
+    noise: float              # robust image noise (std), ADU
+
+    @property
+    def n_modes(self) -> int:
+        return (self.coef.size - 1) // 2
+
+    def radius(self, theta: np.ndarray) -> np.ndarray:
+        return fourier_design(theta, self.n_modes) @ self.coef
+
+    def points(self, n: int = 512) -> tuple[np.ndarray, np.ndarray]:
+        """n points (x=col, y=row, px) of the smoothed contour, counter-clockwise in (x, y)."""
+        t = np.linspace(0.0, 2.0 * math.pi, n, endpoint=False)
+        r = self.radius(t)
+        return self.cx + r * np.cos(t), self.cy + r * np.sin(t)
+
+
+def fourier_design(theta: np.ndarray, n_modes: int) -> np.ndarray:
+    """Design matrix [1, cos t, sin t, ..., cos K t, sin K t], shape (len(theta), 2K+1)."""
+    z = np.exp(1j * np.asarray(theta, dtype=float))
+    zk = np.cumprod(np.broadcast_to(z[:, None], (z.size, n_modes)), axis=1)   # e^{ik theta}
+    out = np.empty((z.size, 2 * n_modes + 1))
+    out[:, 0] = 1.0
+    out[:, 1::2] = zk.real
+    out[:, 2::2] = zk.imag
+    return out
+
+
+def _lsq(X: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """Least squares by the normal equations (X is well conditioned: rays cover the circle)."""
+    return np.linalg.solve(X.T @ X, X.T @ r)
+
+
+def _robust_std(x: np.ndarray) -> float:
+    return 1.4826 * float(np.median(np.abs(x - np.median(x)))) if x.size else float("nan")
+
+
+def ring_contour(img: np.ndarray, cx: float, cy: float, r_min: float, r_max: float, *,
+                 background: float, noise: float, n_modes: int = 12, dr: float = 0.5,
+                 n_rays: int | None = None, min_snr: float = 3.0) -> RingContour | None:
+    """Fit the ring around (cx, cy) (px, in img's coordinates) between radii r_min..r_max.
+
+    img: float32 image, already smoothed to a ridge width of >= 1 px. Rays whose peak is below
+    background + min_snr * noise or at the ends of the radial window are left out. Returns None
+    when fewer than 4 (2K+1) rays are valid.
+    """
+    r_min = max(r_min, 1.0)
+    if n_rays is None:
+        n_rays = int(np.clip(round(math.pi * r_max), 64, 720))     # a ray every ~2 px
+    n_r = max(int(math.ceil((r_max - r_min) / dr)) + 1, 5)
+    theta = np.linspace(0.0, 2.0 * math.pi, n_rays, endpoint=False)
+    rr = r_min + dr * np.arange(n_r)
+    ct, st = np.cos(theta)[:, None], np.sin(theta)[:, None]
+    mx = (cx + ct * rr[None, :]).astype(np.float32)
+    my = (cy + st * rr[None, :]).astype(np.float32)
+    prof = cv2.remap(img, mx, my, interpolation=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT,
+                     borderValue=float("nan"))
+    prof = np.nan_to_num(prof, nan=background)
+    j = np.argmax(prof, axis=1)
+    rows = np.arange(n_rays)
+    peak = prof[rows, j]
+    valid = (j > 0) & (j < n_r - 1) & (peak > background + min_snr * noise)
+    jj = np.clip(j, 1, n_r - 2)
+    floor = background - 0.5 * noise         # keeps logs finite; ridge values are far above
+    lm = np.log(np.maximum(prof[rows, jj - 1] - floor, 1e-6))
+    l0 = np.log(np.maximum(prof[rows, jj] - floor, 1e-6))
+    lp = np.log(np.maximum(prof[rows, jj + 1] - floor, 1e-6))
+    den = lm - 2.0 * l0 + lp
+    with np.errstate(divide="ignore", invalid="ignore"):
+        off = np.where(den < 0, 0.5 * (lm - lp) / den, 0.0)
+    off = np.clip(off, -0.5, 0.5)
+    r = r_min + dr * (jj + off)
+    th, r = theta[valid], r[valid]
+    p = 2 * n_modes + 1
+    if th.size < 4 * p:
+        return None
+    X = fourier_design(th, n_modes)
+    coef = _lsq(X, r)
+    res = r - X @ coef
+    s = _robust_std(res)
+    keep = np.abs(res) <= 3.5 * max(s, 0.05)
+    if keep.sum() < th.size and keep.sum() >= 4 * p:
+        th, r, X = th[keep], r[keep], X[keep]
+        coef = _lsq(X, r)
+        res = r - X @ coef
+        s = _robust_std(res)
+    return RingContour(cx=float(cx), cy=float(cy), coef=coef, theta=th, r=r, residual_px=s,
+                       n_rays=n_rays, peak_contrast=float(np.median(peak[valid]) - background),
+                       noise=float(noise))

@@ -1,0 +1,254 @@
+"""measure: centroid, extents, D, nu and a of one vesicle in a fluorescence frame.
+
+Pipeline (about 1-2 ms at 512x512): coarse detection on an 4x-binned copy (Otsu-free: median
+background, MAD noise, threshold at 40% of the peak, largest connected component) -> region
+of interest, Gaussian pre-blur (1 px) -> ring contour on rays about the coarse centre, then
+again about the refined centre with a narrow window (contour.ring_contour) -> 512-point
+smoothed contour -> centroid (area centroid), lx, ly (extents along x, y), D = (lx-ly)/(lx+ly)
+-> nu and a as the solid of revolution about the contour's long axis (axisymmetric).
+
+Coordinates: x = columns, y = rows, in um with the image centre at ``center_um`` (the camera's
+convention, stokestrap.camera.pixel_to_lab_um); x_px, y_px are pixel coordinates with (0, 0)
+the centre of the top-left pixel.
+
+Uncertainties (1 sigma, from the ray residual sigma_r and N_eff = min(N_rays, L / (2 sqrt(pi) s))
+independent rays for a contour of length L px pre-blurred by s px; p = 2K+1 fit parameters):
+centroid sigma_r sqrt(2/N_eff); each extent sqrt(2) sigma_r sqrt(p/N_eff); D by propagation;
+nu and a by linear propagation of the Fourier-coefficient covariance sigma_r^2 (X^T X)^-1 N/N_eff
+(finite differences of the solid of revolution, _nu_a_sigma).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+from .axisymmetric import polygon_moments, revolve_contour
+from .contour import RingContour, fourier_design, ring_contour
+
+COARSE_SIZE = 128
+PRE_BLUR_PX = 1.0
+NOISE_BLUR_FACTOR = 1.0 / (2.0 * math.sqrt(math.pi) * PRE_BLUR_PX)   # white-noise std after the blur
+
+
+@dataclass
+class Measurement:
+    """One vesicle in one frame. Lengths in um (x = columns, y = rows); NaN when not found."""
+
+    x_um: float = math.nan
+    y_um: float = math.nan
+    lx_um: float = math.nan
+    ly_um: float = math.nan
+    D: float = math.nan
+    nu: float = math.nan
+    a_um: float = math.nan
+    contour_um: np.ndarray = field(default_factory=lambda: np.empty((0, 2)))
+    ok: bool = False
+    flags: tuple[str, ...] = ()
+    sigma_x_um: float = math.nan
+    sigma_y_um: float = math.nan
+    sigma_lx_um: float = math.nan
+    sigma_ly_um: float = math.nan
+    sigma_D: float = math.nan
+    sigma_nu: float = math.nan
+    sigma_a_um: float = math.nan
+    x_px: float = math.nan
+    y_px: float = math.nan
+    axis_angle_deg: float = math.nan   # long axis from +x towards +y (rows), degrees
+    residual_um: float = math.nan      # robust scatter of the ray peaks about the smooth contour
+    snr: float = math.nan              # ring peak above background / pixel noise
+    n_rays: int = 0                    # valid rays in the fit
+
+    def as_dict(self) -> dict:
+        d = {k: getattr(self, k) for k in self.__dataclass_fields__ if k != "contour_um"}
+        d["flags"] = ",".join(self.flags)
+        return d
+
+
+def _as_image(frame) -> np.ndarray:
+    a = np.asarray(frame)
+    if a.ndim == 3 and a.shape[2] in (3, 4):
+        raise ValueError(f"frame: must be a 2-D grey image, got a colour image of shape {a.shape}")
+    if a.ndim != 2:
+        raise ValueError(f"frame: must be a 2-D image (H, W), got shape {a.shape}")
+    if min(a.shape) < 16:
+        raise ValueError(f"frame: must be at least 16x16 pixels, got {a.shape}")
+    if not (np.issubdtype(a.dtype, np.integer) or np.issubdtype(a.dtype, np.floating) or a.dtype == bool):
+        raise ValueError(f"frame: must be numeric, got dtype {a.dtype}")
+    if a.dtype == bool or a.dtype.itemsize > 4 or a.dtype in (np.int8, np.int32, np.uint32, np.float16):
+        a = a.astype(np.float32)
+    if np.issubdtype(a.dtype, np.floating) and not np.all(np.isfinite(a)):
+        raise ValueError("frame: contains NaN or inf")
+    return a
+
+
+def coarse_find(img: np.ndarray, guess_px: tuple[float, float] | None = None):
+    """Coarse ring location on a binned copy: (cx, cy, half_w, half_h) px, background, noise (px std).
+
+    Returns None when nothing stands out of the background.
+    """
+    H, W = img.shape
+    b = max(1, int(round(max(H, W) / COARSE_SIZE)))
+    Hc, Wc = H // b, W // b
+    small = cv2.resize(img[:Hc * b, :Wc * b], (Wc, Hc), interpolation=cv2.INTER_AREA).astype(np.float32)
+    flat = small[::2, ::2].ravel()
+    bg = float(np.median(flat))
+    noise_c = 1.4826 * float(np.median(np.abs(flat - bg)))
+    sm = cv2.GaussianBlur(small, (0, 0), 1.0)
+    peak = float(sm.max())
+    noise_full = max(noise_c * b, 1e-6)
+    if peak - bg < 4.0 * max(noise_c, 1e-6) * 0.28 + 1e-6 * abs(bg):
+        return None
+    thr = bg + max(0.4 * (peak - bg), 3.0 * noise_c * 0.28)
+    mask = (sm > thr).astype(np.uint8)
+    n, lab, stats, cent = cv2.connectedComponentsWithStats(mask, connectivity=8)
+    if n <= 1:
+        return None
+    st = stats[1:]
+    big = st[:, cv2.CC_STAT_AREA] >= 3
+    if not big.any():
+        return None
+    boxarea = st[:, cv2.CC_STAT_WIDTH] * st[:, cv2.CC_STAT_HEIGHT] * big
+    if guess_px is not None:
+        gc, gr = guess_px[0] / b, guess_px[1] / b
+        d = np.hypot(cent[1:, 0] - gc, cent[1:, 1] - gr)
+        score = np.where(big, boxarea / (1.0 + d), -1)
+        i = int(np.argmax(score))
+    else:
+        i = int(np.argmax(boxarea))
+    x0, y0 = st[i, cv2.CC_STAT_LEFT], st[i, cv2.CC_STAT_TOP]
+    x1, y1 = x0 + st[i, cv2.CC_STAT_WIDTH], y0 + st[i, cv2.CC_STAT_HEIGHT]
+    # merge fragments of a broken ring lying inside the chosen box (grown by 30%)
+    gx, gy = 0.3 * (x1 - x0), 0.3 * (y1 - y0)
+    inside = big & (cent[1:, 0] > x0 - gx) & (cent[1:, 0] < x1 + gx) & (cent[1:, 1] > y0 - gy) & (cent[1:, 1] < y1 + gy)
+    x0 = min(x0, st[inside, 0].min()); y0 = min(y0, st[inside, 1].min())
+    x1 = max(x1, (st[inside, 0] + st[inside, 2]).max()); y1 = max(y1, (st[inside, 1] + st[inside, 3]).max())
+    cx, cy = 0.5 * (x0 + x1) * b - 0.5, 0.5 * (y0 + y1) * b - 0.5
+    return (cx, cy, 0.5 * (x1 - x0) * b, 0.5 * (y1 - y0) * b), bg, noise_full
+
+
+def _nu_a_sigma(c: RingContour, cov: np.ndarray, n: int = 256) -> tuple[float, float]:
+    """1-sigma of nu and a (px) by linear propagation of the Fourier-coefficient covariance.
+
+    The contour is revolved about its long axis through the fit centre; the halves are the
+    polar ranges [phi, phi + pi] and [phi + pi, phi + 2 pi], so one vectorised frustum sum
+    (axisymmetric module) gives nu and a for the base and every perturbed coefficient vector.
+    """
+    x, y = c.points(n)
+    _, cx, cy, J = polygon_moments(x, y)
+    e = np.linalg.eigh(J)[1][:, 1]
+    phi = math.atan2(e[1], e[0])
+    t = phi + np.linspace(0.0, 2.0 * math.pi, n + 1)            # both halves, closed
+    X = fourier_design(t, c.n_modes)
+    p = c.coef.size
+    h = 1e-3 * max(float(np.sqrt(np.diag(cov)).max()), 1e-6)
+    coefs = c.coef[None, :] + np.vstack([np.zeros(p), h * np.eye(p)])
+    r = coefs @ X.T                                              # (p+1, n+1)
+    u, w = r * np.cos(t - phi), r * np.sin(t - phi)
+    du, dw = np.diff(u, axis=1), np.diff(w, axis=1)
+    w0, w1 = w[:, :-1], w[:, 1:]
+    fv = du * (w0 * w0 + w0 * w1 + w1 * w1)
+    fa = (np.abs(w0) + np.abs(w1)) * np.hypot(du, dw)
+    half = n // 2
+    V = math.pi / 3.0 * 0.5 * (np.abs(fv[:, :half].sum(1)) + np.abs(fv[:, half:].sum(1)))
+    A = math.pi * 0.5 * (fa[:, :half].sum(1) + fa[:, half:].sum(1))
+    a = np.sqrt(A / (4.0 * math.pi))
+    nu = 3.0 * V / (4.0 * math.pi * a ** 3)
+    Jn, Ja = (nu[1:] - nu[0]) / h, (a[1:] - a[0]) / h
+    return float(math.sqrt(max(Jn @ cov @ Jn, 0.0))), float(math.sqrt(max(Ja @ cov @ Ja, 0.0)))
+
+
+def measure(frame, pixel_size_um: float = 0.16, *, center_um: tuple[float, float] = (0.0, 0.0),
+            n_modes: int = 12, guess_px: tuple[float, float] | None = None,
+            n_contour: int = 512, min_snr: float = 5.0) -> Measurement:
+    """Measure the (largest, or nearest to guess_px) vesicle ring in a 2-D frame.
+
+    pixel_size_um: object-space pixel (um); center_um: lab (x, y) of the image centre;
+    n_modes: Fourier modes K of the contour (4..40); guess_px: (col, row) prior position, e.g. the
+    last frame's; n_contour: points of the returned contour. Returns a Measurement
+    with ok=False and flags saying why when no usable ring is found; bad input raises ValueError.
+    """
+    if not (isinstance(pixel_size_um, (int, float)) and math.isfinite(pixel_size_um) and pixel_size_um > 0):
+        raise ValueError(f"pixel_size_um: must be a finite number > 0, got {pixel_size_um!r}")
+    if not (isinstance(n_modes, (int, np.integer)) and 4 <= n_modes <= 40):
+        raise ValueError(f"n_modes: must be an integer in [4, 40], got {n_modes!r}")
+    if not (isinstance(n_contour, (int, np.integer)) and 64 <= n_contour <= 100000):
+        raise ValueError(f"n_contour: must be an integer in [64, 100000], got {n_contour!r}")
+    img = _as_image(frame)
+    H, W = img.shape
+    found = coarse_find(img, guess_px)
+    if found is None:
+        return Measurement(flags=("not_found",))
+    (cx, cy, hw, hh), bg, noise = found
+    half = 1.3 * max(hw, hh) + 10.0
+    c0, c1 = int(max(0, math.floor(cx - half))), int(min(W, math.ceil(cx + half) + 1))
+    r0, r1 = int(max(0, math.floor(cy - half))), int(min(H, math.ceil(cy + half) + 1))
+    roi = cv2.GaussianBlur(img[r0:r1, c0:c1].astype(np.float32), (0, 0), PRE_BLUR_PX)
+    nb = noise * NOISE_BLUR_FACTOR
+    rmin0, rmax0 = 0.55 * min(hw, hh) - 3.0, 1.25 * max(hw, hh) + 4.0
+    c = ring_contour(roi, cx - c0, cy - r0, rmin0, rmax0, background=bg, noise=nb,
+                     n_modes=min(n_modes, 6), min_snr=min_snr, dr=1.0, n_rays=128)
+    if c is None:
+        return Measurement(flags=("no_ring",))
+    # second pass about the contour's own centre, with a window hugging the first contour
+    xs, ys = c.points(128)
+    ccx, ccy = float(xs.mean()), float(ys.mean())
+    rr = np.hypot(xs - ccx, ys - ccy)
+    c2 = ring_contour(roi, ccx, ccy, float(rr.min()) - 4.0, float(rr.max()) + 4.0, background=bg,
+                      noise=nb, n_modes=n_modes, min_snr=min_snr)
+    if c2 is None:
+        return Measurement(flags=("no_ring",))
+    c = c2
+    xs, ys = c.points(n_contour)
+    flags = []
+    if xs.min() + c0 < 2 or ys.min() + r0 < 2 or xs.max() + c0 > W - 3 or ys.max() + r0 > H - 3:
+        flags.append("touches_edge")
+    frac = c.theta.size / c.n_rays
+    if frac < 0.7:
+        flags.append("incomplete_ring")
+    snr = c.peak_contrast / max(noise, 1e-9)
+    if snr < min_snr:
+        flags.append("low_snr")
+    R = float(c.coef[0])
+    if c.residual_px > 0.05 * R:
+        flags.append("rough_contour")
+    # interior should be darker than the ring: a filled blob is not a membrane ring
+    inner = roi[int(round(c.cy - 0.3 * R)):int(round(c.cy + 0.3 * R)) + 1,
+                int(round(c.cx - 0.3 * R)):int(round(c.cx + 0.3 * R)) + 1]
+    if inner.size and float(np.median(inner)) - bg > 0.7 * c.peak_contrast:
+        flags.append("filled")
+    p = pixel_size_um
+    xs_px, ys_px = xs + c0, ys + r0
+    X = center_um[0] + (xs_px - (W - 1) / 2.0) * p
+    Y = center_um[1] + (ys_px - (H - 1) / 2.0) * p
+    try:
+        rev = revolve_contour(X, Y)
+    except ValueError:
+        return Measurement(flags=tuple(flags) + ("bad_contour",))
+    lx, ly = float(X.max() - X.min()), float(Y.max() - Y.min())
+    D = (lx - ly) / (lx + ly)
+    xc, yc = rev.centroid
+    # uncertainties
+    n = c.theta.size
+    L = 2.0 * math.pi * R
+    n_eff = max(min(n, L / (2.0 * math.sqrt(math.pi) * PRE_BLUR_PX)), 1.0)
+    sr = c.residual_px
+    npar = c.coef.size
+    s_xy = sr * math.sqrt(2.0 / n_eff) * p
+    s_l = math.sqrt(2.0) * sr * math.sqrt(npar / n_eff) * p
+    s_D = 2.0 * math.hypot(ly * s_l, lx * s_l) / (lx + ly) ** 2
+    Xd = fourier_design(c.theta, c.n_modes)
+    cov = sr ** 2 * np.linalg.inv(Xd.T @ Xd) * (n / n_eff)
+    s_nu, s_a = _nu_a_sigma(c, cov)
+    s_a *= p
+    xpx = (xc - center_um[0]) / p + (W - 1) / 2.0
+    ypx = (yc - center_um[1]) / p + (H - 1) / 2.0
+    return Measurement(
+        x_um=xc, y_um=yc, lx_um=lx, ly_um=ly, D=D, nu=rev.nu, a_um=rev.a,
+        contour_um=np.column_stack([X, Y]), ok=not flags, flags=tuple(flags),
+        sigma_x_um=s_xy, sigma_y_um=s_xy, sigma_lx_um=s_l, sigma_ly_um=s_l, sigma_D=s_D,
+        sigma_nu=s_nu, sigma_a_um=s_a, x_px=xpx, y_px=ypx,
+        axis_angle_deg=math.degrees(rev.axis_angle_rad) % 180.0, residual_um=sr * p, snr=snr,
+        n_rays=n)
