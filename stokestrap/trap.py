@@ -27,6 +27,9 @@ from .device.regulator import PressureRegulator
 from .vesicle_point import PointVesicle, VesicleCentreModel
 
 CONTROLLERS = ("mpc", "pi", "none")
+# Largest experimental eps0: the 0.02-0.40 psi window (net positive, paper's 0.4 psi cap) allows
+# 30 * 0.38 / 4 = 2.85 1/s with every port at a bound; 2.5 1/s leaves ~12 % for trapping.
+LARGEST_EPS0_PER_S = 2.5
 REGULATORS = ("lagged", "ideal")
 
 Measurement = Callable[[float, VesicleCentreModel, np.random.Generator], Optional[np.ndarray]]
@@ -52,7 +55,8 @@ class TrapConfig:
     loop (< control_period_s... any value >= 0 works, it is an input delay); dt_sim_s: plant
     step (control_period_s must be a multiple); pressures in Pa (base: net positive mean);
     pressure_noise_pa: white noise on each realised pressure, held per control period;
-    drift_um_per_s: constant background velocity (slow drift); escape_radius_um.
+    drift_um_per_s: constant background velocity (slow drift); escape_radius_um; settle_s: time
+    the trap holds the vesicle in still fluid before t = 0 (not counted in the metrics).
     """
 
     period_s: float = 2.0
@@ -74,6 +78,7 @@ class TrapConfig:
     drift_um_per_s: tuple[float, float] = (0.0, 0.0)
     initial_position_um: tuple[float, float] = (0.0, 0.0)
     escape_radius_um: float = 5.0
+    settle_s: float = 0.3
     brownian: bool = True
     viscosity_pa_s: float = 0.030
     mpc: MPCConfig = field(default_factory=MPCConfig)
@@ -101,6 +106,7 @@ class TrapConfig:
         need(self.viscosity_pa_s > 0 and math.isfinite(self.viscosity_pa_s), "viscosity_pa_s", "> 0 Pa s")
         need(self.pressure_noise_pa >= 0, "pressure_noise_pa", ">= 0 Pa")
         need(self.escape_radius_um > 0, "escape_radius_um", "> 0 um")
+        need(0 <= self.settle_s <= 60, "settle_s", "in [0, 60] s")
         if self.base_pa is None:
             self.base_pa = 0.5 * (self.p_min_pa + self.p_max_pa)
         self.limits = PressureLimits(self.p_min_pa, self.p_max_pa, self.base_pa, self.rate_limit_pa_per_s)
@@ -108,14 +114,19 @@ class TrapConfig:
         need(self.eps0_per_s < eps_max, "eps0_per_s",
              f"< {eps_max:.3g} 1/s, the largest strain rate the pressure bounds allow")
         if self.estimator is None:
-            self.estimator = EstimatorConfig(measurement_noise_um=max(self.centroid_noise_um, 1e-3))
+            # position diffusion: Stokes-Einstein 2D (um^2/s) with a 50 % margin for model error
+            from .constants import KT_J
+            two_d = 2 * KT_J / (6 * math.pi * self.viscosity_pa_s * self.radius_um * 1e-6) * 1e12
+            self.estimator = EstimatorConfig(measurement_noise_um=max(self.centroid_noise_um, 1e-3),
+                                             position_noise_um2_per_s=1.5 * two_d)
 
 
 @dataclass
 class TrapResult:
     """Records of one run: control-step arrays (t_s, position_um true/measured/estimated,
     command_pa, solve_ms) and fine-step arrays (t_fine_s, eps_x_per_s, eps_ref_per_s,
-    pressure_pa, position_fine_um), plus the metrics dict."""
+    pressure_pa, position_fine_um), plus the metrics dict (computed on t >= 0; the records
+    start at -settle_s)."""
 
     config: TrapConfig
     t_s: np.ndarray
@@ -178,7 +189,8 @@ def run_trap(period_s: float = 2.0, eps0_per_s: float = 1.0, cycles: float = 3, 
     else:
         ctrl = FeedforwardController(cs, ref, lim, Ts)
 
-    n_steps = int(round(cfg.cycles * cfg.period_s / Ts))
+    n_pre = int(round(cfg.settle_s / Ts))
+    n_steps = int(round(cfg.cycles * cfg.period_s / Ts)) + n_pre
     g_s, G_t = cs.strain_gain, cs.translation_gain
     drift = np.asarray(cfg.drift_um_per_s, dtype=float) * UM
     rec_t, rec_pos, rec_meas, rec_est, rec_u, rec_ms = [], [], [], [], [], []
@@ -189,7 +201,7 @@ def run_trap(period_s: float = 2.0, eps0_per_s: float = 1.0, cycles: float = 3, 
     escaped_at = None
     j = 0
     for k in range(n_steps):
-        t = k * Ts
+        t = (k - n_pre) * Ts
         z = measure(t, vesicle, rng)
         z_um = None if z is None else np.asarray(z, dtype=float)[:2] / UM
         est.update(z_um)

@@ -13,7 +13,8 @@ import numpy as np
 
 @dataclass(frozen=True)
 class LAOEReference:
-    """eps_x(t) = -eps0 sin(2 pi t / T) (1/s); x is compressional in the first half cycle."""
+    """eps_x(t) = -eps0 sin(2 pi t / T) for t >= 0 and 0 before (1/s; the trap holds the vesicle
+    in still fluid before the oscillation starts); x is compressional in the first half cycle."""
 
     eps0_per_s: float
     period_s: float
@@ -30,13 +31,15 @@ class LAOEReference:
 
     def eps_x(self, t_s) -> np.ndarray:
         """Instantaneous reference eps_x (1/s)."""
-        return -self.eps0_per_s * np.sin(self.omega * np.asarray(t_s, dtype=float))
+        t = np.asarray(t_s, dtype=float)
+        return np.where(t >= 0, -self.eps0_per_s * np.sin(self.omega * t), 0.0)
 
     def mean_eps_x(self, t_s, dt_s: float) -> np.ndarray:
         """Mean of eps_x over [t, t + dt] (1/s), analytic."""
         t = np.asarray(t_s, dtype=float)
         w = self.omega
-        return self.eps0_per_s * (np.cos(w * (t + dt_s)) - np.cos(w * t)) / (w * dt_s)
+        F = lambda tt: np.cos(w * np.maximum(tt, 0.0)) - 1.0     # (w / eps0) int_0^tt eps_x
+        return self.eps0_per_s * (F(t + dt_s) - F(t)) / (w * dt_s)
 
 
 @dataclass(frozen=True)

@@ -21,7 +21,8 @@ def fundamental(t: np.ndarray, y: np.ndarray, omega: float) -> tuple[float, floa
 
 def compute_metrics(res, controller) -> dict:
     cfg = res.config
-    pos = res.position_fine_um
+    keep = res.t_fine_s >= -1e-12
+    pos = res.position_fine_um[keep]
     nan = float("nan")
     m: dict = {}
     if pos.size:
@@ -31,7 +32,7 @@ def compute_metrics(res, controller) -> dict:
         for i, ax in enumerate("xy"):
             m[f"rms_{ax}_error_um"] = float(np.sqrt(np.mean(pos[:, i] ** 2)))
             m[f"max_{ax}_error_um"] = float(np.max(np.abs(pos[:, i])))
-    eps, ref, t = res.eps_x_per_s, res.eps_ref_per_s, res.t_fine_s
+    eps, ref, t = res.eps_x_per_s[keep], res.eps_ref_per_s[keep], res.t_fine_s[keep]
     sub = int(round(cfg.control_period_s / cfg.dt_sim_s))
     nfull = eps.size // sub
     if nfull and cfg.eps0_per_s > 0:
@@ -55,8 +56,8 @@ def compute_metrics(res, controller) -> dict:
     for key, fn in (("median", np.median), ("p95", lambda a: np.percentile(a, 95)), ("max", np.max)):
         m[f"controller_ms_{key}"] = float(fn(ms)) if ms.size else nan
         m[f"mpc_solve_ms_{key}"] = m[f"controller_ms_{key}"] if is_mpc else nan
-    u = res.command_pa
-    duration = max(res.t_s.size * cfg.control_period_s, 1e-12)
+    u = res.command_pa[res.t_s >= -1e-12]
+    duration = max(u.shape[0] * cfg.control_period_s, 1e-12)
     m["input_total_variation_pa_per_s"] = float(np.sum(np.abs(np.diff(u, axis=0))) / duration) if len(u) > 1 else 0.0
     m["solver_failures"] = int(getattr(controller, "failures", 0))
     m["duration_s"] = float(duration)

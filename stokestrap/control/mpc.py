@@ -9,7 +9,9 @@ QP data vary with time while the structure is fixed: the QP is built once with p
 and solved warm-started every step. Objective (sum over j = 0..N-1):
 
     w_pos |pos_{j+1} - target|^2 + w_eps (epsbar_j - epsbar_ref_j)^2
-      + w_du |u_j - u_{j-1}|^2 + w_mean (mean(u_j) - p_base)^2
+      + w_du |u_j - u_{j-1}|^2 + w_dU |G (u_j - u_{j-1})|^2 + w_mean (mean(u_j) - p_base)^2
+
+(G: pressures -> translation velocity; w_dU sets how hard the loop reacts to estimate noise)
 
 with box bounds p_min <= u <= p_max (net positive pressure) and |u_j - u_{j-1}| <= r Ts.
 Formulations: "sparse" (multiple shooting; states are decision variables) or "condensed"
@@ -21,7 +23,10 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 
-import casadi as ca
+import os
+import sys
+from contextlib import contextmanager
+
 import numpy as np
 
 from .base import LAOEReference, Observation
@@ -35,21 +40,22 @@ FORMULATIONS = ("condensed", "sparse")
 @dataclass
 class MPCConfig:
     """horizon (steps, 2-200); weights: w_pos per um^2, w_eps per (1/s)^2, w_du and w_mean per
-    kPa^2; solver one of SOLVERS; formulation "condensed" | "sparse"."""
+    kPa^2, w_dU per (um/s)^2 of change in commanded translation G (u_j - u_{j-1}); solver one of SOLVERS; formulation "condensed" | "sparse"."""
 
     horizon: int = 10
     w_pos: float = 1.0
     w_eps: float = 10.0
     w_du: float = 0.01
     w_mean: float = 0.1
-    solver: str = "qpoases"
+    w_dU: float = 0.0
+    solver: str = "qrqp"
     formulation: str = "condensed"
     target_um: tuple[float, float] = (0.0, 0.0)
 
     def __post_init__(self) -> None:
         if not (isinstance(self.horizon, (int, np.integer)) and 2 <= self.horizon <= 200):
             raise ValueError(f"horizon: must be an integer in [2, 200], got {self.horizon!r}")
-        for name in ("w_pos", "w_eps", "w_du", "w_mean"):
+        for name in ("w_pos", "w_eps", "w_du", "w_mean", "w_dU"):
             v = getattr(self, name)
             if not (np.isfinite(v) and v >= 0):
                 raise ValueError(f"{name}: must be >= 0, got {v}")
@@ -63,13 +69,28 @@ class MPCConfig:
             raise ValueError(f"formulation: must be one of {FORMULATIONS}, got {self.formulation!r}")
 
 
+@contextmanager
+def _quiet_stdout():
+    """Silence C-level stdout (qpOASES prints a banner on its first solve)."""
+    sys.stdout.flush()
+    fd = os.dup(1)
+    null = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(null, 1)
+        yield
+    finally:
+        os.dup2(fd, 1)
+        os.close(fd)
+        os.close(null)
+
+
 def _solver_options(name: str) -> dict:
     common = {"error_on_fail": False}
     if name == "qpoases":
         return {**common, "printLevel": "none", "sparse": False}
     if name == "osqp":
         return {**common, "warm_start_primal": True, "warm_start_dual": True,
-                "osqp": {"verbose": False, "eps_abs": 1e-7, "eps_rel": 1e-7, "polish": True,
+                "osqp": {"verbose": False, "eps_abs": 1e-7, "eps_rel": 1e-7, "polish": False,
                          "max_iter": 20000}}
     if name == "qrqp":
         return {**common, "print_iter": False, "print_header": False, "print_info": False}
@@ -96,10 +117,26 @@ class MPCController:
         self._u_warm[: 4 * self.N] = base
         self._lam_x = np.zeros(self._nw)
         self._lam_g = np.zeros(self._ng)
-        self._initialised = False
+        self._warm_up()
+
+    def _warm_up(self) -> None:
+        """Two untimed solves at rest so the first timed step is not a cold start."""
+        s0 = self.model.rest_state(np.full(4, self.lim.base_pa))
+        obs = Observation(0.0, None, s0, s0[:2])
+        with _quiet_stdout():
+            for _ in range(2):
+                self.command(0.0, obs)
+        self.solve_ms.clear()
+        self.failures = 0
+        base = self.lim.base_pa / KPA
+        self._u_warm[:] = 0.0
+        self._u_warm[: 4 * self.N] = base
+        self._lam_x[:] = 0.0
+        self._lam_g[:] = 0.0
 
     # ------------------------------------------------------------------ build once
     def _build(self) -> None:
+        import casadi as ca
         m, N, c = self.model, self.N, self.cfg
         ns = m.n_states
         nr = m.reg.n_states
@@ -129,6 +166,7 @@ class MPCController:
             du = uj - (u_prev if j == 0 else U[:, j - 1])
             J += c.w_pos * ((s_next[0] - target[0]) ** 2 + (s_next[1] - target[1]) ** 2)
             J += c.w_eps * (eps - er[j]) ** 2 + c.w_du * ca.sumsqr(du) + c.w_mean * (ca.sum1(uj) / 4 - base) ** 2
+            J += c.w_dU * (ca.mtimes(Gx, du) ** 2 + ca.mtimes(Gy, du) ** 2)
             g_rate.append(du)
             if sparse:
                 g_dyn.append(Xs[:, j] - s_next)
@@ -160,8 +198,6 @@ class MPCController:
     def command(self, t_s: float, obs: Observation) -> np.ndarray:
         p = self.parameters(t_s, obs.state)
         x0 = self._u_warm
-        if not self._initialised and self._nw > 4 * self.N:
-            x0 = x0.copy()
         t0 = time.perf_counter()
         sol = self.solver(x0=x0, p=p, lbx=self._lbx, ubx=self._ubx, lbg=self._lbg, ubg=self._ubg,
                           lam_x0=self._lam_x, lam_g0=self._lam_g)
@@ -177,7 +213,6 @@ class MPCController:
             plan = self._u_warm[: 4 * N].reshape(N, 4)
             u0 = np.clip(plan[min(1, N - 1)], u_prev - self._ubg[0], u_prev + self._ubg[0])
             return np.clip(u0, self._lbx[0], self._ubx[0]) * KPA
-        self._initialised = True
         U = w[: 4 * N].reshape(N, 4)
         shifted = np.vstack([U[1:], U[-1:]])
         self._u_warm = w.copy()

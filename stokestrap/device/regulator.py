@@ -74,7 +74,7 @@ class PressureRegulator:
 
     rise_s: 10-90 % rise time (s, default 0.020); settle_s: settling time into the +-settle_band
     band (s, default 0.300); dead_time_s: pure delay theta (s); slow_fraction: amplitude beta of
-    the slow compliance mode (settle_band < beta < 0.5); kind: "lagged" or "ideal".
+    the slow compliance mode (settle_band < beta < 0.1); kind: "lagged" or "ideal".
     tau_fast_s and tau_slow_s are fitted on construction.
     """
 
@@ -95,8 +95,9 @@ class PressureRegulator:
             return
         if not 0.0 < self.settle_band < 0.1:
             raise ValueError(f"settle_band: must be in (0, 0.1), got {self.settle_band}")
-        if not self.settle_band < self.slow_fraction < 0.5:
-            raise ValueError(f"slow_fraction: must be in ({self.settle_band}, 0.5), got {self.slow_fraction}")
+        if not self.settle_band < self.slow_fraction < 0.1:
+            # above 0.1 the fast mode alone never reaches 90 %, so the slow mode would set the rise
+            raise ValueError(f"slow_fraction: must be in ({self.settle_band}, 0.1), got {self.slow_fraction}")
         if not 0.0 <= self.dead_time_s < 0.5 * self.rise_s:
             raise ValueError(f"dead_time_s: must be in [0, rise_s/2 = {0.5 * self.rise_s}), got {self.dead_time_s}")
         if not 1e-4 <= self.rise_s <= 1.0:
