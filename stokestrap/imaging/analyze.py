@@ -1,0 +1,67 @@
+"""analyze_stack: track one vesicle through a stack and measure it in every frame.
+
+The vesicle is the largest ring in the first frame; in later frames the search is seeded by
+the last good position (measure's guess_px), so a neighbour does not steal the track.
+Columns: frame, t_s (if the file has a frame interval), x_um, y_um (image centre = 0, x along
+columns, y along rows), lx_um, ly_um, D, nu, a_um, ok, flags, the sigma_* uncertainties,
+x_px, y_px (top-left pixel centre = 0), axis_angle_deg, residual_um, snr, n_rays.
+"""
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Iterable
+
+import numpy as np
+import pandas as pd
+
+from .measure import measure
+from .stack import StackMeta, read_stack
+
+COLUMNS = ["frame", "x_um", "y_um", "lx_um", "ly_um", "D", "nu", "a_um", "ok", "flags",
+           "sigma_x_um", "sigma_y_um", "sigma_lx_um", "sigma_ly_um", "sigma_D", "sigma_nu",
+           "sigma_a_um", "x_px", "y_px", "axis_angle_deg", "residual_um", "snr", "n_rays"]
+
+
+def analyze_frames(frames: np.ndarray, pixel_size_um: float, *, n_modes: int = 12,
+                   progress: Callable[[Iterable], Iterable] | None = None) -> pd.DataFrame:
+    """Measure one tracked vesicle in every frame of an (n, H, W) array; one row per frame."""
+    frames = np.asarray(frames)
+    if frames.ndim == 2:
+        frames = frames[None]
+    if frames.ndim != 3 or frames.shape[0] == 0:
+        raise ValueError(f"frames: must be an (n, H, W) array with n >= 1, got shape {frames.shape}")
+    rows, guess = [], None
+    it = range(frames.shape[0])
+    for i in (progress(it) if progress else it):
+        m = measure(frames[i], pixel_size_um, n_modes=n_modes, guess_px=guess)
+        if m.ok:
+            guess = (m.x_px, m.y_px)
+        d = m.as_dict()
+        d["frame"] = i
+        rows.append(d)
+    return pd.DataFrame(rows, columns=COLUMNS)
+
+
+def analyze_stack(path, pixel_size_um: float | None = None, *, channel: int | None = None,
+                  n_modes: int = 12, progress: Callable[[Iterable], Iterable] | None = None) -> pd.DataFrame:
+    """Read a stack (read_stack) and measure the tracked vesicle in every frame.
+
+    pixel_size_um overrides the file's metadata; it is required when the file has none.
+    The returned DataFrame carries ``attrs``: path, pixel_size_um, n_frames, warnings.
+    """
+    if isinstance(path, np.ndarray):
+        frames, meta = path, StackMeta(path="<array>", pixel_size_um=None, axes="", shape=path.shape,
+                                       channel=None, n_channels=1, kind="array")
+    else:
+        frames, meta = read_stack(path, channel=channel)
+    px = pixel_size_um if pixel_size_um is not None else meta.pixel_size_um
+    if px is None:
+        raise ValueError("pixel_size_um: not in the file's metadata; pass it (e.g. --pixel-size 0.16)")
+    if not (isinstance(px, (int, float)) and math.isfinite(px) and px > 0):
+        raise ValueError(f"pixel_size_um: must be a finite number > 0, got {px!r}")
+    table = analyze_frames(frames, float(px), n_modes=n_modes, progress=progress)
+    if meta.frame_interval_s:
+        table.insert(1, "t_s", table["frame"] * meta.frame_interval_s)
+    table.attrs.update(path=meta.path, pixel_size_um=float(px), n_frames=len(table),
+                       warnings=list(meta.warnings))
+    return table
