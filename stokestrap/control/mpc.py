@@ -48,7 +48,7 @@ class MPCConfig:
     w_du: float = 0.01
     w_mean: float = 0.1
     w_dU: float = 0.0
-    solver: str = "qrqp"
+    solver: str = "qpoases"
     formulation: str = "condensed"
     target_um: tuple[float, float] = (0.0, 0.0)
 
@@ -185,7 +185,8 @@ class MPCController:
         self._lbg = np.concatenate([np.full(4 * N, -r), np.zeros(self._ng - 4 * N)])
         self._ubg = np.concatenate([np.full(4 * N, r), np.zeros(self._ng - 4 * N)])
         qp = {"x": w, "p": P, "f": J, "g": g}
-        self.solver = ca.qpsol("trap_mpc", c.solver, qp, _solver_options(c.solver))
+        with _quiet_stdout():
+            self.solver = ca.qpsol("trap_mpc", c.solver, qp, _solver_options(c.solver))
 
     # ------------------------------------------------------------------ every step
     def parameters(self, t_s: float, state: np.ndarray) -> np.ndarray:
