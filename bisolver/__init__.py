@@ -25,6 +25,9 @@ _EXPORTS = {
     # analysis (issue 4)
     "classify_regime": "analysis.regimes:classify_regime",
     "fourier_modes": "analysis.fourier:fourier_modes",
+    "QuasiSphericalVesicle": "analysis.quasispherical:QuasiSphericalVesicle",
+    "paper_D": "analysis.quasispherical:paper_D",
+    "phase_boundaries": "analysis.quasispherical:phase_boundaries",
 }
 
 __getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)
