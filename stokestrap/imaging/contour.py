@@ -72,11 +72,11 @@ def ring_contour(img: np.ndarray, cx: float, cy: float, r_min: float, r_max: flo
 
     img: float32 image, already smoothed to a ridge width of >= 1 px. Rays whose peak is below
     background + min_snr * noise or at the ends of the radial window are left out. Returns None
-    when fewer than 4 (2K+1) rays are valid.
+    when fewer than 2 (2K+1) + 8 rays are valid.
     """
     r_min = max(r_min, 1.0)
     if n_rays is None:
-        n_rays = int(np.clip(round(math.pi * r_max), 64, 720))     # a ray every ~2 px
+        n_rays = int(np.clip(round(math.pi * r_max), 96, 720))     # a ray every ~2 px
     n_r = max(int(math.ceil((r_max - r_min) / dr)) + 1, 5)
     theta = np.linspace(0.0, 2.0 * math.pi, n_rays, endpoint=False)
     rr = r_min + dr * np.arange(n_r)
@@ -102,14 +102,14 @@ def ring_contour(img: np.ndarray, cx: float, cy: float, r_min: float, r_max: flo
     r = r_min + dr * (jj + off)
     th, r = theta[valid], r[valid]
     p = 2 * n_modes + 1
-    if th.size < 4 * p:
+    if th.size < 2 * p + 8:
         return None
     X = fourier_design(th, n_modes)
     coef = _lsq(X, r)
     res = r - X @ coef
     s = _robust_std(res)
     keep = np.abs(res) <= 3.5 * max(s, 0.05)
-    if keep.sum() < th.size and keep.sum() >= 4 * p:
+    if keep.sum() < th.size and keep.sum() >= 2 * p + 8:
         th, r, X = th[keep], r[keep], X[keep]
         coef = _lsq(X, r)
         res = r - X @ coef

@@ -1,0 +1,224 @@
+"""detect_vesicles: every giant vesicle (membrane ring) in a fluorescence field.
+
+1. Membrane mask: the image, smoothed (1 px), is compared with its local mean (Gaussian of
+   1.5 um); pixels brighter than the local mean by 3 noise sigma and 12 % of the bright level
+   over the background (erosion + blur of 3 um) are membrane; a 3x3 closing seals one-pixel gaps.
+2. Vesicle interiors: connected regions (4-connected) of non-membrane enclosed by membrane.
+   Touching vesicles share a membrane but keep separate interiors. Kept when the equivalent
+   radius is within [min_radius_um, max_radius_um], the region is convex (solidity >= 0.90),
+   fills >= 45 % of its enclosing circle and does not touch the image border (a cut vesicle
+   cannot be measured); the gaps between touching vesicles are concave and drop out.
+3. Each kept interior is refined by the ring contour (contour.ring_contour, 8 Fourier modes)
+   on rays from its centroid: subpixel centre, radius, lx, ly, D, and nu, a from the solid of
+   revolution. in_focus: ring contrast >= 35 % of the field's median and ring FWHM <= 2x the median.
+4. Bright lipid aggregates: components brighter than 85 % of the field's 99.9th percentile
+   whose inscribed radius is >= 0.6 um (a membrane line is thinner) and that have no hole (a
+   small bright ring is a vesicle). Tethers: membrane
+   components left over after removing rings and aggregates that are long (>= 5 um) and thin.
+Coordinates as in measure: x = columns, y = rows, um, image centre at ``center_um``; x_px, y_px
+from the top-left pixel centre.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+import pandas as pd
+
+from .axisymmetric import revolve_contour
+from .contour import ring_contour
+from .measure import _as_image
+
+SOLIDITY_MIN = 0.90          # interior area / convex hull area
+ENCLOSING_FILL_MIN = 0.45    # interior area / minimal enclosing circle (an ellipse with b/a = 0.45)
+VESICLE_COLUMNS = ["x_um", "y_um", "a_um", "radius_um", "lx_um", "ly_um", "D", "nu", "x_px", "y_px",
+                   "r_px", "contrast", "ring_width_um", "residual_um", "in_focus", "touching", "ok"]
+
+
+@dataclass
+class FieldResult:
+    """Everything detect_field found: vesicles (DataFrame), their contours (px), aggregates, tethers."""
+
+    vesicles: pd.DataFrame
+    contours_px: list[np.ndarray]                 # (n, 2) col, row per vesicle row
+    aggregates: pd.DataFrame                      # x_um, y_um, radius_um, x_px, y_px, r_px
+    membrane_mask: np.ndarray = field(repr=False)
+    tether_mask: np.ndarray = field(repr=False)
+    pixel_size_um: float = 0.24
+
+
+def _odd(n: float) -> int:
+    k = max(3, int(round(n)))
+    return k if k % 2 else k + 1
+
+
+def _ring_width(prof_img, cx, cy, r, dr=0.5) -> float:
+    """FWHM (px) of the angle-averaged radial profile around (cx, cy) near radius r."""
+    rr = np.arange(max(r - 8.0, 1.0), r + 8.0, dr)
+    th = np.linspace(0, 2 * math.pi, 90, endpoint=False)
+    mx = (cx + np.cos(th)[:, None] * rr).astype(np.float32)
+    my = (cy + np.sin(th)[:, None] * rr).astype(np.float32)
+    p = cv2.remap(prof_img, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT).mean(axis=0)
+    p = p - min(p[0], p[-1])
+    half = 0.5 * p.max()
+    above = np.nonzero(p >= half)[0]
+    return float((above[-1] - above[0] + 1) * dr) if above.size else float("nan")
+
+
+def detect_field(frame, pixel_size_um: float = 0.24, *, min_radius_um: float = 1.5,
+                 max_radius_um: float = 30.0, center_um: tuple[float, float] = (0.0, 0.0)) -> FieldResult:
+    """Vesicles, aggregates and tethers of one field (see the module docstring)."""
+    if not (isinstance(pixel_size_um, (int, float)) and math.isfinite(pixel_size_um) and pixel_size_um > 0):
+        raise ValueError(f"pixel_size_um: must be a finite number > 0, got {pixel_size_um!r}")
+    if not (0 < min_radius_um < max_radius_um):
+        raise ValueError(f"min_radius_um, max_radius_um: need 0 < min < max, got {min_radius_um}, {max_radius_um}")
+    img = _as_image(frame).astype(np.float32)
+    H, W = img.shape
+    p = float(pixel_size_um)
+    k_bg = _odd(3.0 / p)
+    bg = cv2.GaussianBlur(cv2.erode(img, np.ones((k_bg, k_bg), np.uint8)), (0, 0), k_bg / 2.0)
+    sm = cv2.GaussianBlur(img, (0, 0), 1.0)
+    hp = sm - bg
+    loc = cv2.GaussianBlur(sm, (0, 0), max(1.5 / p, 2.0))
+    d = (sm - loc)[::2, ::2]
+    noise = max(1.4826 * float(np.median(np.abs(d - np.median(d)))), 1e-3)
+    bright = float(np.percentile(hp, 99.5))
+    mem = ((sm > loc + 3.0 * noise) & (hp > 0.12 * bright)).astype(np.uint8)
+    mem = cv2.morphologyEx(mem, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
+    n, lab, st, cen = cv2.connectedComponentsWithStats((1 - mem).astype(np.uint8), connectivity=4)
+    rmin_px, rmax_px = min_radius_um / p, max_radius_um / p
+    rows, contours = [], []
+    for i in range(1, n):
+        x, y, w, h, area = st[i]
+        if x == 0 or y == 0 or x + w >= W or y + h >= H:
+            continue
+        r_eq = math.sqrt(area / math.pi)
+        if not (0.7 * rmin_px <= r_eq <= rmax_px):
+            continue
+        comp = (lab[y:y + h, x:x + w] == i).astype(np.uint8)
+        cs, _ = cv2.findContours(comp, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+        if not cs:
+            continue
+        cmax = max(cs, key=cv2.contourArea)
+        hull_area = cv2.contourArea(cv2.convexHull(cmax))
+        perim = cv2.arcLength(cmax, True)
+        filled = cv2.contourArea(cmax) + 0.5 * perim          # pixel-centre contour -> pixel area
+        if hull_area <= 0 or filled / (hull_area + 0.5 * perim) < SOLIDITY_MIN:
+            continue
+        (_, _), r_enc = cv2.minEnclosingCircle(cmax)
+        if filled / (math.pi * (r_enc + 0.5) ** 2) < ENCLOSING_FILL_MIN:
+            continue
+        cx, cy = cen[i]
+        # refine on rays from the interior centroid
+        half = 1.5 * r_eq + 10
+        c0, c1 = int(max(0, cx - half)), int(min(W, cx + half + 1))
+        r0, r1 = int(max(0, cy - half)), int(min(H, cy + half + 1))
+        crop = sm[r0:r1, c0:c1]
+        bgl = float(np.median(bg[r0:r1, c0:c1]))
+        ring = ring_contour(crop, cx - c0, cy - r0, 0.6 * r_eq, 1.4 * r_eq + 4.0, background=bgl,
+                            noise=noise, n_modes=8, min_snr=3.0)
+        if ring is None:
+            continue
+        xs, ys = ring.points(256)
+        xs, ys = xs + c0, ys + r0
+        R = float(ring.coef[0])
+        if not (rmin_px <= R <= rmax_px) or ring.theta.size < 0.6 * ring.n_rays:
+            continue
+        X = center_um[0] + (xs - (W - 1) / 2.0) * p
+        Y = center_um[1] + (ys - (H - 1) / 2.0) * p
+        try:
+            rev = revolve_contour(X, Y)
+        except ValueError:
+            continue
+        lx, ly = float(np.ptp(X)), float(np.ptp(Y))
+        xc, yc = rev.centroid
+        xpx, ypx = (xc - center_um[0]) / p + (W - 1) / 2.0, (yc - center_um[1]) / p + (H - 1) / 2.0
+        rows.append(dict(x_um=xc, y_um=yc, a_um=rev.a, radius_um=R * p, lx_um=lx, ly_um=ly,
+                         D=(lx - ly) / (lx + ly), nu=rev.nu, x_px=xpx, y_px=ypx, r_px=R,
+                         contrast=ring.peak_contrast, ring_width_um=_ring_width(sm, xpx, ypx, R) * p,
+                         residual_um=ring.residual_px * p, in_focus=True, touching=False,
+                         ok=ring.residual_px < 0.05 * R))
+        contours.append(np.column_stack([xs, ys]))
+    ves = pd.DataFrame(rows, columns=VESICLE_COLUMNS)
+    if len(ves):
+        # duplicates (an interior split by a tether gives two candidates on one ring): keep the larger
+        order = np.argsort(-ves["r_px"].to_numpy())
+        keep = []
+        for i in order:
+            ok = True
+            for j in keep:
+                dd = math.hypot(ves.x_px[i] - ves.x_px[j], ves.y_px[i] - ves.y_px[j])
+                if dd < 0.5 * max(ves.r_px[i], ves.r_px[j]):
+                    ok = False
+                    break
+            if ok:
+                keep.append(i)
+        keep = sorted(keep)
+        ves = ves.iloc[keep].reset_index(drop=True)
+        contours = [contours[i] for i in keep]
+        med_c = float(np.median(ves["contrast"]))
+        med_w = float(np.nanmedian(ves["ring_width_um"]))
+        ves["in_focus"] = (ves["contrast"] >= 0.35 * med_c) & (ves["ring_width_um"] <= 2.0 * med_w)
+        xy, r = ves[["x_px", "y_px"]].to_numpy(), ves["r_px"].to_numpy()
+        dist = np.hypot(*(xy[:, None, :] - xy[None, :, :]).transpose(2, 0, 1))
+        gap = dist - r[:, None] - r[None, :]
+        np.fill_diagonal(gap, np.inf)
+        ves["touching"] = (gap < 1.5 / p).any(axis=1)
+    # aggregates: thick, very bright blobs
+    ref = float(np.percentile(hp, 99.9))
+    bmask = (hp > 0.85 * ref).astype(np.uint8)
+    dist_t = cv2.distanceTransform(bmask, cv2.DIST_L2, 3)
+    nb, blab, bst, bcen = cv2.connectedComponentsWithStats(bmask, connectivity=8)
+    aggs = []
+    agg_mask = np.zeros_like(mem)
+    for i in range(1, nb):
+        x, y, w, h, area = bst[i]
+        sub = blab[y:y + h, x:x + w] == i
+        inscribed = float(dist_t[y:y + h, x:x + w][sub].max())
+        if inscribed * p < 0.6:
+            continue
+        _, hier = cv2.findContours(sub.astype(np.uint8), cv2.RETR_CCOMP, cv2.CHAIN_APPROX_SIMPLE)
+        if hier is not None and (hier[0][:, 3] >= 0).any():       # has a hole: a small ring
+            continue
+        if True:
+            cxa, cya = bcen[i]
+            aggs.append(dict(x_um=center_um[0] + (cxa - (W - 1) / 2.0) * p,
+                             y_um=center_um[1] + (cya - (H - 1) / 2.0) * p,
+                             radius_um=math.sqrt(area / math.pi) * p, x_px=cxa, y_px=cya,
+                             r_px=math.sqrt(area / math.pi)))
+            agg_mask[y:y + h, x:x + w][sub] = 1
+    aggregates = pd.DataFrame(aggs, columns=["x_um", "y_um", "radius_um", "x_px", "y_px", "r_px"])
+    # tethers: thin, long membrane pieces away from the rings and aggregates
+    rest = mem.copy()
+    band = np.zeros_like(mem)
+    for c in contours:
+        cv2.polylines(band, [np.round(c).astype(np.int32)], True, 1, thickness=max(3, int(round(1.2 / p)) * 2 + 1))
+    rest[band > 0] = 0
+    rest[cv2.dilate(agg_mask, np.ones((5, 5), np.uint8)) > 0] = 0
+    nt, tlab, tst, _ = cv2.connectedComponentsWithStats(rest, connectivity=8)
+    teth = np.zeros_like(mem)
+    for i in range(1, nt):
+        x, y, w, h, area = tst[i]
+        length = math.hypot(w, h)
+        if length * p >= 5.0 and area / length <= 4.0:
+            teth[tlab == i] = 1
+    return FieldResult(vesicles=ves, contours_px=contours, aggregates=aggregates, membrane_mask=mem,
+                       tether_mask=teth, pixel_size_um=p)
+
+
+def detect_vesicles(frame, pixel_size_um: float = 0.24, *, min_radius_um: float = 1.5,
+                    max_radius_um: float = 30.0, center_um: tuple[float, float] = (0.0, 0.0)) -> pd.DataFrame:
+    """Every vesicle ring in a field: DataFrame with x_um, y_um, a_um, radius_um, lx_um, ly_um,
+    D, nu, x_px, y_px, r_px, contrast, ring_width_um, residual_um, in_focus, touching, ok.
+
+    ``attrs``: n_aggregates, tether_px (membrane pixels classified as tethers), pixel_size_um.
+    For the contours, aggregates and masks (overlays) use detect_field.
+    """
+    res = detect_field(frame, pixel_size_um, min_radius_um=min_radius_um, max_radius_um=max_radius_um,
+                       center_um=center_um)
+    out = res.vesicles
+    out.attrs.update(n_aggregates=len(res.aggregates), tether_px=int(res.tether_mask.sum()),
+                     pixel_size_um=res.pixel_size_um)
+    return out
