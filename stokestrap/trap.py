@@ -154,12 +154,16 @@ def run_trap(period_s: float = 2.0, eps0_per_s: float = 1.0, cycles: float = 3, 
              controller: str = "mpc", regulators: str = "lagged", centroid_noise_um: float = 0.02,
              seed: int = 0, *, vesicle: Optional[VesicleCentreModel] = None,
              measure: Optional[Measurement] = None, crossslot: Optional[CrossSlot] = None,
-             config: Optional[TrapConfig] = None, **options) -> TrapResult:
+             config: Optional[TrapConfig] = None, on_step: Optional[Callable[[dict], None]] = None,
+             **options) -> TrapResult:
     """Run the closed-loop trap; keyword options are TrapConfig fields (see there).
 
     vesicle: any VesicleCentreModel (default PointVesicle(radius_um)); measure(t_s, vesicle,
     rng) -> centre in m or None (default NoisyCentroid(centroid_noise_um)); config replaces all
-    scalar arguments. Returns a TrapResult with .metrics.
+    scalar arguments; on_step(row) is called after every control period with that period's
+    record (t_s, position_um, measured_um, estimate_um, command_pa, solve_ms, and the realised
+    pressure_pa, eps_x_per_s and eps_ref_per_s at its end), e.g. to write it to disk at once.
+    Returns a TrapResult with .metrics.
     """
     cfg = config or TrapConfig(period_s=period_s, eps0_per_s=eps0_per_s, cycles=cycles, radius_um=radius_um,
                                controller=controller, regulators=regulators,
@@ -221,6 +225,10 @@ def run_trap(period_s: float = 2.0, eps0_per_s: float = 1.0, cycles: float = 3, 
             f_t[j] = tf; f_eps[j] = flow.eps_x_per_s; f_p[j] = pbar; f_pos[j] = np.asarray(vesicle.position_m)[:2] / UM
             j += 1
             vesicle.advance(tf, dt, flow, rng)
+        if on_step is not None:
+            on_step({"t_s": t, "position_um": rec_pos[-1], "measured_um": rec_meas[-1], "estimate_um": rec_est[-1],
+                     "command_pa": u, "solve_ms": rec_ms[-1], "pressure_pa": f_p[j - 1],
+                     "eps_x_per_s": f_eps[j - 1], "eps_ref_per_s": float(ref.eps_x(f_t[j - 1]))})
         if escaped_at is None and np.hypot(*(np.asarray(vesicle.position_m)[:2] / UM)) > cfg.escape_radius_um:
             escaped_at = t + Ts
             break

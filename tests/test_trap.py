@@ -140,3 +140,12 @@ def test_pluggable_measurement_with_missed_frames():
 def test_bad_input_names_the_parameter(kwargs, name):
     with pytest.raises(ValueError, match=name):
         TrapConfig(**kwargs)
+
+
+def test_on_step_reports_every_control_step():
+    rows = []
+    res = run_trap(period_s=2.0, eps0_per_s=1.0, cycles=0.25, controller="pi", on_step=rows.append)
+    assert len(rows) == res.t_s.size
+    assert np.allclose([r["t_s"] for r in rows], res.t_s)
+    assert np.allclose(rows[-1]["command_pa"], res.command_pa[-1])
+    assert {"position_um", "estimate_um", "pressure_pa", "eps_x_per_s", "eps_ref_per_s", "solve_ms"} <= set(rows[0])

@@ -16,7 +16,8 @@ and solved warm-started every step. Objective (sum over j = 0..N-1):
 with box bounds p_min <= u <= p_max (net positive pressure) and |u_j - u_{j-1}| <= r Ts.
 Formulations: "sparse" (multiple shooting; states are decision variables) or "condensed"
 (single shooting; the states are eliminated, the QP has 4N variables). Solvers: any casadi
-conic plugin (osqp, qpoases, qrqp, proxqp, highs).
+conic plugin (osqp, qpoases, qrqp, proxqp, highs), or "ipopt" through nlpsol (the interior-point
+NLP route do-mpc takes, kept for comparison).
 """
 from __future__ import annotations
 
@@ -33,7 +34,7 @@ from .base import LAOEReference, Observation
 from .model import KPA, TrapModel
 from .pi import PressureLimits
 
-SOLVERS = ("qpoases", "osqp", "qrqp", "proxqp", "highs")
+SOLVERS = ("qpoases", "osqp", "qrqp", "proxqp", "highs", "ipopt")
 FORMULATIONS = ("condensed", "sparse")
 
 
@@ -186,7 +187,12 @@ class MPCController:
         self._ubg = np.concatenate([np.full(4 * N, r), np.zeros(self._ng - 4 * N)])
         qp = {"x": w, "p": P, "f": J, "g": g}
         with _quiet_stdout():
-            self.solver = ca.qpsol("trap_mpc", c.solver, qp, _solver_options(c.solver))
+            if c.solver == "ipopt":    # the general NLP route (what do-mpc uses), for comparison
+                opts = {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes",
+                        "ipopt.warm_start_init_point": "yes", "ipopt.tol": 1e-9}
+                self.solver = ca.nlpsol("trap_mpc", "ipopt", qp, opts)
+            else:
+                self.solver = ca.qpsol("trap_mpc", c.solver, qp, _solver_options(c.solver))
 
     # ------------------------------------------------------------------ every step
     def parameters(self, t_s: float, state: np.ndarray) -> np.ndarray:
