@@ -1,0 +1,218 @@
+"""Vesicle models of a virtual experiment, from cheapest to fullest.
+
+Each offers what the trap loop needs (``position_m``, ``advance(t_s, dt_s, flow, rng)``: the
+centre advected by the realised flow with Brownian motion, as ``PointVesicle``) and, when it
+has a shape, ``sync(t_s)`` to bring the shape up to time t_s under the velocity gradient the
+device actually realised, plus ``true_D``, ``true_nu``, ``true_a_um`` and ``surface_um()``
+(vertices in micrometres in the lab frame, faces) for the camera.
+
+- ``tracer``: a point (no shape; D = 0 by convention, no surface).
+- ``rigid``: a rigid sphere of radius a (D = 0, a spherical surface).
+- ``quasi-spherical``: the l = 2 mode theory of bisolver (cheap, accurate for nu near 1).
+- ``bi``: the full boundary-integral shape (bisolver.Stepper).
+
+Solver time is t_s / tau_b with tau_b = mu a^3 / kappa; the solver's velocity gradient is
+grad_u (1/s) times tau_b.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+import numpy as np
+
+from .device.crossslot import FlowState
+from .vesicle_point import PointVesicle
+
+
+@dataclass
+class GradientHistory:
+    """Realised in-plane strain rate eps_x(t) (1/s) sampled by the loop since the last sync."""
+
+    t_s: list[float] = field(default_factory=list)
+    eps_per_s: list[float] = field(default_factory=list)
+
+    def add(self, t_s: float, eps_x_per_s: float) -> None:
+        self.t_s.append(float(t_s))
+        self.eps_per_s.append(float(eps_x_per_s))
+
+    def gradient_function(self, tau_b_s: float) -> Callable[[float], np.ndarray]:
+        """grad u in solver units as a function of solver time (piecewise constant samples)."""
+        ts = np.asarray(self.t_s) / tau_b_s
+        eps = np.asarray(self.eps_per_s) * tau_b_s
+
+        def grad(tau: float) -> np.ndarray:
+            i = int(np.clip(np.searchsorted(ts, tau, side="right") - 1, 0, len(ts) - 1))
+            return np.diag([eps[i], -eps[i], 0.0])
+
+        return grad
+
+    def mean_eps_per_s(self) -> float:
+        return float(np.mean(self.eps_per_s)) if self.eps_per_s else 0.0
+
+    def clear(self) -> None:
+        self.t_s.clear()
+        self.eps_per_s.clear()
+
+
+@dataclass
+class TracerVesicle:
+    """A point: the trap's cheapest vesicle (no shape)."""
+
+    centre: PointVesicle
+    has_shape = False
+
+    @property
+    def position_m(self) -> np.ndarray:
+        return self.centre.position_m
+
+    @position_m.setter
+    def position_m(self, value: np.ndarray) -> None:
+        self.centre.position_m = np.asarray(value, float)
+
+    @property
+    def radius_um(self) -> float:
+        return self.centre.radius_um
+
+    def advance(self, t_s: float, dt_s: float, flow: FlowState, rng: np.random.Generator) -> None:
+        self.centre.advance(t_s, dt_s, flow, rng)
+
+    def sync(self, t_s: float) -> None:
+        """A point has no shape to bring up to date."""
+
+    true_D = 0.0
+    true_nu = 1.0
+
+    @property
+    def true_a_um(self) -> float:
+        return self.centre.radius_um
+
+
+@dataclass
+class ShapedVesicle(TracerVesicle):
+    """Base of the models with a shape: the centre as a tracer, the shape advanced lazily."""
+
+    tau_b_s: float = 1.0
+    z_um: float = 0.0
+    history: GradientHistory = field(default_factory=GradientHistory)
+    t_shape_s: float = 0.0
+    has_shape = True
+
+    def advance(self, t_s: float, dt_s: float, flow: FlowState, rng: np.random.Generator) -> None:
+        self.centre.advance(t_s, dt_s, flow, rng)
+        self.history.add(t_s, flow.eps_x_per_s)
+
+    def sync(self, t_s: float) -> None:
+        """Advance the shape from the last sync to t_s under the recorded realised gradient."""
+        if t_s <= self.t_shape_s or not self.history.t_s:
+            return
+        grad = self.history.gradient_function(self.tau_b_s)
+        self._advance_shape(grad, self.t_shape_s / self.tau_b_s, t_s / self.tau_b_s)
+        self.t_shape_s = t_s
+        self.history.clear()
+
+    def _advance_shape(self, grad: Callable[[float], np.ndarray], tau0: float, tau1: float) -> None:
+        raise NotImplementedError  # every concrete model defines its shape dynamics
+
+    def unit_surface(self) -> tuple[np.ndarray, np.ndarray]:
+        """Vertices (units of a, centred) and faces of the current shape."""
+        raise NotImplementedError
+
+    def surface_um(self) -> tuple[np.ndarray, np.ndarray]:
+        """Vertices in micrometres, lab frame (centre at position_m, z offset z_um), and faces."""
+        v, f = self.unit_surface()
+        c = np.array([self.position_m[0] * 1e6, self.position_m[1] * 1e6, self.z_um])
+        return v * self.radius_um + c, f
+
+    def _lengths(self) -> tuple[float, float, float]:
+        v, _ = self.unit_surface()
+        ext = v.max(axis=0) - v.min(axis=0)
+        return float(ext[0]), float(ext[1]), float(ext[2])
+
+    @property
+    def true_D(self) -> float:  # type: ignore[override]
+        lx, ly, _ = self._lengths()
+        return (lx - ly) / (lx + ly)
+
+    @property
+    def true_nu(self) -> float:  # type: ignore[override]
+        """Reduced volume of the current surface mesh."""
+        from bisolver.geometry import enclosed_volume, reduced_volume, total_area
+        v, f = self.unit_surface()
+        return reduced_volume(total_area(v, f), enclosed_volume(v, f))
+
+    @property
+    def true_a_um(self) -> float:  # type: ignore[override]
+        """Equivalent radius sqrt(A / 4 pi) of the current surface, um."""
+        from bisolver.geometry import total_area
+        v, f = self.unit_surface()
+        return self.radius_um * float(np.sqrt(total_area(v, f) / (4 * np.pi)))
+
+
+@dataclass
+class RigidSphereVesicle(ShapedVesicle):
+    """A rigid sphere: no deformation, a spherical surface for the camera."""
+
+    level: int = 3
+
+    def _advance_shape(self, grad, tau0, tau1) -> None:
+        return None   # a rigid sphere does not deform
+
+    def unit_surface(self):
+        import bisolver
+        return bisolver.icosphere(self.level)
+
+    @property
+    def true_D(self) -> float:  # type: ignore[override]
+        return 0.0
+
+
+@dataclass
+class QuasiSphericalModel(ShapedVesicle):
+    """The quasi-spherical l = 2 theory (bisolver.QuasiSphericalVesicle) as the shape."""
+
+    nu: float = 0.9
+    lam: float = 1.0
+    shape: str = "prolate"
+    level: int = 3
+    model: Any = None
+
+    def __post_init__(self) -> None:
+        import bisolver
+        self.model = bisolver.QuasiSphericalVesicle(nu=self.nu, lam=self.lam, shape=self.shape)
+
+    def _advance_shape(self, grad, tau0, tau1) -> None:
+        self.model.advance(grad, tau0, tau1, rtol=1e-6)
+
+    def unit_surface(self):
+        from bisolver.geometry import total_area
+        v, f = self.model.surface(self.level)
+        # scaled to area 4 pi so that the scene's radius stays the equivalent radius; at finite
+        # amplitude the surface 1 + n.Q.n has a reduced volume below the theory's nu (true_nu
+        # reports the mesh's own)
+        return v * np.sqrt(4 * np.pi / total_area(v, f)), f
+
+
+@dataclass
+class BoundaryIntegralModel(ShapedVesicle):
+    """The full boundary-integral shape: bisolver.Stepper under the realised gradient."""
+
+    nu: float = 0.9
+    lam: float = 1.0
+    shape: str = "prolate"
+    level: int = 3
+    stepper: Any = None
+    last_S: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        import bisolver
+        v = bisolver.make_vesicle(nu=self.nu, level=self.level, shape=self.shape, relax=True)
+        self.stepper = bisolver.Stepper(v, lam=self.lam)
+
+    def _advance_shape(self, grad, tau0, tau1) -> None:
+        out = self.stepper.advance(grad, tau0, tau1)
+        self.last_S = getattr(out, "S", None) if out is not None else None
+
+    def unit_surface(self):
+        v = self.stepper.vesicle
+        return np.asarray(v.vertices), np.asarray(v.faces)

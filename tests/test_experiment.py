@@ -1,0 +1,125 @@
+"""Closed-loop virtual experiments: composition, regulator lag, crash safety, imaging in the loop."""
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import stokestrap
+from stokestrap.experiment import read_experiment
+
+BASE = {"protocol": {"eps0_per_s": 1.0, "period_s": 2.0, "cycles": 1, "equilibration_s": 0.5}}
+
+
+def scene(**sections):
+    d = json.loads(json.dumps(BASE))
+    for k, v in sections.items():
+        d.setdefault(k, {}).update(v)
+    return stokestrap.Scene.from_dict(d)
+
+
+def test_tracer_scene_never_loads_the_bi_solver_or_the_renderer(tmp_path):
+    """Composition, checked in a fresh interpreter through sys.modules and the effects record."""
+    code = f"""
+import sys, json, stokestrap
+s = stokestrap.Scene.from_dict({{"vesicle": {{"model": "tracer"}}, "device": {{"regulators": "ideal"}},
+    "protocol": {{"eps0_per_s": 1.0, "period_s": 2.0, "cycles": 0.5, "equilibration_s": 0.0}}}})
+r = stokestrap.run_experiment(s)
+heavy = sorted(m for m in sys.modules if m.startswith(("bisolver.dynamics", "bisolver.operators",
+        "bisolver.kernels", "stokestrap.camera", "stokestrap.imaging", "numba")))
+print(json.dumps({{"heavy": heavy, "effects": r.effects}}))
+"""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    rec = json.loads(out.stdout.strip().splitlines()[-1])
+    assert rec["heavy"] == []
+    e = rec["effects"]
+    assert not e["shape_solver"] and not e["rendering"] and not e["regulator_dynamics"]
+    assert not e["bi_solver_loaded"] and not e["renderer_loaded"] and e["frames_rendered"] == 0
+
+
+def _regulator_lag(omega):
+    """|G(i w)| and phase lag -arg G(i w) + w theta of the fitted regulator model."""
+    reg = stokestrap.PressureRegulator()
+    A, B, C, D = reg.state_space()
+    G = (C @ np.linalg.solve(1j * omega * np.eye(len(A)) - A, B) + D)[0, 0]
+    return abs(G), -np.angle(G) + omega * reg.dead_time_s
+
+
+def test_regulator_lag_effect_on_realised_strain_rate_matches_the_regulator_model():
+    """T = 2 s, open-loop feedforward: lagged minus ideal = the regulator's frequency response."""
+    kw = dict(vesicle={"model": "tracer"}, controller={"type": "none"}, effects={"brownian": False},
+              protocol={"cycles": 3})     # three cycles: the slow mode's start-up transient averages out
+    lag = stokestrap.run_experiment(scene(device={"regulators": "lagged"}, **kw)).metrics
+    ideal = stokestrap.run_experiment(scene(device={"regulators": "ideal"}, **kw)).metrics
+    gain, phase = _regulator_lag(2 * np.pi / 2.0)
+    ratio = lag["strain_amplitude_ratio"] / ideal["strain_amplitude_ratio"]
+    dphi = lag["strain_phase_lag_rad"] - ideal["strain_phase_lag_rad"]
+    assert ratio == pytest.approx(gain, abs=2e-3)
+    assert dphi == pytest.approx(phase, rel=0.1, abs=2e-3)
+    assert 0.02 < phase < 0.15          # a few degrees at T = 2 s: small but not negligible
+
+
+def test_mpc_compensates_the_regulator_lag():
+    kw = dict(vesicle={"model": "tracer"}, device={"regulators": "lagged"}, effects={"brownian": True})
+    mpc = stokestrap.run_experiment(scene(controller={"type": "mpc"}, **kw)).metrics
+    _, phase = _regulator_lag(2 * np.pi / 2.0)
+    assert mpc["trapped"]
+    assert abs(mpc["strain_phase_lag_rad"]) < 0.3 * phase
+    assert mpc["strain_rate_rel_rms_error"] < 0.02
+
+
+def test_killed_run_leaves_a_readable_file(tmp_path):
+    path = tmp_path / "killed.h5"
+    code = f"""
+import os, stokestrap
+import stokestrap.experiment as ex
+s = stokestrap.Scene.from_dict({{"vesicle": {{"model": "tracer"}},
+    "protocol": {{"eps0_per_s": 1.0, "period_s": 2.0, "cycles": 2, "equilibration_s": 0.0}}}})
+orig = ex.ExperimentWriter.append
+def dying(self, row):
+    orig(self, row)
+    if self.n == 45:
+        self.h.flush()
+        os._exit(9)
+ex.ExperimentWriter.append = dying
+stokestrap.run_experiment(s, out={str(path)!r})
+"""
+    r = subprocess.run([sys.executable, "-c", code])
+    assert r.returncode == 9
+    rec = read_experiment(path)
+    assert len(rec["t_s"]) >= 40
+    assert np.all(np.isfinite(rec["position_um"][:40]))
+    assert rec["command_pa"].shape[1] == 4
+    assert "scene" in rec["attrs"]
+
+
+def test_quasi_spherical_rendered_scene_measures_D_from_frames(tmp_path):
+    """The full loop with imaging: centroid and D measured on rendered frames feed the MPC."""
+    s = stokestrap.Scene.from_dict({
+        "vesicle": {"model": "quasi-spherical", "radius_um": 5.0, "nu": 0.95},
+        "protocol": {"Ca": 20.0, "De": 10.0, "cycles": 1, "equilibration_s": 0.3},
+        "imaging": {"mode": "rendered", "camera": {"shape": [192, 192]}}})
+    res = stokestrap.run_experiment(s, out=tmp_path / "qs.h5")
+    m = res.metrics
+    assert m["trapped"] and m["rms_position_error_um"] < 0.1
+    assert m["frames_measured_fraction"] > 0.98
+    assert m["D_rms_error"] < 0.01                # the issue's bound for measured vs true D
+    assert m["D_true_max"] > 0.1 and m["D_true_min"] < -0.1    # the vesicle really deformed
+    assert res.effects["rendering"] and res.effects["frames_rendered"] > 50
+    assert res.timings_s["render"] > 0 and res.timings_s["measure"] > 0
+    rec = read_experiment(tmp_path / "qs.h5")
+    assert np.isfinite(rec["D_measured"]).mean() > 0.98
+
+
+def test_experiment_cli(tmp_path, capsys):
+    from stokestrap.cli import main
+    toml = tmp_path / "s.toml"
+    toml.write_text('[vesicle]\nmodel = "rigid"\n[protocol]\neps0_per_s = 1.0\nperiod_s = 2.0\ncycles = 0.5\n'
+                    'equilibration_s = 0.2\n[controller]\ntype = "pi"\n')
+    assert main(["experiment", str(toml), "--out", str(tmp_path / "e.h5"), "--no-progress"]) == 0
+    out = capsys.readouterr().out
+    assert "trapped" in out and (tmp_path / "e.png").exists()
+    toml.write_text('[vesicle]\nnu = 3\n[protocol]\neps0_per_s = 1.0\nperiod_s = 2.0\n')
+    assert main(["experiment", str(toml), "--out", str(tmp_path / "e.h5")]) == 2
+    assert "vesicle.nu" in capsys.readouterr().err
