@@ -4,7 +4,9 @@ Position errors use the true centre on the fine plant step. Strain-rate tracking
 RMS(eps - eps_ref) / RMS(eps_ref): "strain_rate_rel_rms_error" on control-period means (the
 quantity a vesicle integrates: its response times, mu a^3/kappa ~ 300 s and 1/eps ~ 0.3 s, are
 far longer than the 30 ms period) and "strain_rate_rel_rms_error_instant" on the fine step,
-which also counts the zero-order-hold ripple. Amplitude ratio and phase lag (rad, > 0 = lag)
+which also counts the zero-order-hold ripple. Controller times: wall clock per call
+(controller_ms_*, mpc_solve_ms_*) and, for the MPC, this thread's CPU time per solve
+(mpc_solve_cpu_ms_*), which excludes preemption by other processes. Amplitude ratio and phase lag (rad, > 0 = lag)
 come from a least-squares fit of eps to sin/cos at the LAOE frequency.
 """
 from __future__ import annotations
@@ -56,6 +58,9 @@ def compute_metrics(res, controller) -> dict:
     for key, fn in (("median", np.median), ("p95", lambda a: np.percentile(a, 95)), ("max", np.max)):
         m[f"controller_ms_{key}"] = float(fn(ms)) if ms.size else nan
         m[f"mpc_solve_ms_{key}"] = m[f"controller_ms_{key}"] if is_mpc else nan
+    cpu = np.asarray(getattr(controller, "solve_cpu_ms", []), dtype=float)
+    for key, fn in (("median", np.median), ("p95", lambda a: np.percentile(a, 95)), ("max", np.max)):
+        m[f"mpc_solve_cpu_ms_{key}"] = float(fn(cpu)) if cpu.size else nan
     u = res.command_pa[res.t_s >= -1e-12]
     duration = max(u.shape[0] * cfg.control_period_s, 1e-12)
     m["input_total_variation_pa_per_s"] = float(np.sum(np.abs(np.diff(u, axis=0))) / duration) if len(u) > 1 else 0.0

@@ -110,7 +110,8 @@ class MPCController:
         self.model, self.ref, self.lim, self.cfg = model, reference, limits, cfg
         self.N = cfg.horizon
         self.failures = 0
-        self.solve_ms: list[float] = []
+        self.solve_ms: list[float] = []        # wall clock per solve
+        self.solve_cpu_ms: list[float] = []    # CPU time of this thread per solve (no preemption)
         self.last_solve_ms = float("nan")
         self._build()
         base = limits.base_pa / KPA
@@ -128,6 +129,7 @@ class MPCController:
             for _ in range(2):
                 self.command(0.0, obs)
         self.solve_ms.clear()
+        self.solve_cpu_ms.clear()
         self.failures = 0
         base = self.lim.base_pa / KPA
         self._u_warm[:] = 0.0
@@ -206,9 +208,11 @@ class MPCController:
         p = self.parameters(t_s, obs.state)
         x0 = self._u_warm
         t0 = time.perf_counter()
+        c0 = time.thread_time()
         sol = self.solver(x0=x0, p=p, lbx=self._lbx, ubx=self._ubx, lbg=self._lbg, ubg=self._ubg,
                           lam_x0=self._lam_x, lam_g0=self._lam_g)
         self.last_solve_ms = (time.perf_counter() - t0) * 1e3
+        self.solve_cpu_ms.append((time.thread_time() - c0) * 1e3)
         self.solve_ms.append(self.last_solve_ms)
         ok = bool(self.solver.stats().get("success", True))
         w = np.asarray(sol["x"]).ravel()
