@@ -2,7 +2,8 @@
 
 Studies (each varies one thing, the rest at the baseline): MPC horizon, strain weight w_eps,
 translation-smoothness weight w_dU, control period (latency scaled with it), regulator-lag
-variant (ideal / lagged / slow), PI gains. The control-period and regulator studies run the
+variant (ideal / lagged / slow), PI gains, PI feedforward lead (a preview that offsets the
+regulator and loop delay, ~56 ms in total at T = 2 s). The control-period and regulator studies run the
 PI baseline too. Every row holds the metrics of trap.run_trap averaged over the seeds:
 RMS and maximum position error in x and y, strain-rate relative RMS error, amplitude ratio
 and phase lag at the LAOE frequency, escape events, controller time p95/max and input total
@@ -36,7 +37,8 @@ COLUMNS = ["study", "value", "controller", "regulator", "horizon", "control_peri
            "rms_position_error_um", "max_position_error_um",
            "strain_rate_rel_rms_error", "strain_rate_rel_rms_error_instant",
            "strain_amplitude_ratio", "strain_phase_lag_rad", "escape_events",
-           "solver_ms_median", "solver_ms_p95", "solver_ms_max", "input_total_variation_pa_per_s",
+           "solver_ms_median", "solver_ms_p95", "solver_ms_max", "solver_cpu_ms_median", "solver_cpu_ms_max",
+           "input_total_variation_pa_per_s",
            "solver_failures"]
 
 TRAP_KEYS = ("period_s", "eps0_per_s", "cycles", "radius_um", "centroid_noise_um", "control_period_s",
@@ -62,6 +64,7 @@ class TuneConfig:
     control_periods_s: list = field(default_factory=lambda: [0.015, 0.030, 0.060])
     regulators: list = field(default_factory=lambda: ["ideal", "lagged", "slow"])
     pi_gains: list = field(default_factory=lambda: [[3.0, 3.0], [6.0, 6.0], [10.0, 10.0]])
+    pi_leads_s: list = field(default_factory=lambda: [0.0, 0.028, 0.056])
     seeds: list = field(default_factory=lambda: [0])
 
     def __post_init__(self) -> None:
@@ -91,6 +94,8 @@ class TuneConfig:
             if len(g) != 2:
                 raise ValueError(f"tune.pi_gains: each entry must be [k_p, k_i], got {g!r}")
             PIConfig(k_p_per_s=float(g[0]), k_i_per_s2=float(g[1]))
+        for lead in self.pi_leads_s:
+            PIConfig(lead_s=lead)
         if not self.seeds or not all(isinstance(s, int) and s >= 0 for s in self.seeds):
             raise ValueError(f"tune.seeds: must be a non-empty list of integers >= 0, got {self.seeds!r}")
 
@@ -155,6 +160,8 @@ def plan(cfg: TuneConfig) -> list[Point]:
         pts.append(Point("pi_gains", f"{kp:g}/{ki:g}", "pi",
                          replace(base, controller="pi", pi=PIConfig(k_p_per_s=float(kp), k_i_per_s2=float(ki),
                                                                    lead_s=base.pi.lead_s))))
+    for lead in cfg.pi_leads_s:
+        pts.append(Point("pi_lead_s", lead, "pi", replace(base, controller="pi", pi=replace(base.pi, lead_s=float(lead)))))
     return pts
 
 
@@ -189,6 +196,8 @@ def run_point(p: Point, seeds: Iterable[int]) -> dict:
     row["solver_ms_median"] = avg("controller_ms_median")
     row["solver_ms_p95"] = avg("controller_ms_p95")
     row["solver_ms_max"] = float(np.max([m["controller_ms_max"] for m in ms]))
+    row["solver_cpu_ms_median"] = avg("mpc_solve_cpu_ms_median")
+    row["solver_cpu_ms_max"] = float(np.max([m["mpc_solve_cpu_ms_max"] for m in ms]))
     return row
 
 
@@ -210,7 +219,7 @@ def plot_tuning(df, path: str | Path) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    studies = [s for s in ("horizon", "w_eps", "w_dU", "control_period_s", "regulator", "pi_gains")
+    studies = [s for s in ("horizon", "w_eps", "w_dU", "control_period_s", "regulator", "pi_gains", "pi_lead_s")
                if (df.study == s).any()]
     base = df[df.study == "baseline"].set_index("controller")
     rows = [("rms_x_error_um", "rms_y_error_um", "RMS position error (um)"),
@@ -226,7 +235,7 @@ def plot_tuning(df, path: str | Path) -> Path:
             for ctrl, style in (("mpc", "o-"), ("pi", "s--")):
                 d = sub[sub.controller == ctrl]
                 if d.empty:
-                    if ctrl in base.index and st != "pi_gains":
+                    if ctrl in base.index and not st.startswith("pi_"):
                         ax.axhline(base.loc[ctrl, k1], color="C1" if ctrl == "pi" else "C0", ls=":", lw=1,
                                    label=f"{ctrl} baseline")
                     continue

@@ -25,6 +25,7 @@ w_dU = []
 control_periods_s = [0.03]
 regulators = ["ideal"]
 pi_gains = [[6.0, 6.0]]
+pi_leads_s = [0.056]
 seeds = [0]
 """
 
@@ -36,8 +37,11 @@ def test_tune_writes_table_and_plot(tmp_path, capsys):
     assert main(["tune", str(cfg), "--out", str(out), "--no-progress"]) == 0
     df = pd.read_csv(out)
     assert list(df.columns) == COLUMNS
-    # 3 baselines + 2 horizons + 1 period x 2 controllers + 1 regulator x 2 + 1 PI gain
-    assert len(df) == 3 + 2 + 2 + 2 + 1
+    # 3 baselines + 2 horizons + 1 period x 2 controllers + 1 regulator x 2 + 1 PI gain + 1 PI lead
+    assert len(df) == 3 + 2 + 2 + 2 + 1 + 1
+    lead = df[df.study == "pi_lead_s"].iloc[0]
+    base_pi = df[(df.study == "baseline") & (df.controller == "pi")].iloc[0]
+    assert abs(lead.strain_phase_lag_rad) < 0.3 * abs(base_pi.strain_phase_lag_rad)   # preview offsets the delay
     assert set(df.controller) == {"mpc", "pi", "none"}
     base = df[df.study == "baseline"].set_index("controller")
     assert base.loc["mpc", "strain_rate_rel_rms_error"] < base.loc["pi", "strain_rate_rel_rms_error"]
@@ -49,7 +53,7 @@ def test_tune_writes_table_and_plot(tmp_path, capsys):
 def test_shipped_default_toml_matches_the_builtin_defaults():
     shipped = TuneConfig.from_toml(REPO / "data" / "tune" / "default.toml")
     builtin = TuneConfig()
-    for name in ("horizons", "w_eps", "w_dU", "control_periods_s", "regulators", "pi_gains", "seeds"):
+    for name in ("horizons", "w_eps", "w_dU", "control_periods_s", "regulators", "pi_gains", "pi_leads_s", "seeds"):
         assert getattr(shipped, name) == getattr(builtin, name)
     assert shipped.base_trap().eps0_per_s == builtin.base_trap().eps0_per_s
     assert shipped.base_trap().mpc == builtin.base_trap().mpc
