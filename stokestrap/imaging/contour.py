@@ -67,9 +67,15 @@ def _robust_std(x: np.ndarray) -> float:
 
 def ring_contour(img: np.ndarray, cx: float, cy: float, r_min: float, r_max: float, *,
                  background: float, noise: float, n_modes: int = 12, dr: float = 0.5,
-                 n_rays: int | None = None, min_snr: float = 3.0) -> RingContour | None:
+                 n_rays: int | None = None, min_snr: float = 3.0,
+                 prior: RingContour | None = None, half_window: float = 4.0,
+                 pick: str = "max") -> RingContour | None:
     """Fit the ring around (cx, cy) (px, in img's coordinates) between radii r_min..r_max.
 
+    With ``prior`` (an earlier fit about the same centre) each ray searches only
+    prior.radius(theta) +- half_window, which keeps a touching neighbour's membrane out.
+    pick: "max" takes the brightest sample of each ray; "first" the innermost local maximum
+    above half the ray's maximum (a vesicle's own membrane comes before its neighbour's).
     img: float32 image, already smoothed to a ridge width of >= 1 px. Rays whose peak is below
     background + min_snr * noise or at the ends of the radial window are left out. Returns None
     when fewer than 2 (2K+1) + 8 rays are valid.
@@ -77,19 +83,36 @@ def ring_contour(img: np.ndarray, cx: float, cy: float, r_min: float, r_max: flo
     r_min = max(r_min, 1.0)
     if n_rays is None:
         n_rays = int(np.clip(round(math.pi * r_max), 96, 720))     # a ray every ~2 px
-    n_r = max(int(math.ceil((r_max - r_min) / dr)) + 1, 5)
     theta = np.linspace(0.0, 2.0 * math.pi, n_rays, endpoint=False)
-    rr = r_min + dr * np.arange(n_r)
+    if prior is not None:
+        cx, cy = prior.cx, prior.cy
+        start = np.maximum(prior.radius(theta) - half_window, 1.0)[:, None]
+        n_r = max(int(math.ceil(2.0 * half_window / dr)) + 1, 5)
+    else:
+        start = np.full((n_rays, 1), r_min)
+        n_r = max(int(math.ceil((r_max - r_min) / dr)) + 1, 5)
+    rr = start + dr * np.arange(n_r)[None, :]                  # (n_rays, n_r)
     ct, st = np.cos(theta)[:, None], np.sin(theta)[:, None]
-    mx = (cx + ct * rr[None, :]).astype(np.float32)
-    my = (cy + st * rr[None, :]).astype(np.float32)
+    mx = (cx + ct * rr).astype(np.float32)
+    my = (cy + st * rr).astype(np.float32)
     prof = cv2.remap(img, mx, my, interpolation=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT,
                      borderValue=float("nan"))
     prof = np.nan_to_num(prof, nan=background)
-    j = np.argmax(prof, axis=1)
     rows = np.arange(n_rays)
-    peak = prof[rows, j]
-    valid = (j > 0) & (j < n_r - 1) & (peak > background + min_snr * noise)
+    if pick == "first":
+        top = prof.max(axis=1, keepdims=True)
+        thr = np.maximum(background + 0.5 * (top - background), background + min_snr * noise)
+        mid = prof[:, 1:-1]
+        is_max = (mid >= prof[:, :-2]) & (mid > prof[:, 2:]) & (mid > thr)
+        j = np.argmax(is_max, axis=1) + 1
+        peak = prof[rows, j]
+        valid = is_max.any(axis=1)
+    elif pick == "max":
+        j = np.argmax(prof, axis=1)
+        peak = prof[rows, j]
+        valid = (j > 0) & (j < n_r - 1) & (peak > background + min_snr * noise)
+    else:
+        raise ValueError(f"pick: must be 'max' or 'first', got {pick!r}")
     jj = np.clip(j, 1, n_r - 2)
     floor = background - 0.5 * noise         # keeps logs finite; ridge values are far above
     lm = np.log(np.maximum(prof[rows, jj - 1] - floor, 1e-6))
@@ -99,7 +122,7 @@ def ring_contour(img: np.ndarray, cx: float, cy: float, r_min: float, r_max: flo
     with np.errstate(divide="ignore", invalid="ignore"):
         off = np.where(den < 0, 0.5 * (lm - lp) / den, 0.0)
     off = np.clip(off, -0.5, 0.5)
-    r = r_min + dr * (jj + off)
+    r = start[:, 0] + dr * (jj + off)
     th, r = theta[valid], r[valid]
     p = 2 * n_modes + 1
     if th.size < 2 * p + 8:

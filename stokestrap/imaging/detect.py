@@ -9,12 +9,20 @@
    fills >= 45 % of its enclosing circle and does not touch the image border (a cut vesicle
    cannot be measured); the gaps between touching vesicles are concave and drop out.
 3. Each kept interior is refined by the ring contour (contour.ring_contour, 8 Fourier modes)
-   on rays from its centroid: subpixel centre, radius, lx, ly, D, and nu, a from the solid of
-   revolution. in_focus: ring contrast >= 35 % of the field's median and ring FWHM <= 2x the median.
+   on rays from its centroid, taking the innermost bright ridge of each ray (the vesicle's own
+   membrane before a touching neighbour's), then again within +-3 px of that contour: subpixel centre, radius, lx, ly, D, and nu, a from the solid of
+   revolution. Rings that are bright only in part (phase-separated or tilted membranes) enclose
+   no interior; circles of the Hough gradient transform (cv2.HOUGH_GRADIENT_ALT) not already
+   found are refined the same way (4 modes) when >= 50 % of the rays see the ring
+   (``coverage``; ok needs >= 80 %), the ring is nearly round (modes k >= 2 below 8 % of R),
+   at least 30 % as bright as the field's interior-found rings, and the circle neither holds another vesicle's centre nor
+   is centred inside one. A filled bright disc is rejected. in_focus: ring contrast >= 35 % of the field's median and ring FWHM <= 2x the median.
 4. Bright lipid aggregates: components brighter than 85 % of the field's 99.9th percentile
-   whose inscribed radius is >= 0.6 um (a membrane line is thinner) and that have no hole (a
-   small bright ring is a vesicle). Tethers: membrane
-   components left over after removing rings and aggregates that are long (>= 5 um) and thin.
+   whose inscribed radius is >= max(0.6 um, 2 px) (a membrane line is thinner), that are
+   compact (area >= 30 % of the disc on their longest side) and have no hole (a small bright
+   ring is a vesicle). Tethers: membrane
+   components left over after removing rings and aggregates whose minimal rotated rectangle
+   is >= 5 um long and <= 8 px wide (straight; the arc of a vesicle cut by the border is wider).
 Coordinates as in measure: x = columns, y = rows, um, image centre at ``center_um``; x_px, y_px
 from the top-left pixel centre.
 """
@@ -34,7 +42,7 @@ from .measure import _as_image
 SOLIDITY_MIN = 0.90          # interior area / convex hull area
 ENCLOSING_FILL_MIN = 0.45    # interior area / minimal enclosing circle (an ellipse with b/a = 0.45)
 VESICLE_COLUMNS = ["x_um", "y_um", "a_um", "radius_um", "lx_um", "ly_um", "D", "nu", "x_px", "y_px",
-                   "r_px", "contrast", "ring_width_um", "residual_um", "in_focus", "touching", "ok"]
+                   "r_px", "contrast", "ring_width_um", "coverage", "residual_um", "in_focus", "touching", "ok"]
 
 
 @dataclass
@@ -65,6 +73,55 @@ def _ring_width(prof_img, cx, cy, r, dr=0.5) -> float:
     half = 0.5 * p.max()
     above = np.nonzero(p >= half)[0]
     return float((above[-1] - above[0] + 1) * dr) if above.size else float("nan")
+
+
+def _refine(sm, bg, noise, cx, cy, r_guess, r_lo, r_hi, n_modes, min_cover, p, rmin_px, rmax_px,
+            center_um):
+    """Ring contour about a candidate centre; the table row and contour (px), or None."""
+    H, W = sm.shape
+    half = r_hi + 8.0
+    c0, c1 = int(max(0, cx - half)), int(min(W, cx + half + 1))
+    r0, r1 = int(max(0, cy - half)), int(min(H, cy + half + 1))
+    crop = sm[r0:r1, c0:c1]
+    bgl = float(np.median(bg[r0:r1, c0:c1]))
+    ring = ring_contour(crop, cx - c0, cy - r0, r_lo, r_hi, background=bgl, noise=noise,
+                        n_modes=n_modes, min_snr=3.0, pick="first")
+    if ring is None:
+        return None
+    # second pass: rays only +-3 px about the first contour (a touching neighbour stays out)
+    ring = ring_contour(crop, 0, 0, 0, 0, background=bgl, noise=noise, n_modes=n_modes, min_snr=3.0,
+                        prior=ring, half_window=3.0, pick="first")
+    if ring is None:
+        return None
+    R = float(ring.coef[0])
+    cover = ring.theta.size / ring.n_rays
+    if not (rmin_px <= R <= rmax_px) or cover < min_cover:
+        return None
+    # a filled bright disc is not a membrane ring
+    inner = crop[int(max(0, ring.cy - 0.4 * R)):int(ring.cy + 0.4 * R) + 1,
+                 int(max(0, ring.cx - 0.4 * R)):int(ring.cx + 0.4 * R) + 1]
+    if inner.size and float(np.median(inner)) - bgl > 0.6 * ring.peak_contrast:
+        return None
+    xs, ys = ring.points(256)
+    xs, ys = xs + c0, ys + r0
+    if xs.min() < 0 or ys.min() < 0 or xs.max() > W - 1 or ys.max() > H - 1:
+        return None
+    X = center_um[0] + (xs - (W - 1) / 2.0) * p
+    Y = center_um[1] + (ys - (H - 1) / 2.0) * p
+    try:
+        rev = revolve_contour(X, Y)
+    except ValueError:
+        return None
+    lx, ly = float(np.ptp(X)), float(np.ptp(Y))
+    xc, yc = rev.centroid
+    xpx, ypx = (xc - center_um[0]) / p + (W - 1) / 2.0, (yc - center_um[1]) / p + (H - 1) / 2.0
+    row = dict(x_um=xc, y_um=yc, a_um=rev.a, radius_um=R * p, lx_um=lx, ly_um=ly,
+               D=(lx - ly) / (lx + ly), nu=rev.nu, x_px=xpx, y_px=ypx, r_px=R,
+               contrast=ring.peak_contrast, ring_width_um=_ring_width(sm, xpx, ypx, R) * p,
+               coverage=cover, residual_um=ring.residual_px * p, in_focus=True, touching=False,
+               ok=bool(ring.residual_px < 0.05 * R and cover >= 0.8),
+               shape_modes=float(np.linalg.norm(ring.coef[3:])))
+    return row, np.column_stack([xs, ys])
 
 
 def detect_field(frame, pixel_size_um: float = 0.24, *, min_radius_um: float = 1.5,
@@ -111,36 +168,35 @@ def detect_field(frame, pixel_size_um: float = 0.24, *, min_radius_um: float = 1
         if filled / (math.pi * (r_enc + 0.5) ** 2) < ENCLOSING_FILL_MIN:
             continue
         cx, cy = cen[i]
-        # refine on rays from the interior centroid
-        half = 1.5 * r_eq + 10
-        c0, c1 = int(max(0, cx - half)), int(min(W, cx + half + 1))
-        r0, r1 = int(max(0, cy - half)), int(min(H, cy + half + 1))
-        crop = sm[r0:r1, c0:c1]
-        bgl = float(np.median(bg[r0:r1, c0:c1]))
-        ring = ring_contour(crop, cx - c0, cy - r0, 0.6 * r_eq, 1.4 * r_eq + 4.0, background=bgl,
-                            noise=noise, n_modes=8, min_snr=3.0)
-        if ring is None:
+        got = _refine(sm, bg, noise, cx, cy, r_eq, 0.6 * r_eq, 1.4 * r_eq + 4.0, 8, 0.6, p,
+                      rmin_px, rmax_px, center_um)
+        if got is not None:
+            rows.append(got[0])
+            contours.append(got[1])
+    # second source: circles of the Hough gradient transform, for rings only partly bright
+    # (phase-separated or half out of focus membranes) that enclose no interior in the mask
+    hi = float(np.percentile(sm, 99.7))
+    s8 = np.clip(sm / max(hi, 1e-6) * 255.0, 0, 255).astype(np.uint8)
+    circles = cv2.HoughCircles(s8, cv2.HOUGH_GRADIENT_ALT, dp=1.5, minDist=max(rmin_px, 3.0), param1=150,
+                               param2=0.6, minRadius=max(int(rmin_px), 3), maxRadius=int(rmax_px) + 1)
+    ref_contrast = float(np.median([r_["contrast"] for r_ in rows])) if len(rows) >= 3 else 0.0
+    for hx, hy, hr in ([] if circles is None else circles[0]):
+        if hx - hr < 1 or hy - hr < 1 or hx + hr > W - 2 or hy + hr > H - 2:
             continue
-        xs, ys = ring.points(256)
-        xs, ys = xs + c0, ys + r0
-        R = float(ring.coef[0])
-        if not (rmin_px <= R <= rmax_px) or ring.theta.size < 0.6 * ring.n_rays:
+        if any(math.hypot(hx - r_["x_px"], hy - r_["y_px"]) < 0.5 * max(hr, r_["r_px"]) for r_ in rows):
             continue
-        X = center_um[0] + (xs - (W - 1) / 2.0) * p
-        Y = center_um[1] + (ys - (H - 1) / 2.0) * p
-        try:
-            rev = revolve_contour(X, Y)
-        except ValueError:
+        got = _refine(sm, bg, noise, hx, hy, hr, 0.7 * hr, 1.3 * hr + 3.0, 4, 0.5, p, rmin_px, rmax_px,
+                      center_um)
+        if got is None or abs(got[0]["r_px"] / hr - 1.0) > 0.25 or got[0]["residual_um"] > 0.05 * got[0]["radius_um"]:
             continue
-        lx, ly = float(np.ptp(X)), float(np.ptp(Y))
-        xc, yc = rev.centroid
-        xpx, ypx = (xc - center_um[0]) / p + (W - 1) / 2.0, (yc - center_um[1]) / p + (H - 1) / 2.0
-        rows.append(dict(x_um=xc, y_um=yc, a_um=rev.a, radius_um=R * p, lx_um=lx, ly_um=ly,
-                         D=(lx - ly) / (lx + ly), nu=rev.nu, x_px=xpx, y_px=ypx, r_px=R,
-                         contrast=ring.peak_contrast, ring_width_um=_ring_width(sm, xpx, ypx, R) * p,
-                         residual_um=ring.residual_px * p, in_focus=True, touching=False,
-                         ok=ring.residual_px < 0.05 * R))
-        contours.append(np.column_stack([xs, ys]))
+        g = got[0]
+        if g["contrast"] < 0.3 * ref_contrast or g["shape_modes"] > 0.08 * g["r_px"]:
+            continue
+        # vesicles do not overlap: a circle holding another vesicle's centre, or centred inside one, is spurious
+        if any(math.hypot(g["x_px"] - r_["x_px"], g["y_px"] - r_["y_px"]) < max(g["r_px"], r_["r_px"]) for r_ in rows):
+            continue
+        rows.append(g)
+        contours.append(got[1])
     ves = pd.DataFrame(rows, columns=VESICLE_COLUMNS)
     if len(ves):
         # duplicates (an interior split by a tether gives two candidates on one ring): keep the larger
@@ -177,7 +233,7 @@ def detect_field(frame, pixel_size_um: float = 0.24, *, min_radius_um: float = 1
         x, y, w, h, area = bst[i]
         sub = blab[y:y + h, x:x + w] == i
         inscribed = float(dist_t[y:y + h, x:x + w][sub].max())
-        if inscribed * p < 0.6:
+        if inscribed < max(0.6 / p, 2.0) or area < 0.3 * math.pi * (0.5 * max(w, h)) ** 2:
             continue
         _, hier = cv2.findContours(sub.astype(np.uint8), cv2.RETR_CCOMP, cv2.CHAIN_APPROX_SIMPLE)
         if hier is not None and (hier[0][:, 3] >= 0).any():       # has a hole: a small ring
@@ -201,9 +257,12 @@ def detect_field(frame, pixel_size_um: float = 0.24, *, min_radius_um: float = 1
     teth = np.zeros_like(mem)
     for i in range(1, nt):
         x, y, w, h, area = tst[i]
-        length = math.hypot(w, h)
-        if length * p >= 5.0 and area / length <= 4.0:
-            teth[tlab == i] = 1
+        if math.hypot(w, h) * p < 5.0:
+            continue
+        sub = (tlab[y:y + h, x:x + w] == i).astype(np.uint8)
+        (_, _), (rw, rh), _ = cv2.minAreaRect(cv2.findNonZero(sub))
+        if max(rw, rh) * p >= 5.0 and min(rw, rh) <= 8.0:   # long and straight (an arc is wide)
+            teth[y:y + h, x:x + w][sub > 0] = 1
     return FieldResult(vesicles=ves, contours_px=contours, aggregates=aggregates, membrane_mask=mem,
                        tether_mask=teth, pixel_size_um=p)
 
