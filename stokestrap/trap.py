@@ -52,8 +52,8 @@ class TrapConfig:
     period_s: LAOE period T; eps0_per_s: amplitude; cycles: number of periods; radius_um: vesicle
     radius; controller "mpc" | "pi" | "none"; regulators "lagged" | "ideal"; centroid_noise_um:
     1-sigma per axis; control_period_s (<= T/10); latency_s: image-to-actuation delay of the
-    loop (< control_period_s... any value >= 0 works, it is an input delay); dt_sim_s: plant
-    step (control_period_s must be a multiple); pressures in Pa (base: net positive mean);
+    loop, an input delay (any value in [0, 10 control_period_s]); dt_sim_s: plant step
+    (control_period_s must be a multiple of it); pressures in Pa (base: net positive mean);
     pressure_noise_pa: white noise on each realised pressure, held per control period;
     drift_um_per_s: constant background velocity (slow drift); escape_radius_um; settle_s: time
     the trap holds the vesicle in still fluid before t = 0 (not counted in the metrics).
@@ -170,6 +170,10 @@ def run_trap(period_s: float = 2.0, eps0_per_s: float = 1.0, cycles: float = 3, 
                                centroid_noise_um=centroid_noise_um, seed=seed, **options)
     rng = np.random.default_rng(cfg.seed)
     cs = crossslot or CrossSlot(viscosity_pa_s=cfg.viscosity_pa_s)
+    eps_max = cs.max_strain_rate_per_s(cfg.p_min_pa, cfg.p_max_pa)
+    if not cfg.eps0_per_s < eps_max:
+        raise ValueError(f"eps0_per_s: must be < {eps_max:.3g} 1/s, the largest strain rate this cross-slot "
+                         f"reaches within the pressure bounds, got {cfg.eps0_per_s}")
     reg = _make_regulator(cfg)
     Ts, dt = cfg.control_period_s, cfg.dt_sim_s
     sub = int(round(Ts / dt))

@@ -33,9 +33,12 @@ def test_hydraulic_resistance_and_flows():
     assert Q[0] == pytest.approx((p[0] - p.mean()) / R)
     # net positive base pressure changes nothing: only differences drive the flow
     assert np.allclose(cs.port_flows_m3_per_s(p + 1234.0), Q, rtol=0, atol=1e-20)
-    # twice the viscosity, half the flow; calibration is held fixed per device instance
+    # twice the viscosity: twice the resistance, half the flow, strain and translation
     cs2 = CrossSlot(viscosity_pa_s=2 * mu)
     assert cs2.arm_resistance_pa_s_per_m3 == pytest.approx(2 * cs.arm_resistance_pa_s_per_m3)
+    assert cs2.strain_rate_per_s(p) == pytest.approx(0.5 * cs.strain_rate_per_s(p))
+    assert np.allclose(cs2.translation_m_per_s(p), 0.5 * cs.translation_m_per_s(p))
+    assert cs2.strain_factor == pytest.approx(cs.strain_factor)
 
 
 def test_translation_and_stagnation_point():

@@ -13,7 +13,8 @@ with eps_x = -c_e qbar_x / (w/2) with qbar_x = (Q_L + Q_R) / (2 w h) the mean in
 velocity of the x arms (inflow along x compresses x), and U_x = c_t (Q_L - Q_R) / (2 w h),
 U_y = c_t (Q_B - Q_T) / (2 w h): the imbalance within a pair streams through the centre.
 c_t = 1.5 is the Hele-Shaw mid-plane factor; c_e (~0.94 for the defaults) is calibrated so that the paper's step
-(inlet pair 0 -> 4 psi, outlet pair at 0) gives |eps| = 30 1/s. Everything is linear in p;
+(inlet pair 0 -> 4 psi, outlet pair at 0) gives |eps| = 30 1/s with a fluid of
+calibration_viscosity_pa_s (0.030 Pa s); another viscosity scales all flows by mu_cal / mu. Everything is linear in p;
 the arms are taken identical, so p_c is the mean port pressure.
 """
 from __future__ import annotations
@@ -69,6 +70,7 @@ class CrossSlot:
     tubing_radius_m: float = 127e-6
     viscosity_pa_s: float = MU_OUT_PA_S
     calibration_step_pa: float = 4.0 * PSI_PA
+    calibration_viscosity_pa_s: float = MU_OUT_PA_S
     calibration_strain_per_s: float = 30.0
     translation_factor: float = 1.5
     strain_factor: float = field(init=False, default=float("nan"))
@@ -81,11 +83,14 @@ class CrossSlot:
         _positive("tubing_radius_m", self.tubing_radius_m, 0.0, 0.01)
         _positive("viscosity_pa_s", self.viscosity_pa_s, 0.0, 1e3)
         _positive("calibration_step_pa", self.calibration_step_pa, 0.0, 1e6)
+        _positive("calibration_viscosity_pa_s", self.calibration_viscosity_pa_s, 0.0, 1e3)
         _positive("calibration_strain_per_s", self.calibration_strain_per_s, 0.0, 1e5)
         _positive("translation_factor", self.translation_factor, 0.0, 10.0)
         self.strain_factor = 1.0
         step = np.array([1.0, 1.0, 0.0, 0.0]) * self.calibration_step_pa
-        raw = abs(self._eps_raw(step))
+        # the PTV calibration was made on this device with a fluid of calibration_viscosity_pa_s:
+        # flows (and so eps) scale as 1 / viscosity from there
+        raw = abs(self._eps_raw(step)) * self.viscosity_pa_s / self.calibration_viscosity_pa_s
         self.strain_factor = self.calibration_strain_per_s / raw
 
     # --- hydraulic network --------------------------------------------------------------

@@ -52,11 +52,15 @@ def _integrals(A: np.ndarray, B: np.ndarray, h: float) -> tuple[np.ndarray, ...]
 
 
 def discretize(A, B, C, D, Ts: float, delay: float = 0.0) -> DiscreteLTI:
-    """Exact ZOH discretisation with input delay (see module docstring). Ts, delay in s."""
+    """Exact ZOH discretisation with input delay (see module docstring). Ts, delay in s.
+
+    A (n, n), B (n, nu), C (ny, n), D (ny, nu); n = 0 (a pure gain D) is allowed."""
     D = np.atleast_2d(np.asarray(D, dtype=float))
     ny, nu = D.shape
-    A = np.asarray(A, dtype=float).reshape(-1, int(round(np.sqrt(np.size(A)))))  if np.size(A) else np.zeros((0, 0))
+    A = np.atleast_2d(np.asarray(A, dtype=float)) if np.size(A) else np.zeros((0, 0))
     n = A.shape[0]
+    if A.shape != (n, n):
+        raise ValueError(f"A: must be square, got shape {A.shape}")
     B = np.asarray(B, dtype=float).reshape(n, nu)
     C = np.asarray(C, dtype=float).reshape(ny, n)
     if Ts <= 0:
