@@ -111,3 +111,22 @@ def test_impossible_pressure_bounds():
         PressureLimits(100.0, 200.0, 300.0, 1000.0)
     with pytest.raises(ValueError, match="rate_limit_pa_per_s"):
         TrapConfig(rate_limit_pa_per_s=0.0)
+
+
+def test_failed_solve_falls_back_to_the_previous_plan():
+    model = _model()
+    mpc = MPCController(model, LAOEReference(2.5, 2.0), LIM, MPCConfig(horizon=5))
+    obs = _obs(model)
+    u_ok = mpc.command(obs.t_s, obs)
+    plan_next = mpc._w_warm[:4].copy()
+    bad = Observation(obs.t_s + 0.03, None, np.full_like(obs.state, np.nan), obs.position_um)
+    u_fb = mpc.command(bad.t_s, bad)
+    assert mpc.failures == 1
+    assert np.all(np.isfinite(u_fb))
+    assert np.all((u_fb >= LIM.p_min_pa - 1e-9) & (u_fb <= LIM.p_max_pa + 1e-9))
+    # the planned next input, limited by the slew rate from the last command
+    r = LIM.rate_limit_pa_per_s * model.Ts_s
+    assert np.allclose(u_fb, np.clip(plan_next * KPA, u_ok - r, u_ok + r))
+    # and the controller recovers on good data
+    mpc.command(obs.t_s + 0.06, obs)
+    assert mpc.failures == 1

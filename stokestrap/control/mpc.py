@@ -115,10 +115,11 @@ class MPCController:
         self.last_solve_ms = float("nan")
         self._build()
         base = limits.base_pa / KPA
-        self._u_warm = np.full(self._nw, 0.0)
-        self._u_warm[: 4 * self.N] = base
+        self._w_warm = np.full(self._nw, 0.0)
+        self._w_warm[: 4 * self.N] = base
         self._lam_x = np.zeros(self._nw)
         self._lam_g = np.zeros(self._ng)
+        self._u_last = np.full(4, base)
         self._warm_up()
 
     def _warm_up(self) -> None:
@@ -132,10 +133,11 @@ class MPCController:
         self.solve_cpu_ms.clear()
         self.failures = 0
         base = self.lim.base_pa / KPA
-        self._u_warm[:] = 0.0
-        self._u_warm[: 4 * self.N] = base
+        self._w_warm[:] = 0.0
+        self._w_warm[: 4 * self.N] = base
         self._lam_x[:] = 0.0
         self._lam_g[:] = 0.0
+        self._u_last = np.full(4, base)
 
     # ------------------------------------------------------------------ build once
     def _build(self) -> None:
@@ -205,32 +207,39 @@ class MPCController:
         return np.concatenate([state, ax, bx, ay, by, er])
 
     def command(self, t_s: float, obs: Observation) -> np.ndarray:
-        p = self.parameters(t_s, obs.state)
-        x0 = self._u_warm
+        N = self.N
         t0 = time.perf_counter()
         c0 = time.thread_time()
-        sol = self.solver(x0=x0, p=p, lbx=self._lbx, ubx=self._ubx, lbg=self._lbg, ubg=self._ubg,
-                          lam_x0=self._lam_x, lam_g0=self._lam_g)
+        ok, w, sol = False, None, None
+        if np.all(np.isfinite(obs.state)):
+            p = self.parameters(t_s, obs.state)
+            try:
+                sol = self.solver(x0=self._w_warm, p=p, lbx=self._lbx, ubx=self._ubx, lbg=self._lbg,
+                                  ubg=self._ubg, lam_x0=self._lam_x, lam_g0=self._lam_g)
+                w = np.asarray(sol["x"]).ravel()
+                ok = bool(self.solver.stats().get("success", True)) and bool(np.all(np.isfinite(w)))
+            except RuntimeError:        # casadi rejects an ill-posed QP (e.g. corrupted data)
+                ok = False
         self.last_solve_ms = (time.perf_counter() - t0) * 1e3
         self.solve_cpu_ms.append((time.thread_time() - c0) * 1e3)
         self.solve_ms.append(self.last_solve_ms)
-        ok = bool(self.solver.stats().get("success", True))
-        w = np.asarray(sol["x"]).ravel()
-        N = self.N
-        if not ok or not np.all(np.isfinite(w)):
+        if not ok:
             self.failures += 1
-            u_prev = obs.state[self.model.last_command_index]
-            # fall back to the shifted previous plan (feasible: it respected the bounds)
-            plan = self._u_warm[: 4 * N].reshape(N, 4)
-            u0 = np.clip(plan[min(1, N - 1)], u_prev - self._ubg[0], u_prev + self._ubg[0])
-            return np.clip(u0, self._lbx[0], self._ubx[0]) * KPA
+            # fall back to the previous plan, already shifted to this step (it respected the
+            # bounds); shift it again so consecutive failures keep following it
+            plan = self._w_warm[: 4 * N].reshape(N, 4).copy()
+            r = self._ubg[0]
+            u0 = np.clip(plan[0], self._u_last - r, self._u_last + r)
+            self._w_warm[: 4 * N] = np.vstack([plan[1:], plan[-1:]]).ravel()
+            self._u_last = np.clip(u0, self._lbx[0], self._ubx[0])
+            return self._u_last * KPA
         U = w[: 4 * N].reshape(N, 4)
-        shifted = np.vstack([U[1:], U[-1:]])
-        self._u_warm = w.copy()
-        self._u_warm[: 4 * N] = shifted.ravel()
+        self._w_warm = w.copy()
+        self._w_warm[: 4 * N] = np.vstack([U[1:], U[-1:]]).ravel()
         if self._nw > 4 * N:
             X = w[4 * N:].reshape(N, -1)
-            self._u_warm[4 * N:] = np.vstack([X[1:], X[-1:]]).ravel()
+            self._w_warm[4 * N:] = np.vstack([X[1:], X[-1:]]).ravel()
         self._lam_x = np.asarray(sol["lam_x"]).ravel()
         self._lam_g = np.asarray(sol["lam_g"]).ravel()
+        self._u_last = U[0].copy()
         return U[0] * KPA
