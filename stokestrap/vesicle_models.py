@@ -168,13 +168,19 @@ class RigidSphereVesicle(ShapedVesicle):
 
 
 @dataclass
-class QuasiSphericalModel(ShapedVesicle):
-    """The quasi-spherical l = 2 theory (bisolver.QuasiSphericalVesicle) as the shape."""
+class DeformableVesicle(ShapedVesicle):
+    """A shape with reduced volume nu, viscosity ratio lam, initial shape and mesh level."""
 
     nu: float = 0.9
     lam: float = 1.0
     shape: str = "prolate"
     level: int = 3
+
+
+@dataclass
+class QuasiSphericalModel(DeformableVesicle):
+    """The quasi-spherical l = 2 theory (bisolver.QuasiSphericalVesicle) as the shape."""
+
     model: Any = None
 
     def __post_init__(self) -> None:
@@ -194,15 +200,14 @@ class QuasiSphericalModel(ShapedVesicle):
 
 
 @dataclass
-class BoundaryIntegralModel(ShapedVesicle):
-    """The full boundary-integral shape: bisolver.Stepper under the realised gradient."""
+class BoundaryIntegralModel(DeformableVesicle):
+    """The full boundary-integral shape: bisolver.Stepper under the realised gradient.
 
-    nu: float = 0.9
-    lam: float = 1.0
-    shape: str = "prolate"
-    level: int = 3
+    ``last_stresslet_per_volume`` is S~/V (solver units) of the last solver state.
+    """
+
     stepper: Any = None
-    last_S: np.ndarray | None = None
+    last_stresslet_per_volume: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         import bisolver
@@ -211,7 +216,7 @@ class BoundaryIntegralModel(ShapedVesicle):
 
     def _advance_shape(self, grad, tau0, tau1) -> None:
         out = self.stepper.advance(grad, tau0, tau1)
-        self.last_S = getattr(out, "S", None) if out is not None else None
+        self.last_stresslet_per_volume = out.stresslet_per_volume
 
     def unit_surface(self):
         v = self.stepper.vesicle
