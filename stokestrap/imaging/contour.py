@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import cv2
 import numpy as np
@@ -40,9 +41,19 @@ class RingContour:
 
     def points(self, n: int = 512) -> tuple[np.ndarray, np.ndarray]:
         """n points (x=col, y=row, px) of the smoothed contour, counter-clockwise in (x, y)."""
-        t = np.linspace(0.0, 2.0 * math.pi, n, endpoint=False)
-        r = self.radius(t)
-        return self.cx + r * np.cos(t), self.cy + r * np.sin(t)
+        t, X = uniform_design(n, self.n_modes)
+        r = X @ self.coef
+        return self.cx + r * X[:, 1], self.cy + r * X[:, 2]
+
+
+@lru_cache(maxsize=64)
+def uniform_design(n: int, n_modes: int) -> tuple[np.ndarray, np.ndarray]:
+    """Angles 2 pi j / n and their design matrix, cached (read-only arrays)."""
+    t = np.linspace(0.0, 2.0 * math.pi, n, endpoint=False)
+    X = fourier_design(t, n_modes)
+    t.flags.writeable = False
+    X.flags.writeable = False
+    return t, X
 
 
 def fourier_design(theta: np.ndarray, n_modes: int) -> np.ndarray:
@@ -83,21 +94,21 @@ def ring_contour(img: np.ndarray, cx: float, cy: float, r_min: float, r_max: flo
     r_min = max(r_min, 1.0)
     if n_rays is None:
         n_rays = int(np.clip(round(math.pi * r_max), 96, 720))     # a ray every ~2 px
-    theta = np.linspace(0.0, 2.0 * math.pi, n_rays, endpoint=False)
+    theta, X_all = uniform_design(n_rays, n_modes)
     if prior is not None:
         cx, cy = prior.cx, prior.cy
-        start = np.maximum(prior.radius(theta) - half_window, 1.0)[:, None]
+        _, Xp = uniform_design(n_rays, prior.n_modes)
+        start = np.maximum(Xp @ prior.coef - half_window, 1.0)[:, None]
         n_r = max(int(math.ceil(2.0 * half_window / dr)) + 1, 5)
     else:
         start = np.full((n_rays, 1), r_min)
         n_r = max(int(math.ceil((r_max - r_min) / dr)) + 1, 5)
     rr = start + dr * np.arange(n_r)[None, :]                  # (n_rays, n_r)
-    ct, st = np.cos(theta)[:, None], np.sin(theta)[:, None]
-    mx = (cx + ct * rr).astype(np.float32)
-    my = (cy + st * rr).astype(np.float32)
+    _, X1 = uniform_design(n_rays, 1)
+    mx = (cx + X1[:, 1:2] * rr).astype(np.float32)
+    my = (cy + X1[:, 2:3] * rr).astype(np.float32)
     prof = cv2.remap(img, mx, my, interpolation=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT,
-                     borderValue=float("nan"))
-    prof = np.nan_to_num(prof, nan=background)
+                     borderValue=float(background))
     rows = np.arange(n_rays)
     if pick == "first":
         top = prof.max(axis=1, keepdims=True)
@@ -127,7 +138,7 @@ def ring_contour(img: np.ndarray, cx: float, cy: float, r_min: float, r_max: flo
     p = 2 * n_modes + 1
     if th.size < 2 * p + 8:
         return None
-    X = fourier_design(th, n_modes)
+    X = X_all[valid]
     coef = _lsq(X, r)
     res = r - X @ coef
     s = _robust_std(res)

@@ -1,9 +1,9 @@
 """measure: centroid, extents, D, nu and a of one vesicle in a fluorescence frame.
 
-Pipeline (about 1-2 ms at 512x512): coarse detection on an 4x-binned copy (Otsu-free: median
-background, MAD noise, threshold at 40% of the peak, largest connected component) -> region
-of interest, Gaussian pre-blur (1 px) -> ring contour on rays about the coarse centre, then
-again about the refined centre with a narrow window (contour.ring_contour) -> 512-point
+Pipeline (about 1-2 ms at 512x512): coarse detection on a 4x-binned copy (median background,
+MAD noise, threshold at 40% of the peak, largest connected component) -> region of interest,
+Gaussian pre-blur (1 px) -> ring contour on 128 rays about the coarse centre, then on rays
+every ~2 px about the refined centre within +-4 px of the first contour (contour.ring_contour) -> 256-point
 smoothed contour -> centroid (area centroid), lx, ly (extents along x, y), D = (lx-ly)/(lx+ly)
 -> nu and a as the solid of revolution about the contour's long axis (axisymmetric).
 
@@ -26,7 +26,7 @@ import cv2
 import numpy as np
 
 from .axisymmetric import polygon_moments, revolve_contour
-from .contour import RingContour, fourier_design, ring_contour
+from .contour import RingContour, fourier_design, ring_contour, uniform_design
 
 COARSE_SIZE = 128
 PRE_BLUR_PX = 1.0
@@ -129,7 +129,7 @@ def coarse_find(img: np.ndarray, guess_px: tuple[float, float] | None = None):
     return (cx, cy, 0.5 * (x1 - x0) * b, 0.5 * (y1 - y0) * b), bg, noise_full
 
 
-def _nu_a_sigma(c: RingContour, cov: np.ndarray, n: int = 256) -> tuple[float, float]:
+def _nu_a_sigma(c: RingContour, cov: np.ndarray, n: int = 128) -> tuple[float, float]:
     """1-sigma of nu and a (px) by linear propagation of the Fourier-coefficient covariance.
 
     The contour is revolved about its long axis through the fit centre; the halves are the
@@ -162,7 +162,7 @@ def _nu_a_sigma(c: RingContour, cov: np.ndarray, n: int = 256) -> tuple[float, f
 
 def measure(frame, pixel_size_um: float = 0.16, *, center_um: tuple[float, float] = (0.0, 0.0),
             n_modes: int = 12, guess_px: tuple[float, float] | None = None,
-            n_contour: int = 512, min_snr: float = 5.0) -> Measurement:
+            n_contour: int = 256, min_snr: float = 5.0) -> Measurement:
     """Measure the (largest, or nearest to guess_px) vesicle ring in a 2-D frame.
 
     pixel_size_um: object-space pixel (um); center_um: lab (x, y) of the image centre;
@@ -196,8 +196,17 @@ def measure(frame, pixel_size_um: float = 0.16, *, center_um: tuple[float, float
     xs, ys = c.points(128)
     ccx, ccy = float(xs.mean()), float(ys.mean())
     rr = np.hypot(xs - ccx, ys - ccy)
-    c2 = ring_contour(roi, ccx, ccy, float(rr.min()) - 4.0, float(rr.max()) + 4.0, background=bg,
-                      noise=nb, n_modes=n_modes, min_snr=min_snr)
+    # the first contour about the new centre, on 128 angles, as the prior of the second pass
+    t128 = np.arctan2(ys - ccy, xs - ccx)
+    order = np.argsort(t128)
+    t128, rr = t128[order], rr[order]
+    K0 = c.n_modes
+    X0 = fourier_design(t128, K0)
+    prior = RingContour(cx=ccx, cy=ccy, coef=np.linalg.solve(X0.T @ X0, X0.T @ rr), theta=t128, r=rr,
+                        residual_px=c.residual_px, n_rays=128, peak_contrast=c.peak_contrast, noise=nb)
+    c2 = ring_contour(roi, ccx, ccy, 0.0, 0.0, background=bg, noise=nb, n_modes=n_modes,
+                      min_snr=min_snr, n_rays=int(np.clip(round(math.pi * float(rr.max())), 96, 720)),
+                      prior=prior, half_window=4.0)
     if c2 is None:
         return Measurement(flags=("no_ring",))
     c = c2
@@ -239,7 +248,8 @@ def measure(frame, pixel_size_um: float = 0.16, *, center_um: tuple[float, float
     s_xy = sr * math.sqrt(2.0 / n_eff) * p
     s_l = math.sqrt(2.0) * sr * math.sqrt(npar / n_eff) * p
     s_D = 2.0 * math.hypot(ly * s_l, lx * s_l) / (lx + ly) ** 2
-    Xd = fourier_design(c.theta, c.n_modes)
+    Xd = uniform_design(c.n_rays, c.n_modes)[1]
+    Xd = Xd[np.isin(uniform_design(c.n_rays, 1)[0], c.theta)] if n < c.n_rays else Xd
     cov = sr ** 2 * np.linalg.inv(Xd.T @ Xd) * (n / n_eff)
     s_nu, s_a = _nu_a_sigma(c, cov)
     s_a *= p

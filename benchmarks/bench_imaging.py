@@ -1,0 +1,78 @@
+"""Imaging speed on one core: frames/s of render_frame and measure at 256x256 and 512x512.
+
+Run:  python benchmarks/bench_imaging.py [--repeat N]
+One thread everywhere (BLAS, OpenCV, numba); a level-3 (642-vertex) and a level-4 mesh of a
+prolate vesicle of 10 um radius; the default Camera (widefield) with its noise model. Targets
+of issue 6: render_frame >= 200 frames/s and measure >= 500 frames/s at 512x512.
+"""
+from __future__ import annotations
+
+import os
+
+for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
+    os.environ[_v] = "1"
+
+import argparse   # noqa: E402
+import time       # noqa: E402
+from dataclasses import replace   # noqa: E402
+
+import cv2        # noqa: E402
+import numpy as np   # noqa: E402
+
+import bisolver    # noqa: E402
+import stokestrap  # noqa: E402
+
+
+def timeit(fn, repeat: int) -> float:
+    """Median CPU seconds per call over ``repeat`` calls (after two warm-up calls).
+
+    CPU time of this process (time.process_time, one thread), so that time spent waiting
+    for the core on a shared machine is not counted; the wall time is reported beside it.
+    """
+    fn()
+    fn()
+    ts, wall = [], []
+    for _ in range(repeat):
+        w0, t0 = time.perf_counter(), time.process_time()
+        fn()
+        ts.append(time.process_time() - t0)
+        wall.append(time.perf_counter() - w0)
+    WALL.append(float(np.median(wall)))
+    return float(np.median(ts))
+
+
+WALL: list[float] = []
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeat", type=int, default=200)
+    args = ap.parse_args()
+    cv2.setNumThreads(1)
+    rows = []
+    for size in (256, 512):
+        for level in (3, 4):
+            v = bisolver.make_vesicle(nu=0.9, level=level, shape="prolate", relax=False)
+            vv = np.asarray(v.vertices) * 10.0 * (0.6 if size == 256 else 1.0)   # fits the field
+            cam = stokestrap.Camera(shape=(size, size))
+            rng = np.random.default_rng(0)
+            t_r = timeit(lambda: stokestrap.render_frame(vv, v.faces, cam, rng=rng), args.repeat)
+            cam_nn = replace(cam, noise="none")
+            t_rn = timeit(lambda: stokestrap.render_frame(vv, v.faces, cam_nn), args.repeat)
+            frame = stokestrap.render_frame(vv, v.faces, cam, rng=1)
+            t_m = timeit(lambda: stokestrap.measure(frame, cam.pixel_size_um), args.repeat)
+            m = stokestrap.measure(frame, cam.pixel_size_um)
+            rows.append((size, level, len(v.vertices), t_r, t_rn, t_m, m.ok, WALL[-3], WALL[-1]))
+    print("CPU time per frame (one thread); wall-clock medians in the last two columns")
+    print(f"{'frame':>9} {'mesh':>10} {'render ms':>10} {'render/s':>9} {'(no noise)/s':>12} "
+          f"{'measure ms':>11} {'measure/s':>10} {'ok':>4} {'wall render ms':>15} {'wall measure ms':>16}")
+    for size, level, nv, t_r, t_rn, t_m, ok, w_r, w_m in rows:
+        print(f"{size:>4}x{size:<4} L{level} {nv:>6}v {1e3 * t_r:>10.2f} {1 / t_r:>9.0f} {1 / t_rn:>12.0f} "
+              f"{1e3 * t_m:>11.2f} {1 / t_m:>10.0f} {str(ok):>4} {1e3 * w_r:>15.2f} {1e3 * w_m:>16.2f}")
+    r512 = [r for r in rows if r[0] == 512 and r[1] == 3][0]
+    print(f"512x512, level 3: render {1 / r512[3]:.0f} frames/s (target 200), "
+          f"measure {1 / r512[5]:.0f} frames/s (target 500); measure/render speed ratio {r512[3] / r512[5]:.2f}")
+
+
+if __name__ == "__main__":
+    main()
