@@ -149,3 +149,15 @@ def test_on_step_reports_every_control_step():
     assert np.allclose([r["t_s"] for r in rows], res.t_s)
     assert np.allclose(rows[-1]["command_pa"], res.command_pa[-1])
     assert {"position_um", "estimate_um", "pressure_pa", "eps_x_per_s", "eps_ref_per_s", "solve_ms"} <= set(rows[0])
+
+
+def test_mpc_is_offset_free_under_a_slow_drift():
+    """A constant background velocity (slow drift) is learnt by the estimator's drift state:
+    the trap error is that of the drift-free run, while PI's integral action lags behind."""
+    kw = dict(period_s=2.0, eps0_per_s=EPS0, cycles=2, seed=1)
+    still = run_trap(controller="mpc", **kw).metrics
+    drift = run_trap(controller="mpc", drift_um_per_s=(0.5, -0.3), **kw).metrics
+    pi = run_trap(controller="pi", drift_um_per_s=(0.5, -0.3), **kw).metrics
+    assert drift["trapped"] and pi["trapped"]
+    assert drift["rms_position_error_um"] < 1.1 * still["rms_position_error_um"]
+    assert drift["rms_position_error_um"] < pi["rms_position_error_um"]

@@ -52,7 +52,7 @@ class EstimatorConfig:
     position_noise_um2_per_s: float = 0.01
     drift_noise_um2_per_s3: float = 1e-4
     initial_position_um: float = 1.0
-    initial_drift_um_per_s: float = 0.05
+    initial_drift_um_per_s: float = 0.5
 
     def __post_init__(self) -> None:
         for name in ("measurement_noise_um", "position_noise_um2_per_s", "drift_noise_um2_per_s3",
