@@ -21,10 +21,10 @@ import numpy as np
 
 from .config import Camera
 from .psf import apply_psf
-from .sensor import add_noise, digitise, expected_electrons
+from .sensor import add_noise, auto_frame, digitise, expected_electrons
 from .splat import face_centroids_areas, splat_in_focus, splat_points
 
-SAMPLE_SPACING_PX = 0.6       # membrane sample spacing, pixels (PSF + tent smoothing: ripple < 1e-6)
+SAMPLE_SPACING_PX = 0.8       # membrane sample spacing, px: ripple after tent + PSF blur < 1e-3 (confocal), 2e-6 (widefield)
 Z_CUT_SIGMAS = 4.0            # in-focus sampling stops at 4 sigma_z
 HAZE_BIN = 8                  # haze is rendered on a grid 8x coarser
 
@@ -128,14 +128,24 @@ def render_frame(vertices_um, faces, camera: Camera | None = None, *, focal_z_um
         raise TypeError(f"camera: must be a stokestrap.Camera, got {type(cam).__name__}")
     photons = render_photons(vertices_um, faces, cam, focal_z_um=focal_z_um, center_um=center_um,
                              elapsed_s=elapsed_s)
-    lam_e = expected_electrons(photons, cam.quantum_efficiency, cam.dark_e_per_px_s * cam.exposure_s)
+    gen = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
+    dark = cam.dark_e_per_px_s * cam.exposure_s
+    if cam.noise == "auto" and not return_noiseless:
+        return auto_frame(photons, gen, qe=cam.quantum_efficiency, dark_e=dark, read_noise_e=cam.read_noise_e,
+                          gain=cam.gain_adu_per_e, offset=cam.offset_adu, full_well=cam.full_well_e,
+                          max_adu=cam.max_adu)
+    if cam.noise == "auto":
+        frame = auto_frame(photons, gen, qe=cam.quantum_efficiency, dark_e=dark, read_noise_e=cam.read_noise_e,
+                           gain=cam.gain_adu_per_e, offset=cam.offset_adu, full_well=cam.full_well_e,
+                           max_adu=cam.max_adu)
+    lam_e = expected_electrons(photons, cam.quantum_efficiency, dark)
     noiseless = None
     if return_noiseless:
         noiseless = np.clip(lam_e, 0, cam.full_well_e) * np.float32(cam.gain_adu_per_e)
         noiseless += np.float32(cam.offset_adu)
         np.clip(noiseless, 0, cam.max_adu, out=noiseless)
-    gen = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
-    e = add_noise(lam_e, gen, cam.read_noise_e, cam.noise)
-    frame = digitise(e, gain=cam.gain_adu_per_e, offset=cam.offset_adu, full_well=cam.full_well_e,
-                     max_adu=cam.max_adu)
+    if cam.noise != "auto":
+        e = add_noise(lam_e, gen, cam.read_noise_e, cam.noise)
+        frame = digitise(e, gain=cam.gain_adu_per_e, offset=cam.offset_adu, full_well=cam.full_well_e,
+                         max_adu=cam.max_adu)
     return (frame, noiseless) if return_noiseless else frame
