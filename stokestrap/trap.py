@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from typing import Callable, Optional
 
 import numpy as np
@@ -22,7 +22,8 @@ from .control.estimator import EstimatorConfig, TrapEstimator
 from .control.model import KPA, UM, TrapModel
 from .control.mpc import MPCConfig, MPCController
 from .control.pi import FeedforwardController, PIConfig, PIController, PressureLimits
-from .device.crossslot import CrossSlot, FlowState
+from .device.crossslot import CrossSlot
+from .device.plant import DevicePlant
 from .device.regulator import PressureRegulator
 from .vesicle_point import PointVesicle, VesicleCentreModel
 
@@ -184,9 +185,7 @@ def run_trap(period_s: float = 2.0, eps0_per_s: float = 1.0, cycles: float = 3, 
                                position_m=np.asarray(cfg.initial_position_um) * UM)
     measure = measure or NoisyCentroid(cfg.centroid_noise_um)
 
-    # plant regulators: one SISO model per port on the fine step, loop latency as input delay
-    plant = reg.discrete(dt, cfg.latency_s)
-    xi = np.tile(plant.steady_state(np.array([lim.base_pa]))[:, None], (1, 4))      # (n, 4)
+    plant = DevicePlant(cs, reg, dt, cfg.latency_s, lim.base_pa, np.asarray(cfg.drift_um_per_s, dtype=float) * UM)
     model = TrapModel(cs, reg, Ts, cfg.latency_s)
     s0 = model.rest_state(np.full(4, lim.base_pa), np.asarray(cfg.initial_position_um))
     est = TrapEstimator(model, s0, cfg.estimator)
@@ -199,8 +198,6 @@ def run_trap(period_s: float = 2.0, eps0_per_s: float = 1.0, cycles: float = 3, 
 
     n_pre = int(round(cfg.settle_s / Ts))
     n_steps = int(round(cfg.cycles * cfg.period_s / Ts)) + n_pre
-    g_s, G_t = cs.strain_gain, cs.translation_gain
-    drift = np.asarray(cfg.drift_um_per_s, dtype=float) * UM
     rec_t, rec_pos, rec_meas, rec_est, rec_u, rec_ms = [], [], [], [], [], []
     f_t = np.empty(n_steps * sub)
     f_eps = np.empty(n_steps * sub)
@@ -223,9 +220,7 @@ def run_trap(period_s: float = 2.0, eps0_per_s: float = 1.0, cycles: float = 3, 
         noise = cfg.pressure_noise_pa * rng.standard_normal(4) if cfg.pressure_noise_pa > 0 else 0.0
         for i in range(sub):
             tf = t + i * dt
-            pbar = (plant.Cavg @ xi)[0] + plant.Davg[0, 0] * u + noise
-            xi = plant.Ad @ xi + plant.Bd @ u[None, :]
-            flow = FlowState(float(g_s @ pbar), G_t @ pbar + drift)
+            pbar, flow = plant.step(u, noise)
             f_t[j] = tf; f_eps[j] = flow.eps_x_per_s; f_p[j] = pbar; f_pos[j] = np.asarray(vesicle.position_m)[:2] / UM
             j += 1
             vesicle.advance(tf, dt, flow, rng)
