@@ -1,0 +1,320 @@
+"""Vesicle dynamics in an imposed linear flow: ``simulate`` (-> Trajectory), ``Stepper`` for
+step-by-step use under an externally supplied velocity gradient, and ``SolverSettings``.
+
+Non-dimensional: lengths by a, time by mu_out a^3 / kappa, flow gradients in units of
+kappa / (mu_out a^3) (so a planar extension of capillary number Ca has grad = Ca diag(1,-1,0)).
+Every field of ``SolverSettings`` is stored as an HDF5 attribute of the run.
+"""
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, fields
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from .geometry import enclosed_volume, min_angle_deg, total_area
+from .operators import QuadratureConfig
+from .stresslet import stresslet_coefficient
+from .timestepping import ShapeOperators, StepperState, take_step
+
+SCHEMES = ("semi-implicit", "explicit")
+
+
+@dataclass
+class SolverSettings:
+    """All numerical settings of a run (non-dimensional).
+
+    scheme: "semi-implicit" (bending implicit) or "explicit" (reference).
+    tol: local error per step, max normal displacement error (units of a); adaptive only.
+    dt_initial: first step (None: 1e-4 / (1 + Ca)); dt_min, dt_max bound the step.
+    adaptive: error-controlled dt (False: every step is dt_initial).
+    mesh_motion: "normal" (vertices move with u.n n, plus relaxation) or "material" (u).
+    relax_rate: tangential mesh relaxation rate (fraction per step relax_rate dt (1 + |E|)).
+    deflate, gmres_rtol: Wielandt deflation and GMRES tolerance for lam != 1.
+    n_duffy, near_levels, near_factor, mid_factor: quadrature (``operators.QuadratureConfig``).
+    checkpoint_every: steps between HDF5 checkpoints (resume points).
+    """
+
+    scheme: str = "semi-implicit"
+    tol: float = 2e-4
+    dt_initial: float | None = None
+    dt_min: float = 1e-9
+    dt_max: float = 0.05
+    adaptive: bool = True
+    mesh_motion: str = "normal"
+    relax_rate: float = 2.0
+    deflate: bool = True
+    gmres_rtol: float = 1e-9
+    n_duffy: int = 6
+    near_levels: int = 1
+    near_factor: float = 1.5
+    mid_factor: float = 3.0
+    checkpoint_every: int = 25
+
+    def __post_init__(self) -> None:
+        if self.scheme not in SCHEMES:
+            raise ValueError(f"scheme must be one of {SCHEMES}, got {self.scheme!r}")
+        if self.mesh_motion not in ("normal", "material"):
+            raise ValueError(f"mesh_motion must be 'normal' or 'material', got {self.mesh_motion!r}")
+        if not (np.isfinite(self.tol) and self.tol > 0):
+            raise ValueError(f"tol must be a positive number, got {self.tol}")
+        if self.dt_initial is not None and not (np.isfinite(self.dt_initial) and self.dt_initial > 0):
+            raise ValueError(f"dt must be a positive number, got {self.dt_initial}")
+        if not 0 < self.dt_min <= self.dt_max:
+            raise ValueError(f"need 0 < dt_min <= dt_max, got {self.dt_min}, {self.dt_max}")
+        if self.relax_rate < 0:
+            raise ValueError(f"relax_rate must be >= 0, got {self.relax_rate}")
+        if int(self.checkpoint_every) < 1:
+            raise ValueError(f"checkpoint_every must be >= 1, got {self.checkpoint_every}")
+        self.quadrature()  # validates the quadrature fields
+
+    def quadrature(self) -> QuadratureConfig:
+        return QuadratureConfig(self.n_duffy, self.near_levels, self.near_factor, self.mid_factor)
+
+    def as_attrs(self) -> dict[str, Any]:
+        return {f"solver_{k}": ("None" if v is None else v) for k, v in asdict(self).items()}
+
+
+def _as_grad_fn(grad_u: Callable[[float], np.ndarray] | np.ndarray | Any) -> Callable[[float], np.ndarray]:
+    """A flow object (with .grad), a function t -> (3, 3) or a constant (3, 3) array."""
+    if hasattr(grad_u, "grad"):
+        return grad_u.grad
+    if callable(grad_u):
+        def fn(t: float) -> np.ndarray:
+            g = np.asarray(grad_u(t), dtype=float)
+            if g.shape != (3, 3):
+                raise ValueError(f"grad_u(t) must be (3, 3), got {g.shape}")
+            return g
+        return fn
+    g = np.asarray(grad_u, dtype=float)
+    if g.shape != (3, 3):
+        raise ValueError(f"grad_u must be a (3, 3) array or a function of t, got shape {g.shape}")
+    return lambda t: g
+
+
+def _level_of(n_vertices: int) -> int:
+    """Icosphere level with 10 4^L + 2 vertices (-1 if none)."""
+    for L in range(10):
+        if 10 * 4 ** L + 2 == n_vertices:
+            return L
+    return -1
+
+
+@dataclass
+class StepOutput:
+    """State after ``Stepper.advance``: the vesicle at time t, the stresslet per unit volume
+    S~/V (3, 3) of the last evaluated state (divide by the strain-rate scale to get S), the
+    steps taken and the smallest triangle angle (degrees)."""
+
+    vesicle: Any
+    t: float
+    stresslet_per_volume: np.ndarray
+    steps: int
+    min_angle_deg: float
+
+
+class Stepper:
+    """Advance a vesicle under any velocity gradient, step by step (closed-loop use).
+
+    ``Stepper(vesicle, lam, settings).advance(grad_u_fn, t0, t1)`` integrates from t0 to t1
+    with the adaptive scheme (grad_u_fn: t -> (3, 3), or a constant array) and returns a
+    ``StepOutput``. The step size proposed at the end of one call carries into the next, so
+    many short calls (a control loop) cost about as much as one long one.
+    """
+
+    def __init__(self, vesicle: Any, lam: float = 1.0, settings: SolverSettings | None = None) -> None:
+        if not (np.isfinite(lam) and lam >= 0):
+            raise ValueError(f"lam must be a finite number >= 0, got {lam}")
+        self.settings = settings or SolverSettings()
+        self.lam = float(lam)
+        self.faces = np.asarray(vesicle.faces, dtype=np.int64)
+        v = np.asarray(vesicle.vertices, dtype=float).copy()
+        dt0 = self.settings.dt_initial or 1e-4
+        self.state = StepperState(t=0.0, vertices=v, dt=dt0, area0=total_area(v, self.faces),
+                                  volume0=enclosed_volume(v, self.faces))
+        self._vesicle_type = type(vesicle)
+        self.last_evaluation = None
+
+    @property
+    def vesicle(self):
+        from .vesicle import Vesicle
+        return Vesicle(vertices=self.state.vertices.copy(), faces=self.faces.copy())
+
+    def evaluate(self, grad_u: Any, t: float | None = None):
+        """Velocity solve at the current shape (no step): ``timestepping.Evaluation``."""
+        t = self.state.t if t is None else t
+        ev = ShapeOperators(self.state.vertices, self.faces, self.lam, self.settings.quadrature()).evaluate(
+            _as_grad_fn(grad_u)(t), 0.0, self.settings.deflate, self.settings.gmres_rtol)
+        self.last_evaluation = ev
+        return ev
+
+    def step(self, grad_u: Any, t_stop: float):
+        """One accepted step (not beyond t_stop); returns ``timestepping.StepResult``."""
+        self.state, res = take_step(self.state, self.faces, _as_grad_fn(grad_u), self.lam, self.settings, t_stop)
+        self.last_evaluation = res.evaluation
+        return res
+
+    def advance(self, grad_u_fn: Any, t0: float, t1: float) -> StepOutput:
+        """Integrate from t0 to t1 (t1 > t0) under grad_u_fn."""
+        if not (np.isfinite(t0) and np.isfinite(t1) and t1 > t0):
+            raise ValueError(f"need finite t1 > t0, got t0 = {t0}, t1 = {t1}")
+        fn = _as_grad_fn(grad_u_fn)
+        self.state.t = float(t0)
+        n0 = self.state.steps
+        while self.state.t < t1 - 1e-14 * max(1.0, abs(t1)):
+            self.step(fn, t1)
+        ev = self.last_evaluation
+        vol = enclosed_volume(self.state.vertices, self.faces)
+        return StepOutput(self.vesicle, self.state.t, ev.S_tilde / vol, self.state.steps - n0,
+                          min_angle_deg(self.state.vertices, self.faces))
+
+
+def _checkpoint_state(writer, state: StepperState, next_snap: float) -> None:
+    extra = {"dt": state.dt, "dt_prev": state.dt_prev, "area0": state.area0, "volume0": state.volume0,
+             "steps": state.steps, "rejected": state.rejected, "next_snapshot": next_snap}
+    if state.un_prev is not None:
+        extra["un_prev"] = state.un_prev
+    writer.write_checkpoint(state.t, state.vertices, **extra)
+
+
+def simulate(vesicle: Any, flow: Any, lam: float = 1.0, t_end: float = 1.0, dt: float | None = None,
+             scheme: str | None = None, tol: float | None = None, output: str | Path | None = None,
+             snapshot_every: float | None = None, progress: bool = False, settings: SolverSettings | None = None,
+             resume: bool = False, max_steps: int | None = None):
+    """Simulate ``vesicle`` in ``flow`` (a ``flows.LinearFlow``) from t = 0 to t_end.
+
+    lam: viscosity ratio mu_in / mu_out (>= 0). dt: fixed step (turns adaptivity off) or,
+    with ``tol``, only the first step. scheme/tol override ``settings``. output: HDF5 path,
+    written incrementally with a checkpoint every ``settings.checkpoint_every`` steps;
+    resume=True continues a killed run from its last checkpoint (same result as an
+    uninterrupted run). snapshot_every: time between shape snapshots (None: first and last).
+    max_steps: stop after this many steps (as if killed; for tests of resume).
+    Returns a ``Trajectory`` with one row per accepted step plus t = 0 and t_end.
+    """
+    from .trajectory import Trajectory, TrajectoryWriter, read_checkpoint
+
+    s = settings or SolverSettings()
+    kw = {k.name: getattr(s, k.name) for k in fields(s)}
+    if scheme is not None:
+        kw["scheme"] = scheme
+    if tol is not None:
+        kw["tol"] = tol
+    if dt is not None:
+        kw["dt_initial"] = dt
+        if tol is None:
+            kw["adaptive"] = False
+    s = SolverSettings(**kw)
+    if not (np.isfinite(t_end) and t_end > 0):
+        raise ValueError(f"t_end must be a positive number, got {t_end}")
+    if not (np.isfinite(lam) and lam >= 0):
+        raise ValueError(f"lam must be a finite number >= 0, got {lam}")
+    if snapshot_every is not None and not (np.isfinite(snapshot_every) and snapshot_every > 0):
+        raise ValueError(f"snapshot_every must be a positive number, got {snapshot_every}")
+    if resume and output is None:
+        raise ValueError("resume=True needs the output path of the run to continue")
+
+    faces = np.asarray(vesicle.faces, dtype=np.int64)
+    v0 = np.asarray(vesicle.vertices, dtype=float)
+    Ca = float(getattr(flow, "Ca", 1.0)) or 1.0
+    grad_fn = _as_grad_fn(flow)
+    ca_x = flow.Ca_x if hasattr(flow, "Ca_x") else (lambda t: float(grad_fn(t)[0, 0]))
+    desc = flow.describe() if hasattr(flow, "describe") else {"flow": "LinearFlow", "Ca": Ca, "De": 0.0}
+    nu0 = 3.0 * enclosed_volume(v0, faces) * np.sqrt(4 * np.pi) / total_area(v0, faces) ** 1.5
+    attrs = {"nu": nu0, "Ca": desc.get("Ca", Ca), "De": desc.get("De", 0.0), "lam": float(lam),
+             "level": _level_of(len(v0)), "flow": desc.get("flow", "LinearFlow"), "t_end": float(t_end)}
+    attrs.update(s.as_attrs())
+
+    stepper = Stepper(vesicle, lam, s)
+    if s.dt_initial is None:
+        stepper.state.dt = 1e-4 / (1.0 + Ca)
+    from .vesicle import Vesicle
+    traj = Trajectory.empty(attrs, faces)
+    writer = None
+    next_snap = 0.0
+    resumed = False
+    if output is not None:
+        output = Path(output)
+        if resume and output.exists():
+            ck = read_checkpoint(output)
+            if ck is not None:
+                writer, old = TrajectoryWriter.resume(output)
+                writer.truncate(int(ck["n_rows"]), int(ck["n_shapes"]))
+                old = Trajectory.from_hdf5(output)
+                traj.rows = old.rows
+                traj.shape_t, traj.shape_vertices = old.shape_t, old.shape_vertices
+                st = stepper.state
+                st.t, st.vertices = float(ck["t"]), np.asarray(ck["vertices"], dtype=float)
+                st.dt, st.dt_prev = float(ck["dt"]), float(ck["dt_prev"])
+                st.area0, st.volume0 = float(ck["area0"]), float(ck["volume0"])
+                st.steps, st.rejected = int(ck["steps"]), int(ck["rejected"])
+                st.un_prev = np.asarray(ck["un_prev"]) if "un_prev" in ck else None
+                next_snap = float(ck["next_snapshot"])
+                resumed = True
+        if writer is None:
+            writer = TrajectoryWriter(output, attrs, faces, mode="w")
+
+    def record(t: float, x: np.ndarray, ev) -> None:
+        vol = enclosed_volume(x, faces)
+        S = stresslet_coefficient(ev.S_tilde, Ca, vol)
+        ves = Vesicle(vertices=x, faces=faces)
+        traj.append(t, vesicle=ves, S=S, Ca_x=ca_x(t))
+        if writer is not None:
+            writer.append(t, vesicle=ves, S=S, Ca_x=ca_x(t))
+
+    def snapshot(t: float, x: np.ndarray) -> None:
+        traj.add_shape(t, x)
+        if writer is not None:
+            writer.add_shape(t, x)
+
+    bar = None
+    if progress:
+        from tqdm import tqdm
+        bar = tqdm(total=float(t_end), unit="t", bar_format="{l_bar}{bar}| {n:.4g}/{total:.4g} [{elapsed}<{remaining}]{postfix}")
+        bar.update(stepper.state.t)
+    min_angle = min_angle_deg(stepper.state.vertices, faces)
+    try:
+        if not resumed and writer is not None:
+            _checkpoint_state(writer, stepper.state, next_snap)  # a run killed at once resumes from t = 0
+        steps_here = 0
+        while stepper.state.t < t_end - 1e-12 * t_end:
+            if max_steps is not None and steps_here >= max_steps:
+                return traj
+            t, x = stepper.state.t, stepper.state.vertices
+            res = stepper.step(grad_fn, t_end)
+            steps_here += 1
+            record(t, x, res.evaluation)
+            if snapshot_every is not None and t >= next_snap - 1e-12:
+                snapshot(t, x)
+                next_snap = t + snapshot_every
+            elif snapshot_every is None and t == 0.0:
+                snapshot(t, x)
+            st = stepper.state
+            min_angle = min(min_angle, min_angle_deg(st.vertices, faces))
+            if writer is not None and st.steps % s.checkpoint_every == 0:
+                _checkpoint_state(writer, st, next_snap)
+            if bar is not None:
+                A, V = total_area(st.vertices, faces), enclosed_volume(st.vertices, faces)
+                D = traj.rows[-1]["D"]
+                bar.set_postfix_str(f"t={st.t:.4g} dt={res.dt:.2e} D={D:+.4f} "
+                                    f"dA={A / st.area0 - 1:+.1e} dV={V / st.volume0 - 1:+.1e}", refresh=False)
+                bar.update(st.t - t)
+        # final state: a velocity solve at t_end for its stresslet
+        ev = stepper.evaluate(grad_fn, t_end)
+        record(t_end, stepper.state.vertices, ev)
+        snapshot(t_end, stepper.state.vertices)
+        traj.attrs["min_angle_deg"] = float(min_angle)
+        traj.attrs["steps"] = int(stepper.state.steps)
+        traj.attrs["rejected_steps"] = int(stepper.state.rejected)
+        if writer is not None:
+            writer.write_final(stepper.state.vertices)
+            writer.h.attrs["min_angle_deg"] = float(min_angle)
+            writer.h.attrs["steps"] = int(stepper.state.steps)
+            writer.h.attrs["rejected_steps"] = int(stepper.state.rejected)
+            _checkpoint_state(writer, stepper.state, next_snap)
+    finally:
+        if bar is not None:
+            bar.close()
+        if writer is not None:
+            writer.close()
+    return traj

@@ -1,0 +1,208 @@
+"""Inextensible membrane: tension from the surface-incompressibility constraint, traction jump.
+
+Traction jump (PHYSICS.md):  [[f]] = f_b + f_t,  f_t = T sigma = 2 H sigma n - grad_s sigma,
+units kappa/a^3 (sigma in kappa/a^2). The boundary-integral equation of the paper,
+
+    L u + S [[f]] = u_inf,      L = (1+lam)/2 I - (1-lam) K,      div_s u = 0,
+
+is solved for the vertex velocities u and the tension field sigma (one value per vertex).
+Semi-implicit bending (Veerapaneni et al. 2009/2011): the stiff part of f_b is linearised
+about the current shape, f_b(X + dt u) ~ f_b(X) + dt B u with the leading-order operator
+B u = n Delta_s(n . Delta_s u) (from f_b ~ -2 Delta_s H n and H = -n . Delta_s X / 2), so
+the system becomes  L u + S T sigma + dt S B u = u_inf - S f_b(X).
+
+Solution: P, the same system with L replaced by mu I (mu = (1+lam)/2), is solved directly:
+with w = V u = Delta_s(n . Delta_s u) the unknowns reduce to (w, sigma), a dense 2N x 2N
+system (N x N Schur complement Div S T sigma = ... for the explicit scheme, dt = 0) that is
+LU-factorised once per step. For lam = 1, P is the whole system. Otherwise GMRES on the
+right-preconditioned system A P^-1 with the Wielandt-deflated double layer (``operators``)
+converges in a number of iterations that does not grow with lam (measured in the tests).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numba as nb
+import numpy as np
+import scipy.linalg as sla
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from .curvature import fitted_curvature, laplace_beltrami_matrix, surface_gradient_matrices, vertex_area_weights
+from .operators import rigid_modes
+
+
+@dataclass
+class MembraneOperators:
+    """Sparse surface operators at one shape (N vertices; vectors flattened as 3 i + d)."""
+
+    normals: np.ndarray      # (N, 3) outward unit normals
+    H: np.ndarray            # (N,) mean curvature, +1 on the unit sphere
+    weights: np.ndarray      # (N,) vertex areas (quadrature weights)
+    div: sp.csr_matrix       # (N, 3N): div_s u
+    T: sp.csr_matrix         # (3N, N): sigma -> 2 H sigma n - grad_s sigma
+    Nm: sp.csr_matrix        # (3N, N): w -> w n
+    V: sp.csr_matrix         # (N, 3N): u -> Delta_s(n . Delta_s u)
+
+
+def membrane_operators(v: np.ndarray, f: np.ndarray) -> MembraneOperators:
+    """Build the tension/bending operators at the shape (v, f)."""
+    N = len(v)
+    fit = fitted_curvature(v, f)
+    n, H = fit.normals, fit.H
+    Gx, Gy, Gz = surface_gradient_matrices(v, f)
+    G = [Gx.tocoo(), Gy.tocoo(), Gz.tocoo()]
+    # div: (N, 3N), column 3 j + d from G_d
+    div = sp.csr_matrix((np.concatenate([g.data for g in G]),
+                         (np.concatenate([g.row for g in G]), np.concatenate([3 * g.col + d for d, g in enumerate(G)]))),
+                        shape=(N, 3 * N))
+    idx = np.arange(N)
+    Nm = sp.csr_matrix((n.reshape(-1), (np.arange(3 * N), np.repeat(idx, 3))), shape=(3 * N, N))
+    grad = sp.csr_matrix((np.concatenate([g.data for g in G]),
+                          (np.concatenate([3 * g.row + d for d, g in enumerate(G)]), np.concatenate([g.col for g in G]))),
+                         shape=(3 * N, N))
+    T = (Nm @ sp.diags(2.0 * H) - grad).tocsr()
+    Lap = laplace_beltrami_matrix(v, f)
+    Lap3 = sp.kron(Lap, sp.eye(3), format="csr")
+    V = (Lap @ (Nm.T @ Lap3)).tocsr()
+    return MembraneOperators(n, H, vertex_area_weights(v, f), div, T, Nm, V)
+
+
+def tension_traction(ops: MembraneOperators, sigma: np.ndarray) -> np.ndarray:
+    """f_t = 2 H sigma n - grad_s sigma, (N, 3)."""
+    return (ops.T @ np.asarray(sigma, dtype=float)).reshape(-1, 3)
+
+
+@nb.njit(cache=True, parallel=True)
+def _dense_times_csr(A, indptr, indices, data, ncols):
+    """A (n, m) dense times C (m, ncols) in CSR form."""
+    n, m = A.shape
+    out = np.zeros((n, ncols))
+    for r in nb.prange(n):
+        for k in range(m):
+            a = A[r, k]
+            if a == 0.0:
+                continue
+            for p in range(indptr[k], indptr[k + 1]):
+                out[r, indices[p]] += a * data[p]
+    return out
+
+
+def dense_times_sparse(A: np.ndarray, C: sp.spmatrix) -> np.ndarray:
+    """A @ C for dense A and sparse C, numba-parallel over the rows of A."""
+    C = C.tocsr()
+    return _dense_times_csr(np.ascontiguousarray(A), C.indptr.astype(np.int64), C.indices.astype(np.int64),
+                            C.data.astype(np.float64), C.shape[1])
+
+
+@dataclass
+class MembraneSolution:
+    """Velocity (N, 3), tension (N,), traction jump [[f]] (N, 3) and GMRES iterations."""
+
+    u: np.ndarray
+    sigma: np.ndarray
+    traction: np.ndarray
+    iterations: int
+
+
+class MembraneSolver:
+    """Solve  L u + S T sigma + dt S B u = u_inf - S f_b,  div_s u = g  at one shape.
+
+    S (3N, 3N) single layer, K (3N, 3N) double layer (None for lam = 1), ``dt_implicit`` the
+    step of the semi-implicit bending (0: explicit). Factorisations are reused by ``solve``.
+    """
+
+    def __init__(self, S: np.ndarray, K: np.ndarray | None, lam: float, ops: MembraneOperators,
+                 v: np.ndarray, dt_implicit: float = 0.0, deflate: bool = True, gmres_rtol: float = 1e-9,
+                 gmres_maxiter: int = 100) -> None:
+        if not np.isfinite(lam) or lam < 0:
+            raise ValueError(f"lam must be a finite number >= 0, got {lam}")
+        if lam != 1.0 and K is None:
+            raise ValueError("the double layer K is needed for lam != 1")
+        if not np.isfinite(dt_implicit) or dt_implicit < 0:
+            raise ValueError(f"dt_implicit must be >= 0, got {dt_implicit}")
+        self.S, self.K, self.lam, self.ops = S, K, float(lam), ops
+        self.mu = 0.5 * (1.0 + self.lam)
+        self.dt = float(dt_implicit)
+        self.deflate = deflate
+        self.gmres_rtol, self.gmres_maxiter = gmres_rtol, gmres_maxiter
+        N = ops.H.shape[0]
+        self.N = N
+        self.ST = dense_times_sparse(S, ops.T)              # (3N, N)
+        self.DST = ops.div @ self.ST                        # (N, N)
+        if self.dt > 0:
+            self.SN = dense_times_sparse(S, ops.Nm)         # (3N, N)
+            VST = ops.V @ self.ST
+            VSN = ops.V @ self.SN
+            DSN = ops.div @ self.SN
+            Q = np.block([[self.mu * np.eye(N) + self.dt * VSN, VST], [self.dt * DSN, self.DST]])
+            self.lu = sla.lu_factor(Q, check_finite=False)
+        else:
+            self.lu = sla.lu_factor(self.DST, check_finite=False)
+        if self.lam != 1.0:
+            w3 = np.repeat(ops.weights, 3)
+            self.w3 = w3
+            self.Psi = rigid_modes(v, ops.weights)
+            nu = ops.normals.reshape(-1)
+            self.nu = nu / np.sqrt(np.sum(w3 * nu * nu))
+
+    # -- the direct part P^-1 ------------------------------------------------------------
+    def _solve_P(self, r1: np.ndarray, r2: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Solve mu u + S T sigma + dt S Nm V u = r1, div u = r2; returns (u, sigma, w)."""
+        ops, mu = self.ops, self.mu
+        if self.dt > 0:
+            rhs = np.concatenate([ops.V @ r1, ops.div @ r1 - mu * r2])
+            z = sla.lu_solve(self.lu, rhs, check_finite=False)
+            w, sigma = z[:self.N], z[self.N:]
+            u = (r1 - self.ST @ sigma - self.dt * (self.SN @ w)) / mu
+        else:
+            sigma = sla.lu_solve(self.lu, ops.div @ r1 - mu * r2, check_finite=False)
+            w = np.zeros(self.N)
+            u = (r1 - self.ST @ sigma) / mu
+        return u, sigma, w
+
+    def _extra(self, u: np.ndarray) -> np.ndarray:
+        """(A - P) u: the double layer and the deflation terms."""
+        out = -(1.0 - self.lam) * (self.K @ u)
+        if self.deflate:
+            out += (self.mu - 1.0) * (self.Psi @ (self.Psi.T @ (self.w3 * u)))
+            out += (self.mu - self.lam) * self.nu * np.dot(self.nu, self.w3 * u)
+        return out
+
+    def solve(self, u_inf: np.ndarray, f_b: np.ndarray, div_target: np.ndarray | float = 0.0) -> MembraneSolution:
+        """Velocity, tension and traction jump for the far field u_inf (N, 3) and the
+        bending traction f_b (N, 3); ``div_target`` the imposed div_s u (0: inextensible)."""
+        N = self.N
+        r1 = np.asarray(u_inf, dtype=float).reshape(-1) - self.S @ np.asarray(f_b, dtype=float).reshape(-1)
+        r2 = np.broadcast_to(np.asarray(div_target, dtype=float), (N,)).astype(float)
+        its = 0
+        if self.lam == 1.0:
+            u, sigma, w = self._solve_P(r1, r2)
+        else:
+            n3 = 3 * N
+
+            def matvec(y):
+                u_, s_, w_ = self._solve_P(y[:n3], y[n3:])
+                out = y.copy()
+                out[:n3] += self._extra(u_)
+                return out
+
+            op = spla.LinearOperator((4 * N, 4 * N), matvec=matvec, dtype=float)
+            counter = [0]
+
+            def cb(_):
+                counter[0] += 1
+
+            b = np.concatenate([r1, r2])
+            y, info = spla.gmres(op, b, rtol=self.gmres_rtol, atol=0.0, restart=self.gmres_maxiter,
+                                 maxiter=self.gmres_maxiter, callback=cb, callback_type="pr_norm")
+            if info != 0:
+                raise RuntimeError(f"GMRES did not converge in {self.gmres_maxiter} iterations (lam = {self.lam})")
+            its = counter[0]
+            u, sigma, w = self._solve_P(y[:n3], y[n3:])
+            if self.deflate:
+                u = u + (self.mu - 1.0) * (self.Psi @ (self.Psi.T @ (self.w3 * u)))
+        traction = np.asarray(f_b, dtype=float).reshape(-1) + self.ops.T @ sigma
+        if self.dt > 0:
+            traction = traction + self.dt * (self.ops.Nm @ (self.ops.V @ u))
+        return MembraneSolution(u.reshape(-1, 3), sigma, traction.reshape(-1, 3), its)

@@ -1,0 +1,187 @@
+"""Time stepping of the vesicle shape: explicit and semi-implicit Euler, adaptive dt,
+area/volume projection and tangential mesh relaxation.
+
+One step from X^n (shape at t_n) with the flow gradient E(t_n):
+* explicit:      solve  L u + S[[f]] = u_inf,  div_s u = 0  with f_b = f_b(X^n)  (stable
+  only for dt below ~ h^3 / kappa: the bending modes are stiff);
+* semi-implicit: the same with f_b(X^n) + dt B u, B the linearised leading bending operator
+  (``membrane``), i.e. bending at the new level (Veerapaneni et al. 2009): stable far beyond
+  the explicit limit, so dt is set by accuracy.
+Then X^{n+1} = X^n + dt (u . n) n (``mesh_motion="normal"``, default) or X^n + dt u
+("material"), followed by a tangential mesh relaxation (umbrella operator projected on the
+tangent plane, a fraction ``relax_rate * dt * (1 + |E|)`` per step, capped at 1/2) and a
+projection onto the initial area and volume (Newton on the two constraints along their
+gradients; it removes the O(dt^2) per-step error the linear constraint leaves).
+
+Adaptive dt: the local error of Euler is dt^2/2 |du/dt|; with u_n^k the normal velocity of
+step k, err_k = dt_k^2 / 2 max|u_n^k - u_n^{k-1}| / dt_{k-1} (no extra solve). A step with
+err > tol is recomputed with a smaller dt; the next dt is dt 0.9 sqrt(tol/err), within
+[0.2, 2] of the last one.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Callable
+
+import numpy as np
+
+from .curvature import topology
+from .geometry import enclosed_volume, face_vectors, total_area
+from .helfrich import bending_force_density
+from .membrane import MembraneOperators, MembraneSolution, MembraneSolver, membrane_operators
+from .operators import QuadratureConfig, assemble_layers
+from .stresslet import stresslet_tensor
+
+
+@dataclass
+class Evaluation:
+    """Velocity solve at one shape: the solution, the operators and the flow gradient used."""
+
+    sol: MembraneSolution
+    ops: MembraneOperators
+    grad: np.ndarray
+    S_tilde: np.ndarray          # stresslet (3, 3), not normalised
+
+    @property
+    def normal_velocity(self) -> np.ndarray:
+        return np.einsum("ij,ij->i", self.sol.u, self.ops.normals)
+
+
+class ShapeOperators:
+    """Operators of one shape (single/double layer, membrane operators, bending force), built
+    once and reused by every solve at that shape (a rejected step only refactorises)."""
+
+    def __init__(self, v: np.ndarray, f: np.ndarray, lam: float, quad: QuadratureConfig) -> None:
+        self.v, self.f, self.lam = v, f, float(lam)
+        self.S, self.K = assemble_layers(v, f, self.lam != 1.0, quad)
+        self.ops = membrane_operators(v, f)
+        self.fb = bending_force_density(v, f)
+        self._solvers: dict[float, MembraneSolver] = {}
+
+    def solver(self, dt_implicit: float, deflate: bool = True, gmres_rtol: float = 1e-9) -> MembraneSolver:
+        key = float(dt_implicit)
+        if key not in self._solvers:
+            self._solvers = {k: s for k, s in self._solvers.items() if k == 0.0}  # keep at most two
+            self._solvers[key] = MembraneSolver(self.S, self.K, self.lam, self.ops, self.v, key, deflate, gmres_rtol)
+        return self._solvers[key]
+
+    def evaluate(self, grad: np.ndarray, dt_implicit: float = 0.0, deflate: bool = True,
+                 gmres_rtol: float = 1e-9) -> Evaluation:
+        """Velocity, tension and traction for u_inf = grad . x."""
+        grad = np.asarray(grad, dtype=float)
+        sol = self.solver(dt_implicit, deflate, gmres_rtol).solve(self.v @ grad.T, self.fb)
+        St = stresslet_tensor(self.v, self.ops.weights, sol.traction, sol.u, self.ops.normals, self.lam)
+        return Evaluation(sol, self.ops, grad, St)
+
+
+def area_volume_gradients(v: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Exact nodal gradients (N, 3) of the mesh area and enclosed volume."""
+    fv = face_vectors(v, f)
+    n = fv / np.linalg.norm(fv, axis=1)[:, None]
+    gA = np.zeros_like(v)
+    gV = np.zeros_like(v)
+    for k in range(3):
+        a, b = v[f[:, (k + 1) % 3]], v[f[:, (k + 2) % 3]]
+        cA = 0.5 * np.cross(n, b - a)            # d(area)/dx_k = n x (x_{k+2} - x_{k+1}) / 2
+        cV = np.cross(a, b) / 6.0
+        for d in range(3):
+            gA[:, d] += np.bincount(f[:, k], cA[:, d], len(v))
+            gV[:, d] += np.bincount(f[:, k], cV[:, d], len(v))
+    return gA, gV
+
+
+def project_area_volume(v: np.ndarray, f: np.ndarray, area0: float, volume0: float, iters: int = 3) -> np.ndarray:
+    """Smallest displacement along the constraint gradients restoring area and volume (Newton)."""
+    x = v.copy()
+    for _ in range(iters):
+        dA = area0 - total_area(x, f)
+        dV = volume0 - enclosed_volume(x, f)
+        if abs(dA) < 1e-15 * area0 and abs(dV) < 1e-15 * volume0:
+            break
+        gA, gV = area_volume_gradients(x, f)
+        M = np.array([[np.sum(gA * gA), np.sum(gA * gV)], [np.sum(gV * gA), np.sum(gV * gV)]])
+        # least squares: near a sphere the two gradients are almost parallel (nu -> 1)
+        a, b = np.linalg.lstsq(M, np.array([dA, dV]), rcond=1e-10)[0]
+        x = x + a * gA + b * gV
+    return x
+
+
+def relax_tangential(v: np.ndarray, f: np.ndarray, normals: np.ndarray, fraction: float) -> np.ndarray:
+    """Move each vertex a ``fraction`` of the way to its neighbours' mean, tangentially."""
+    if fraction <= 0:
+        return v
+    topo = topology(len(v), f)
+    N = len(v)
+    deg = np.bincount(topo.i, minlength=N) + np.bincount(topo.j, minlength=N)
+    s = np.zeros_like(v)
+    for d in range(3):
+        s[:, d] = np.bincount(topo.i, v[topo.j, d], N) + np.bincount(topo.j, v[topo.i, d], N)
+    disp = s / deg[:, None] - v
+    disp -= np.einsum("ij,ij->i", disp, normals)[:, None] * normals
+    return v + fraction * disp
+
+
+@dataclass
+class StepperState:
+    """Everything the time stepper carries from one step to the next (checkpointed)."""
+
+    t: float
+    vertices: np.ndarray
+    dt: float                       # proposed next step
+    area0: float
+    volume0: float
+    un_prev: np.ndarray | None = None
+    dt_prev: float = 0.0
+    steps: int = 0
+    rejected: int = 0
+
+
+@dataclass
+class StepResult:
+    """An accepted step: the evaluation at the start of the step, the step taken and its error."""
+
+    evaluation: Evaluation
+    dt: float
+    error: float
+
+
+def take_step(state: StepperState, f: np.ndarray, grad_fn: Callable[[float], np.ndarray], lam: float,
+              settings: Any, t_stop: float) -> tuple[StepperState, StepResult]:
+    """Advance ``state`` by one accepted step (not beyond t_stop); returns the new state."""
+    v = state.vertices
+    shape_ops = ShapeOperators(v, f, lam, settings.quadrature())
+    semi = settings.scheme == "semi-implicit"
+    grad = grad_fn(state.t)
+    dt = min(state.dt, t_stop - state.t)
+    last = dt >= t_stop - state.t
+    err = 0.0
+    while True:
+        ev = shape_ops.evaluate(grad, dt if semi else 0.0, settings.deflate, settings.gmres_rtol)
+        un = ev.normal_velocity
+        if not settings.adaptive or state.un_prev is None:
+            new_dt = state.dt if not settings.adaptive else min(settings.dt_max, state.dt * 1.25)
+            break
+        err = 0.5 * dt * dt * np.abs(un - state.un_prev).max() / state.dt_prev
+        if err > settings.tol and dt > settings.dt_min:
+            dt = max(settings.dt_min, dt * max(0.2, 0.9 * np.sqrt(settings.tol / err)))
+            last = False
+            state.rejected += 1
+            continue
+        fac = min(2.0, max(0.2, 0.9 * np.sqrt(settings.tol / max(err, 1e-300))))
+        new_dt = min(settings.dt_max, max(settings.dt_min, dt * fac))
+        if last:  # a step shortened to hit t_stop does not limit the next one
+            new_dt = max(new_dt, state.dt)
+        break
+    n = ev.ops.normals
+    if settings.mesh_motion == "material":
+        x = v + dt * ev.sol.u
+    else:
+        x = v + dt * un[:, None] * n
+    if settings.relax_rate > 0:
+        rate = np.abs(grad).max()
+        x = relax_tangential(x, f, n, min(0.5, settings.relax_rate * dt * (1.0 + rate)))
+    x = project_area_volume(x, f, state.area0, state.volume0)
+    t_new = t_stop if last else state.t + dt
+    new = StepperState(t=t_new, vertices=x, dt=new_dt, area0=state.area0, volume0=state.volume0,
+                       un_prev=un, dt_prev=dt, steps=state.steps + 1, rejected=state.rejected)
+    return new, StepResult(ev, dt, err)

@@ -1,0 +1,108 @@
+"""Tension and inextensibility: discrete operator identities, the constraint after a solve,
+the quasi-spherical deformation rate of a sphere, and GMRES for lam != 1."""
+import numpy as np
+import pytest
+
+from bisolver import icosphere
+from bisolver.membrane import MembraneSolver, dense_times_sparse, membrane_operators, tension_traction
+from bisolver.operators import assemble_layers, rigid_modes
+
+E = np.diag([1.0, -1.0, 0.0])
+
+
+@pytest.fixture(scope="module")
+def sphere3():
+    v, f = icosphere(3)
+    S, K = assemble_layers(v, f, True)
+    return v, f, S, K, membrane_operators(v, f)
+
+
+@pytest.fixture(scope="module")
+def ellipsoid3():
+    v, f = icosphere(3)
+    v = v * np.array([1.25, 1.0, 0.8])
+    S, K = assemble_layers(v, f, True)
+    return v, f, S, K, membrane_operators(v, f)
+
+
+def test_operators_identities(ellipsoid3):
+    v, f, S, _, ops = ellipsoid3
+    # div of rigid motions vanishes; constant tension on a sphere-like surface gives 2 H sigma n
+    Psi = rigid_modes(v, ops.weights)
+    assert np.abs(ops.div @ Psi).max() < 1e-10
+    ft = tension_traction(ops, np.ones(len(v)))
+    assert np.allclose(ft, 2 * ops.H[:, None] * ops.normals)
+    # T is the adjoint of div in the area-weighted inner product (integration by parts)
+    rng = np.random.default_rng(2)
+    sig = np.sin(2 * v[:, 0]) + v[:, 1] * v[:, 2]
+    u = np.stack([np.cos(v[:, 1]), v[:, 0] * v[:, 2], np.sin(v[:, 2])], 1)
+    w = ops.weights
+    lhs = np.sum(w[:, None] * tension_traction(ops, sig) * u)
+    rhs = np.sum(w * sig * (ops.div @ u.reshape(-1)))
+    assert abs(lhs - rhs) < 0.02 * abs(rhs)
+    # the numba dense x sparse product agrees with scipy
+    A = rng.normal(size=(7, 3 * len(v)))
+    assert np.allclose(dense_times_sparse(A, ops.T), (ops.T.T @ A.T).T)
+
+
+@pytest.mark.parametrize("lam", [0.1, 1.0, 10.0])
+def test_sphere_deformation_rate_matches_quasi_spherical_theory(sphere3, lam):
+    """A sphere (no excess area) in planar extension Ca: the local constraint div_s u = 0
+    allows an l = 2 deformation at first order, with dD/dt = 60 Ca / (32 + 23 lam)
+    (Vlahovska & Gracia 2007; the paper's D(t) of the quasi-spherical section at D = 0:
+    d/dt of its exponent at A = 0). D = (lx - ly)/(lx + ly) so dD/dt = (u_x(e_x) - u_y(e_y))/2.
+    The constraint must hold after the solve."""
+    v, f, S, K, ops = sphere3
+    Ca = 2.0
+    solver = MembraneSolver(S, K if lam != 1.0 else None, lam, ops, v)
+    sol = solver.solve(v @ (Ca * E).T, np.zeros_like(v))
+    ix, iy = np.argmax(v[:, 0]), np.argmax(v[:, 1])
+    rate = 0.5 * (sol.u[ix, 0] - sol.u[iy, 1])
+    expected = 60.0 * Ca / (32.0 + 23.0 * lam)
+    assert abs(rate / expected - 1) < 0.02
+    assert np.abs(ops.div @ sol.u.reshape(-1)).max() < 1e-8 * Ca
+    if lam != 1.0:
+        assert sol.iterations <= 15
+
+
+@pytest.mark.parametrize("lam", [0.1, 10.0])
+def test_gmres_agrees_with_direct_solve(ellipsoid3, lam):
+    """Right-preconditioned GMRES equals a dense direct solve of the full saddle-point system
+    (L u + S T sigma = b, div u = 0) on an ellipsoid with bending, without deflation; with
+    Wielandt deflation it equals the direct solve of the deflated system plus recovery. The
+    two differ only by the discretisation error of the (near-singular for lam -> 0) volume
+    flux mode, which deflation keeps from being amplified by 1/lam."""
+    from bisolver.helfrich import bending_force_density
+    v, f, S, K, ops = ellipsoid3
+    fb = bending_force_density(v, f)
+    uinf = v @ (3.0 * E).T
+    N = len(v)
+    L = 0.5 * (1 + lam) * np.eye(3 * N) - (1 - lam) * K
+    A = np.block([[L, S @ ops.T.toarray()], [ops.div.toarray(), np.zeros((N, N))]])
+    b = np.concatenate([uinf.reshape(-1) - S @ fb.reshape(-1), np.zeros(N)])
+    u_direct = np.linalg.solve(A, b)[:3 * N].reshape(-1, 3)
+    plain = MembraneSolver(S, K, lam, ops, v, deflate=False).solve(uinf, fb)
+    assert np.abs(plain.u - u_direct).max() < 1e-6 * np.abs(u_direct).max()
+    assert plain.iterations <= 20
+    ms = MembraneSolver(S, K, lam, ops, v, deflate=True)
+    defl = ms.solve(uinf, fb)
+    mu = ms.mu
+    w3 = ms.w3
+    D = (mu - 1) * ms.Psi @ (ms.Psi.T * w3) + (mu - lam) * np.outer(ms.nu, ms.nu * w3)
+    A2 = A.copy()
+    A2[:3 * N, :3 * N] += D
+    up = np.linalg.solve(A2, b)[:3 * N]
+    u2 = (up + (mu - 1) * ms.Psi @ (ms.Psi.T @ (w3 * up))).reshape(-1, 3)
+    assert np.abs(defl.u - u2).max() < 1e-6 * np.abs(u2).max()
+    assert defl.iterations <= 20
+    assert np.abs(defl.u - plain.u).max() < 0.06 * np.abs(u_direct).max()
+
+
+def test_bad_parameters(sphere3):
+    v, f, S, K, ops = sphere3
+    with pytest.raises(ValueError, match="lam"):
+        MembraneSolver(S, K, -1.0, ops, v)
+    with pytest.raises(ValueError, match="double layer"):
+        MembraneSolver(S, None, 2.0, ops, v)
+    with pytest.raises(ValueError, match="dt_implicit"):
+        MembraneSolver(S, None, 1.0, ops, v, dt_implicit=-1.0)
