@@ -21,6 +21,7 @@ _EXPORTS = {
     "LinearFlow": "flows:LinearFlow",
     "simulate": "dynamics:simulate",
     "SolverSettings": "dynamics:SolverSettings",
+    "Stepper": "dynamics:Stepper",
     "Trajectory": "trajectory:Trajectory",
     # analysis (issue 4)
     "classify_regime": "analysis.regimes:classify_regime",
