@@ -1,10 +1,11 @@
 """Controller tuning studies: one-at-a-time sweeps around a baseline, MPC against the PI baseline.
 
 Studies (each varies one thing, the rest at the baseline): MPC horizon, strain weight w_eps,
-translation-smoothness weight w_dU, control period (latency scaled with it), regulator-lag
+translation-smoothness weight w_dU, control period (latency scaled with it), loop latency
+(image to actuation), regulator-lag
 variant (ideal / lagged / slow), PI gains, PI feedforward lead (a preview that offsets the
-regulator and loop delay, ~56 ms in total at T = 2 s). The control-period and regulator studies run the
-PI baseline too. Every row holds the metrics of trap.run_trap averaged over the seeds:
+regulator and loop delay, ~56 ms in total at T = 2 s). The control-period, latency and regulator studies
+run the PI baseline too. Every row holds the metrics of trap.run_trap averaged over the seeds:
 RMS and maximum position error in x and y, strain-rate relative RMS error, amplitude ratio
 and phase lag at the LAOE frequency, escape events, controller time p95/max and input total
 variation. Configuration: TuneConfig, or a TOML file with [trap], [tune], [mpc], [pi] tables
@@ -63,6 +64,7 @@ class TuneConfig:
     w_dU: list = field(default_factory=lambda: [0.0, 1e-3, 1e-2])
     control_periods_s: list = field(default_factory=lambda: [0.015, 0.030, 0.060])
     regulators: list = field(default_factory=lambda: ["ideal", "lagged", "slow"])
+    latencies_s: list = field(default_factory=lambda: [0.0, 0.020, 0.045, 0.090])
     pi_gains: list = field(default_factory=lambda: [[3.0, 3.0], [6.0, 6.0], [10.0, 10.0]])
     pi_leads_s: list = field(default_factory=lambda: [0.0, 0.028, 0.056])
     seeds: list = field(default_factory=lambda: [0])
@@ -87,6 +89,9 @@ class TuneConfig:
         for Ts in self.control_periods_s:
             if not (isinstance(Ts, (int, float)) and 0 < Ts <= self.base_trap().period_s / 10):
                 raise ValueError(f"tune.control_periods_s: each must be in (0, period_s/10], got {Ts}")
+        for lat in self.latencies_s:
+            if not (isinstance(lat, (int, float)) and 0 <= lat <= 10 * self.base_trap().control_period_s):
+                raise ValueError(f"tune.latencies_s: each must be in [0, 10 control_period_s], got {lat}")
         for r in self.regulators:
             if r not in REGULATOR_VARIANTS:
                 raise ValueError(f"tune.regulators: {r!r} is not one of {tuple(REGULATOR_VARIANTS)}")
@@ -152,6 +157,9 @@ def plan(cfg: TuneConfig) -> list[Point]:
         for c in ("mpc", "pi"):
             pts.append(Point("control_period_s", Ts, c, replace(base, controller=c, control_period_s=float(Ts),
                                                                latency_s=lat_frac * float(Ts))))
+    for lat in cfg.latencies_s:
+        for c in ("mpc", "pi"):
+            pts.append(Point("latency_s", lat, c, replace(base, controller=c, latency_s=float(lat))))
     for r in cfg.regulators:
         for c in ("mpc", "pi"):
             pts.append(Point("regulator", r, c, replace(base, controller=c, regulators="lagged",
@@ -219,7 +227,8 @@ def plot_tuning(df, path: str | Path) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    studies = [s for s in ("horizon", "w_eps", "w_dU", "control_period_s", "regulator", "pi_gains", "pi_lead_s")
+    studies = [s for s in ("horizon", "w_eps", "w_dU", "control_period_s", "latency_s", "regulator", "pi_gains",
+                           "pi_lead_s")
                if (df.study == s).any()]
     base = df[df.study == "baseline"].set_index("controller")
     rows = [("rms_x_error_um", "rms_y_error_um", "RMS position error (um)"),

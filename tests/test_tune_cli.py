@@ -24,6 +24,7 @@ w_eps = []
 w_dU = []
 control_periods_s = [0.03]
 regulators = ["ideal"]
+latencies_s = [0.045]
 pi_gains = [[6.0, 6.0]]
 pi_leads_s = [0.056]
 seeds = [0]
@@ -37,8 +38,8 @@ def test_tune_writes_table_and_plot(tmp_path, capsys):
     assert main(["tune", str(cfg), "--out", str(out), "--no-progress"]) == 0
     df = pd.read_csv(out)
     assert list(df.columns) == COLUMNS
-    # 3 baselines + 2 horizons + 1 period x 2 controllers + 1 regulator x 2 + 1 PI gain + 1 PI lead
-    assert len(df) == 3 + 2 + 2 + 2 + 1 + 1
+    # 3 baselines + 2 horizons + (1 period, 1 latency, 1 regulator) x 2 controllers + 1 PI gain + 1 PI lead
+    assert len(df) == 3 + 2 + 2 + 2 + 2 + 1 + 1
     lead = df[df.study == "pi_lead_s"].iloc[0]
     base_pi = df[(df.study == "baseline") & (df.controller == "pi")].iloc[0]
     assert abs(lead.strain_phase_lag_rad) < 0.3 * abs(base_pi.strain_phase_lag_rad)   # preview offsets the delay
@@ -53,7 +54,8 @@ def test_tune_writes_table_and_plot(tmp_path, capsys):
 def test_shipped_default_toml_matches_the_builtin_defaults():
     shipped = TuneConfig.from_toml(REPO / "data" / "tune" / "default.toml")
     builtin = TuneConfig()
-    for name in ("horizons", "w_eps", "w_dU", "control_periods_s", "regulators", "pi_gains", "pi_leads_s", "seeds"):
+    for name in ("horizons", "w_eps", "w_dU", "control_periods_s", "regulators", "latencies_s", "pi_gains",
+                 "pi_leads_s", "seeds"):
         assert getattr(shipped, name) == getattr(builtin, name)
     assert shipped.base_trap().eps0_per_s == builtin.base_trap().eps0_per_s
     assert shipped.base_trap().mpc == builtin.base_trap().mpc
@@ -64,6 +66,7 @@ def test_shipped_default_toml_matches_the_builtin_defaults():
     ("[trap]\nviscosity = 1.0\n", "trap.viscosity"),
     ("[trap]\ncontrol_period_s = 0.5\n", "control_period_s"),
     ("[tune]\nregulators = ['fast']\n", "tune.regulators"),
+    ("[tune]\nlatencies_s = [-0.01]\n", "tune.latencies_s"),
     ("[tune]\nspeed = 1\n", "tune.speed"),
     ("[tuning]\n", "tuning"),
     ("[trap]\np_min_pa = 3000.0\np_max_pa = 2000.0\n", "p_max_pa"),
