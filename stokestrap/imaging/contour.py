@@ -17,6 +17,8 @@ from functools import lru_cache
 import cv2
 import numpy as np
 
+INTERP = cv2.INTER_CUBIC      # ray resampling; bilinear would bias undersampled ridges to pixel centres
+
 
 @dataclass(frozen=True)
 class RingContour:
@@ -107,7 +109,7 @@ def ring_contour(img: np.ndarray, cx: float, cy: float, r_min: float, r_max: flo
     _, X1 = uniform_design(n_rays, 1)
     mx = (cx + X1[:, 1:2] * rr).astype(np.float32)
     my = (cy + X1[:, 2:3] * rr).astype(np.float32)
-    prof = cv2.remap(img, mx, my, interpolation=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT,
+    prof = cv2.remap(img, mx, my, interpolation=INTERP, borderMode=cv2.BORDER_CONSTANT,
                      borderValue=float(background))
     rows = np.arange(n_rays)
     if pick == "first":
