@@ -234,9 +234,10 @@ def plot_tuning(df, path: str | Path) -> Path:
     rows = [("rms_x_error_um", "rms_y_error_um", "RMS position error (um)"),
             ("max_x_error_um", "max_y_error_um", "max position error (um)"),
             ("strain_rate_rel_rms_error", None, "strain-rate rel. RMS error"),
+            ("strain_phase_lag_rad", "strain_amplitude_ratio", "phase lag (rad) / amplitude ratio"),
             ("solver_ms_p95", "solver_ms_max", "controller time p95 / max (ms)"),
             ("input_total_variation_pa_per_s", None, "input total variation (Pa/s)")]
-    fig, axes = plt.subplots(len(rows), max(len(studies), 1), figsize=(3.2 * max(len(studies), 1), 11), squeeze=False)
+    fig, axes = plt.subplots(len(rows), max(len(studies), 1), figsize=(3.2 * max(len(studies), 1), 13), squeeze=False)
     for j, st in enumerate(studies):
         sub = df[df.study == st]
         for i, (k1, k2, label) in enumerate(rows):
@@ -249,15 +250,16 @@ def plot_tuning(df, path: str | Path) -> Path:
                                    label=f"{ctrl} baseline")
                     continue
                 x = [str(v) for v in d.value]
-                ax.plot(x, d[k1], style, color="C0" if ctrl == "mpc" else "C1", label=f"{ctrl} {k1.split('_')[1] if k2 else ''}")
+                tag = ("lag" if "phase" in k1 else k1.split("_")[1]) if k2 else ""
+                ax.plot(x, d[k1], style, color="C0" if ctrl == "mpc" else "C1", label=f"{ctrl} {tag}")
                 if k2:
-                    ax.plot(x, d[k2], style, color="C2" if ctrl == "mpc" else "C3", alpha=0.7,
-                            label=f"{ctrl} {k2.split('_')[1] if 'error' in k2 else 'max'}")
+                    tag = k2.split("_")[1] if "error" in k2 else ("ratio" if "ratio" in k2 else "max")
+                    ax.plot(x, d[k2], style, color="C2" if ctrl == "mpc" else "C3", alpha=0.7, label=f"{ctrl} {tag}")
             if i == 0:
                 ax.set_title(st)
             if j == 0:
                 ax.set_ylabel(label)
-            if k1.startswith("strain") or k1.startswith("solver"):
+            if k1 == "strain_rate_rel_rms_error" or k1.startswith("solver"):
                 ax.set_yscale("log")
             ax.tick_params(labelsize=7)
             ax.legend(fontsize=6)

@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 import stokestrap
+import stokestrap.constants
 from stokestrap.control.metrics import fundamental
 from stokestrap.device.crossslot import FlowState
 from stokestrap.trap import LARGEST_EPS0_PER_S, NoisyCentroid, TrapConfig, run_trap
@@ -98,6 +99,9 @@ def test_mpc_traps_under_laoe_at_the_largest_strain_rate(period_s, cycles):
     for key in ("rms_position_error_um", "max_position_error_um", "strain_rate_rel_rms_error",
                 "mpc_solve_ms_median", "mpc_solve_ms_max"):
         assert np.isfinite(m[key])
+    # a = 10 um: bending time mu a^3 / kappa ~ 330 s, so Ca = 2.5 * 330 and De = 330 / T
+    assert m["Ca"] == pytest.approx(2.5 * stokestrap.constants.bending_time_s(10e-6))
+    assert m["De"] * period_s == pytest.approx(stokestrap.constants.bending_time_s(10e-6))
 
 
 def test_mpc_beats_the_pi_baseline():
