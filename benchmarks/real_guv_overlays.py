@@ -5,8 +5,9 @@ Reads the real images where they live (never copied into the repository), runs
 stokestrap.imaging.detect.detect_field on channel 0 of each, prints a table and writes
 DIR/<file>.overlay.png (default DIR: <tmp>/stokestrap-real-guv-overlays, outside the repo).
 Green: in-focus vesicle contour and centre, numbered by table row; yellow: judged out of
-focus; red circles: bright lipid aggregates; blue: tethers. --docs also writes the small
-overlay crop used in docs/imaging.md.
+focus; red circles: bright lipid aggregates; blue: tethers. --docs also writes the two small
+PNGs of docs/imaging.md (a crop of the first overlay, and a rendered frame with its measured
+contour).
 """
 from __future__ import annotations
 
@@ -17,10 +18,12 @@ import warnings
 from pathlib import Path
 
 import cv2
+import numpy as np
 
+import bisolver
 import stokestrap
 from stokestrap.imaging.detect import detect_field
-from stokestrap.imaging.overlay import field_overlay, save_png
+from stokestrap.imaging.overlay import field_overlay, measurement_overlay, save_png
 
 REPO = Path(__file__).resolve().parents[1]
 FILES = ["confocal-field-p1.tif", "confocal-field-p2.tif", "phase-separated-field.ome.tif"]
@@ -61,6 +64,18 @@ def main() -> int:
             crop = cv2.resize(crop, (384, 384), interpolation=cv2.INTER_AREA)
             p = save_png(REPO / "docs" / "imaging" / "real-field-overlay.png", crop)
             print(f"wrote {p} ({p.stat().st_size / 1024:.0f} kB)")
+    if args.docs:
+        v = bisolver.make_vesicle(nu=0.9, level=4, shape="prolate", relax=False)
+        cam = stokestrap.Camera(shape=(256, 256), membrane_photons_per_um2_s=1.5e5)
+        vv = np.asarray(v.vertices) * 8.0 + np.array([1.5, -1.0, 0.0])
+        img = stokestrap.render_frame(vv, v.faces, cam, rng=0)
+        m = stokestrap.measure(img, cam.pixel_size_um)
+        p = save_png(REPO / "docs" / "imaging" / "synthetic-frame.png",
+                     np.hstack([cv2.cvtColor(cv2.normalize(img, None, 0, 255, cv2.NORM_MINMAX).astype(np.uint8),
+                                             cv2.COLOR_GRAY2BGR),
+                                measurement_overlay(img, m, cam.pixel_size_um)]))
+        print(f"wrote {p} ({p.stat().st_size / 1024:.0f} kB): D {m.D:.4f}, nu {m.nu:.4f}, a {m.a_um:.3f} um "
+              f"(true D {v.deformation():.4f}, nu {v.reduced_volume:.4f}, a 8.000)")
     print(f"overlays in {args.out}")
     return 0
 
