@@ -21,12 +21,11 @@ NLP route do-mpc takes, kept for comparison).
 """
 from __future__ import annotations
 
-import time
-from dataclasses import dataclass
-
 import os
 import sys
+import time
 from contextlib import contextmanager
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -144,7 +143,6 @@ class MPCController:
         import casadi as ca
         m, N, c = self.model, self.N, self.cfg
         ns = m.n_states
-        nr = m.reg.n_states
         Ad, Bd, Cavg, Davg = (ca.DM(x) for x in (m.reg.Ad, m.reg.Bd, m.reg.Cavg, m.reg.Davg))
         Gx, Gy = ca.DM(m.G_t[0]).T, ca.DM(m.G_t[1]).T
         gs = ca.DM(m.g_s).T
@@ -200,6 +198,7 @@ class MPCController:
 
     # ------------------------------------------------------------------ every step
     def parameters(self, t_s: float, state: np.ndarray) -> np.ndarray:
+        """QP parameters at t_s: state, then per-step a_x, b_x, a_y, b_y and the reference."""
         Ts, N = self.model.Ts_s, self.N
         tj = t_s + Ts * np.arange(N)
         er = self.ref.mean_eps_x(tj, Ts)
