@@ -137,9 +137,10 @@ class Scene:
             raise ConfigError(f"vesicle.shape = 'sphere' needs vesicle.nu = 1, got {self.vesicle.nu}")
         if self.vesicle.model == "quasi-spherical" and self.vesicle.nu >= 1.0:
             raise ConfigError("vesicle.nu must be < 1 for the quasi-spherical model (a sphere has no l = 2 modes)")
-        if self.controller.period_s > self.period_s / 4:
+        if self.controller.period_s > self.period_s / 10:
             raise ConfigError(f"controller.period_s = {self.controller.period_s} s is too long for the LAOE period "
-                              f"{self.period_s:.3g} s: allowed at most period/4 = {self.period_s / 4:.3g} s")
+                              f"{self.period_s:.3g} s: allowed at most period/10 = {self.period_s / 10:.3g} s "
+                              f"(ten control updates per cycle)")
 
     # -- construction -------------------------------------------------------------------------
     @classmethod

@@ -45,7 +45,7 @@ def test_toml_round_trip(tmp_path):
     ({"protocol": {"cycles": 2}}, ["protocol", "missing value"]),
     ({"protocol": {"eps0_per_s": 1, "period_s": 2, "Ca": 3}}, ["not both"]),
     ({"fluid": {"viscosity_pa_s": -0.03}}, ["fluid.viscosity_pa_s", "Pa s"]),
-    ({"controller": {"period_s": 0.9}}, ["controller.period_s", "period/4"]),
+    ({"controller": {"period_s": 0.3}}, ["controller.period_s", "period/10"]),
     ({"vesicle": {"level": 2.5}}, ["vesicle.level", "integer"]),
     ({"detector": {}}, ["unknown section [detector]"]),
 ])
