@@ -152,3 +152,18 @@ def test_render_rejects_bad_meshes(sphere4):
         stokestrap.render_frame(v, f, elapsed_s=-1.0)
     with pytest.raises(TypeError, match="camera"):
         stokestrap.render_frame(v, f, camera="100x")
+
+
+def test_vectorial_psf_kernel():
+    pytest.importorskip("psfmodels")
+    from stokestrap.camera.psf import vectorial_kernel
+
+    k = vectorial_kernel(1.3, 0.58, 0.16, 1.515)
+    assert k.sum() == pytest.approx(1.0, abs=1e-5)
+    c = k.shape[0] // 2
+    assert k[c, c] == k.max()
+    assert np.allclose(k, k.T, atol=1e-4 * k.max()) and np.allclose(k, k[::-1, ::-1], atol=1e-4 * k.max())
+    # its second moment is at least the Gaussian approximation's (0.21 lambda/NA)^2 per axis
+    yy, xx = np.indices(k.shape) - c
+    var_px = float((k * xx ** 2).sum())
+    assert var_px * 0.16 ** 2 > (0.21 * 0.58 / 1.3) ** 2

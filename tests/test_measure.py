@@ -68,6 +68,17 @@ def test_spheroids_in_focus(sphere4, axes, angle, centre, cam, seed):
         assert math.cos(math.radians(m.axis_angle_deg) - angle) ** 2 == pytest.approx(1.0, abs=1e-3)
 
 
+def test_vectorial_psf_frames(sphere4):
+    pytest.importorskip("psfmodels")
+    v, f = sphere4
+    cam = replace(DIM, psf="vectorial")
+    vv = (v * np.array([11.0, 8.0, 8.0])) @ rot_z(0.4).T + np.array([-2.0, 3.0, 0.0])
+    lx, ly, D, nu, a = spheroid_truth(11.0, 8.0, 0.4)
+    m = stokestrap.measure(stokestrap.render_frame(vv, f, cam, rng=3), 0.16)
+    assert m.ok and abs(m.D - D) <= 0.005 and abs(m.nu - nu) <= 0.01 and abs(m.a_um / a - 1) <= 0.01
+    assert abs(m.x_um + 2.0) <= 0.05 and abs(m.y_um - 3.0) <= 0.05
+
+
 @pytest.mark.parametrize("dz", [-2.0, 1.0, 3.0])
 def test_focal_offset_keeps_D_centroid_and_nu(sphere4, dz):
     # the section of an (A, B, B) spheroid at height dz is the equator scaled by s = sqrt(1 - dz^2/B^2):

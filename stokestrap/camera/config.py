@@ -10,7 +10,7 @@ import math
 from dataclasses import dataclass
 
 SECTIONING = ("widefield", "confocal")
-PSF_MODELS = ("gaussian", "airy")
+PSF_MODELS = ("gaussian", "airy", "vectorial")
 NOISE_MODELS = ("auto", "poisson", "gaussian", "none")
 
 
@@ -24,7 +24,8 @@ class Camera:
     """Optics + sensor of the fluorescence microscope.
 
     Lateral PSF: Gaussian with sigma = 0.21 lambda / NA (widefield; / sqrt 2 confocal), or the
-    scalar Airy pattern (2 J1(v)/v)^2, v = 2 pi NA r / lambda. Optical sectioning: membrane at
+    scalar Airy pattern (2 J1(v)/v)^2, v = 2 pi NA r / lambda, or the vectorial in-focus PSF of
+    the optional psfmodels package (psf="vectorial"). Optical sectioning: membrane at
     defocus dz is weighted by exp(-dz^2 / 2 sigma_z^2), sigma_z = FWHM_z / 2.355 with
     FWHM_z = 2 lambda n / NA^2 (widefield) or 1.4 lambda n / NA^2 (confocal). In widefield the
     remaining fraction 1 - exp(...) of the light is not lost but spread as out-of-focus haze,
@@ -43,7 +44,7 @@ class Camera:
     immersion_index: float = 1.515                 # oil
     emission_wavelength_um: float = 0.58           # rhodamine
     sectioning: str = "widefield"                  # "widefield" | "confocal"
-    psf: str = "gaussian"                          # "gaussian" | "airy"
+    psf: str = "gaussian"                          # "gaussian" | "airy" | "vectorial" (psfmodels)
     axial_sigma_um: float | None = None            # override sigma_z (um); None: from NA, n, lambda
     exposure_s: float = 0.030
     membrane_photons_per_um2_s: float = 1.5e6

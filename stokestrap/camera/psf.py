@@ -1,4 +1,6 @@
-"""Lateral PSF kernels, pixel-integrated: Gaussian (sigma = 0.21 lambda/NA) or scalar Airy.
+"""Lateral PSF kernels, pixel-integrated: Gaussian (sigma = 0.21 lambda/NA), scalar Airy, or the
+vectorial model of Aguet et al. (Opt. Express 17, 6829, 2009) from the optional psfmodels
+package (in-focus plane, sample index 1.33: water).
 
 The renderer splats samples bilinearly (a tent kernel, variance 1/6 px^2) while true pixel
 integration is a box (variance 1/12 px^2), so the Gaussian blur applied after splatting has
@@ -39,7 +41,7 @@ def airy_kernel(numerical_aperture: float, wavelength_um: float, pixel_um: float
 
 
 def apply_psf(img: np.ndarray, psf: str, sigma_um: float, numerical_aperture: float,
-              wavelength_um: float, pixel_um: float) -> np.ndarray:
+              wavelength_um: float, pixel_um: float, immersion_index: float = 1.515) -> np.ndarray:
     """Blur a splatted float32 image with the lateral PSF (returns a new array)."""
     if psf == "gaussian":
         s = gaussian_blur_sigma_px(sigma_um, pixel_um)
@@ -49,4 +51,26 @@ def apply_psf(img: np.ndarray, psf: str, sigma_um: float, numerical_aperture: fl
     if psf == "airy":
         return cv2.filter2D(img, -1, airy_kernel(numerical_aperture, wavelength_um, pixel_um),
                             borderType=cv2.BORDER_CONSTANT)
-    raise ValueError(f"psf: must be 'gaussian' or 'airy', got {psf!r}")
+    if psf == "vectorial":
+        return cv2.filter2D(img, -1, vectorial_kernel(numerical_aperture, wavelength_um, pixel_um,
+                                                      immersion_index), borderType=cv2.BORDER_CONSTANT)
+    raise ValueError(f"psf: must be 'gaussian', 'airy' or 'vectorial', got {psf!r}")
+
+
+@lru_cache(maxsize=16)
+def vectorial_kernel(numerical_aperture: float, wavelength_um: float, pixel_um: float,
+                     immersion_index: float, sample_index: float = 1.33) -> np.ndarray:
+    """In-focus plane of the vectorial PSF (psfmodels), pixel-integrated (3x oversampled), sum 1."""
+    try:
+        import psfmodels
+    except ImportError:
+        raise ImportError("psf: 'vectorial' needs the optional psfmodels package "
+                          "(pip install psfmodels, or stokestrap[psf])") from None
+    r_max_um = 13.3 * wavelength_um / (2.0 * math.pi * numerical_aperture)
+    half = max(2, int(math.ceil(r_max_um / pixel_um)))
+    k = psfmodels.vectorial_psf(zv=0.0, nx=2 * half + 1, dxy=pixel_um, pz=0.0, wvl=wavelength_um,
+                                params={"NA": numerical_aperture, "ni": immersion_index,
+                                        "ni0": immersion_index, "ns": sample_index, "sf": 3},
+                                normalize=False)
+    k = np.asarray(k, dtype=np.float64).reshape(-1, 2 * half + 1, 2 * half + 1)[0]
+    return (k / k.sum()).astype(np.float32)

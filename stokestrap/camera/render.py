@@ -103,7 +103,7 @@ def render_photons(vertices_um, faces, camera: Camera | None = None, *, focal_z_
     sz = cam.sigma_z_um
     splat_in_focus(col, row, dz, f, p, sz, Z_CUT_SIGMAS * sz, SAMPLE_SPACING_PX, scale, img)
     img = apply_psf(img, cam.psf, cam.lateral_sigma_um, cam.numerical_aperture,
-                    cam.emission_wavelength_um, p)
+                    cam.emission_wavelength_um, p, cam.immersion_index)
     if cam.sectioning == "widefield":
         cen, area = face_centroids_areas(v, f)
         ccol, crow = lab_to_pixel(cen[:, 0], cen[:, 1], (H, W), p, center_um)
