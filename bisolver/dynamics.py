@@ -16,7 +16,7 @@ import numpy as np
 from .geometry import enclosed_volume, min_angle_deg, total_area
 from .operators import QuadratureConfig
 from .stresslet import stresslet_coefficient
-from .timestepping import ShapeOperators, StepperState, take_step
+from .timestepping import ShapeOperators, StepperState, single_threaded_blas, take_step
 
 SCHEMES = ("semi-implicit", "explicit")
 
@@ -144,14 +144,16 @@ class Stepper:
     def evaluate(self, grad_u: Any, t: float | None = None):
         """Velocity solve at the current shape (no step): ``timestepping.Evaluation``."""
         t = self.state.t if t is None else t
-        ev = ShapeOperators(self.state.vertices, self.faces, self.lam, self.settings.quadrature()).evaluate(
-            _as_grad_fn(grad_u)(t), 0.0, self.settings.deflate, self.settings.gmres_rtol)
+        with single_threaded_blas():
+            ev = ShapeOperators(self.state.vertices, self.faces, self.lam, self.settings.quadrature()).evaluate(
+                _as_grad_fn(grad_u)(t), 0.0, self.settings.deflate, self.settings.gmres_rtol)
         self.last_evaluation = ev
         return ev
 
     def step(self, grad_u: Any, t_stop: float):
         """One accepted step (not beyond t_stop); returns ``timestepping.StepResult``."""
-        self.state, res = take_step(self.state, self.faces, _as_grad_fn(grad_u), self.lam, self.settings, t_stop)
+        with single_threaded_blas():
+            self.state, res = take_step(self.state, self.faces, _as_grad_fn(grad_u), self.lam, self.settings, t_stop)
         self.last_evaluation = res.evaluation
         return res
 

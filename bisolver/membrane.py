@@ -43,6 +43,9 @@ class MembraneOperators:
     T: sp.csr_matrix         # (3N, N): sigma -> 2 H sigma n - grad_s sigma
     Nm: sp.csr_matrix        # (3N, N): w -> w n
     V: sp.csr_matrix         # (N, 3N): u -> Delta_s(n . Delta_s u)
+    grad: sp.csr_matrix      # (3N, N): sigma -> grad_s sigma
+    lap: sp.csr_matrix       # (N, N): Delta_s
+    n_lap: sp.csr_matrix     # (N, 3N): u -> n . Delta_s u   (V = lap @ n_lap)
 
 
 def membrane_operators(v: np.ndarray, f: np.ndarray) -> MembraneOperators:
@@ -64,8 +67,9 @@ def membrane_operators(v: np.ndarray, f: np.ndarray) -> MembraneOperators:
     T = (Nm @ sp.diags(2.0 * H) - grad).tocsr()
     Lap = laplace_beltrami_matrix(v, f)
     Lap3 = sp.kron(Lap, sp.eye(3), format="csr")
-    V = (Lap @ (Nm.T @ Lap3)).tocsr()
-    return MembraneOperators(n, H, vertex_area_weights(v, f), div, T, Nm, V)
+    n_lap = (Nm.T @ Lap3).tocsr()
+    V = (Lap @ n_lap).tocsr()
+    return MembraneOperators(n, H, vertex_area_weights(v, f), div, T, Nm, V, grad, Lap, n_lap)
 
 
 def tension_traction(ops: MembraneOperators, sigma: np.ndarray) -> np.ndarray:
@@ -74,24 +78,23 @@ def tension_traction(ops: MembraneOperators, sigma: np.ndarray) -> np.ndarray:
 
 
 @nb.njit(cache=True, parallel=True)
-def _dense_times_csr(A, indptr, indices, data, ncols):
-    """A (n, m) dense times C (m, ncols) in CSR form."""
-    n, m = A.shape
-    out = np.zeros((n, ncols))
+def _dense_times_csc(A, indptr, indices, data, ncols):
+    """A (n, m) dense times C (m, ncols) in CSC form: out[r, j] = sum_p A[r, row_p] c_p."""
+    n = A.shape[0]
+    out = np.empty((n, ncols))
     for r in nb.prange(n):
-        for k in range(m):
-            a = A[r, k]
-            if a == 0.0:
-                continue
-            for p in range(indptr[k], indptr[k + 1]):
-                out[r, indices[p]] += a * data[p]
+        for j in range(ncols):
+            acc = 0.0
+            for p in range(indptr[j], indptr[j + 1]):
+                acc += A[r, indices[p]] * data[p]
+            out[r, j] = acc
     return out
 
 
 def dense_times_sparse(A: np.ndarray, C: sp.spmatrix) -> np.ndarray:
     """A @ C for dense A and sparse C, numba-parallel over the rows of A."""
-    C = C.tocsr()
-    return _dense_times_csr(np.ascontiguousarray(A), C.indptr.astype(np.int64), C.indices.astype(np.int64),
+    C = sp.csc_matrix(C)
+    return _dense_times_csc(np.ascontiguousarray(A), C.indptr.astype(np.int64), C.indices.astype(np.int64),
                             C.data.astype(np.float64), C.shape[1])
 
 
@@ -128,12 +131,13 @@ class MembraneSolver:
         self.gmres_rtol, self.gmres_maxiter = gmres_rtol, gmres_maxiter
         N = ops.H.shape[0]
         self.N = N
-        self.ST = dense_times_sparse(S, ops.T)              # (3N, N)
+        # S Nm: column j is S[:, 3j:3j+3] . n_j; S T = 2 (S Nm) diag(H) - S grad
+        self.SN = np.einsum("rjd,jd->rj", S.reshape(3 * N, N, 3), ops.normals)   # (3N, N)
+        self.ST = 2.0 * self.SN * ops.H[None, :] - dense_times_sparse(S, ops.grad)  # (3N, N)
         self.DST = ops.div @ self.ST                        # (N, N)
         if self.dt > 0:
-            self.SN = dense_times_sparse(S, ops.Nm)         # (3N, N)
-            VST = ops.V @ self.ST
-            VSN = ops.V @ self.SN
+            VST = ops.lap @ (ops.n_lap @ self.ST)
+            VSN = ops.lap @ (ops.n_lap @ self.SN)
             DSN = ops.div @ self.SN
             Q = np.block([[self.mu * np.eye(N) + self.dt * VSN, VST], [self.dt * DSN, self.DST]])
             self.lu = sla.lu_factor(Q, check_finite=False)

@@ -20,8 +20,10 @@ err > tol is recomputed with a smaller dt; the next dt is dt 0.9 sqrt(tol/err), 
 """
 from __future__ import annotations
 
+import contextlib
+import ctypes
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Any, Callable, Iterator
 
 import numpy as np
 
@@ -31,6 +33,50 @@ from .helfrich import bending_force_density
 from .membrane import MembraneOperators, MembraneSolution, MembraneSolver, membrane_operators
 from .operators import QuadratureConfig, assemble_layers
 from .stresslet import stresslet_tensor
+
+
+def _openblas_handles() -> list[tuple[Any, Any]]:
+    """(set, get) thread-count functions of every OpenBLAS loaded in this process."""
+    out = []
+    try:
+        with open("/proc/self/maps") as fh:
+            paths = {line.split()[-1] for line in fh if "openblas" in line.lower() and "/" in line}
+    except OSError:
+        return out
+    for path in sorted(paths):
+        try:
+            lib = ctypes.CDLL(path)
+        except OSError:
+            continue
+        for suffix in ("64_", "", "_64_"):
+            setter = getattr(lib, f"scipy_openblas_set_num_threads{suffix}", None)
+            getter = getattr(lib, f"scipy_openblas_get_num_threads{suffix}", None)
+            if setter is None:
+                setter, getter = getattr(lib, "openblas_set_num_threads", None), getattr(lib, "openblas_get_num_threads", None)
+            if setter is not None and getter is not None:
+                out.append((setter, getter))
+                break
+    return out
+
+
+@contextlib.contextmanager
+def single_threaded_blas() -> Iterator[None]:
+    """Run the block with OpenBLAS on one thread (restored afterwards).
+
+    Measured (benchmarks/bench_dynamics.py): with numba's OpenMP threads active, threaded
+    OpenBLAS on 2 shared cores made a level-2 step 3-8x slower (threads spinning against
+    each other); the dense LU factorisations here are small enough for one thread.
+    """
+    handles = _openblas_handles()
+    old = []
+    for setter, getter in handles:
+        old.append(getter())
+        setter(1)
+    try:
+        yield
+    finally:
+        for (setter, _), n in zip(handles, old):
+            setter(n)
 
 
 @dataclass
