@@ -205,6 +205,7 @@ def run_trap(period_s: float = 2.0, eps0_per_s: float = 1.0, cycles: float = 3, 
     f_pos = np.empty((n_steps * sub, 2))
     escaped_at = None
     j = 0
+    batched = hasattr(vesicle, "advance_many")
     for k in range(n_steps):
         t = (k - n_pre) * Ts
         z = measure(t, vesicle, rng)
@@ -218,12 +219,20 @@ def run_trap(period_s: float = 2.0, eps0_per_s: float = 1.0, cycles: float = 3, 
         rec_t.append(t); rec_pos.append(np.asarray(vesicle.position_m)[:2] / UM); rec_meas.append(z_um if z_um is not None else [np.nan] * 2)
         rec_est.append(obs.position_um); rec_u.append(u); rec_ms.append(getattr(ctrl, "last_solve_ms", ms))
         noise = cfg.pressure_noise_pa * rng.standard_normal(4) if cfg.pressure_noise_pa > 0 else 0.0
-        for i in range(sub):
-            tf = t + i * dt
-            pbar, flow = plant.step(u, noise)
-            f_t[j] = tf; f_eps[j] = flow.eps_x_per_s; f_p[j] = pbar; f_pos[j] = np.asarray(vesicle.position_m)[:2] / UM
-            j += 1
-            vesicle.advance(tf, dt, flow, rng)
+        if batched:   # the whole control period at once (identical to the per-step loop)
+            pbar, eps, U = plant.hold(u, sub, noise)
+            f_t[j:j + sub] = t + dt * np.arange(sub)
+            f_eps[j:j + sub] = eps
+            f_p[j:j + sub] = pbar
+            f_pos[j:j + sub] = vesicle.advance_many(t, dt, eps, U, rng) / UM
+            j += sub
+        else:
+            for i in range(sub):
+                tf = t + i * dt
+                pbar, flow = plant.step(u, noise)
+                f_t[j] = tf; f_eps[j] = flow.eps_x_per_s; f_p[j] = pbar; f_pos[j] = np.asarray(vesicle.position_m)[:2] / UM
+                j += 1
+                vesicle.advance(tf, dt, flow, rng)
         if on_step is not None:
             on_step({"t_s": t, "position_um": rec_pos[-1], "measured_um": rec_meas[-1], "estimate_um": rec_est[-1],
                      "command_pa": u, "solve_ms": rec_ms[-1], "pressure_pa": f_p[j - 1],

@@ -36,6 +36,10 @@ class GradientHistory:
         self.t_s.append(float(t_s))
         self.eps_per_s.append(float(eps_x_per_s))
 
+    def extend(self, t_s: np.ndarray, eps_x_per_s: np.ndarray) -> None:
+        self.t_s.extend(np.asarray(t_s, float).tolist())
+        self.eps_per_s.extend(np.asarray(eps_x_per_s, float).tolist())
+
     def gradient_function(self, tau_b_s: float) -> Callable[[float], np.ndarray]:
         """grad u in solver units as a function of solver time (piecewise constant samples)."""
         ts = np.asarray(self.t_s) / tau_b_s
@@ -77,6 +81,11 @@ class TracerVesicle:
     def advance(self, t_s: float, dt_s: float, flow: FlowState, rng: np.random.Generator) -> None:
         self.centre.advance(t_s, dt_s, flow, rng)
 
+    def advance_many(self, t_s: float, dt_s: float, eps_x_per_s: np.ndarray, translation_m_per_s: np.ndarray,
+                     rng: np.random.Generator) -> np.ndarray:
+        """n fine steps of the centre at once (PointVesicle.advance_many); positions (n, 2) in m."""
+        return self.centre.advance_many(t_s, dt_s, eps_x_per_s, translation_m_per_s, rng)
+
     def sync(self, t_s: float) -> None:
         """A point has no shape to bring up to date."""
 
@@ -101,6 +110,10 @@ class ShapedVesicle(TracerVesicle):
     def advance(self, t_s: float, dt_s: float, flow: FlowState, rng: np.random.Generator) -> None:
         self.centre.advance(t_s, dt_s, flow, rng)
         self.history.add(t_s, flow.eps_x_per_s)
+
+    def advance_many(self, t_s, dt_s, eps_x_per_s, translation_m_per_s, rng) -> np.ndarray:
+        self.history.extend(t_s + dt_s * np.arange(len(eps_x_per_s)), eps_x_per_s)
+        return self.centre.advance_many(t_s, dt_s, eps_x_per_s, translation_m_per_s, rng)
 
     def sync(self, t_s: float) -> None:
         """Advance the shape from the last sync to t_s under the recorded realised gradient."""

@@ -75,3 +75,20 @@ class PointVesicle:
             var = self.diffusivity_m2_per_s * dt_s * 2.0 * _phi(2.0 * z)
             x = x + np.sqrt(var) * rng.standard_normal(2)
         self.position_m = x
+
+    def advance_many(self, t_s: float, dt_s: float, eps_x_per_s: np.ndarray, translation_m_per_s: np.ndarray,
+                     rng: np.random.Generator) -> np.ndarray:
+        """n fine steps at once (the same recurrence as n calls of advance); returns the
+        position (n, 2) in m at the start of each step. eps_x_per_s (n,), translation (n, 2)."""
+        eps = np.asarray(eps_x_per_s, dtype=float)
+        g = np.stack([eps, -eps], axis=1) * dt_s                          # (n, 2)
+        e = np.exp(g)
+        b = np.asarray(translation_m_per_s, dtype=float) * _phi(g) * dt_s
+        if self.brownian:
+            b = b + np.sqrt(self.diffusivity_m2_per_s * dt_s * 2.0 * _phi(2.0 * g)) * rng.standard_normal(g.shape)
+        # x_{i+1} = e_i x_i + b_i  =>  x_i = c_i (x_0 + sum_{m<i} b_m / c_{m+1}),  c_i = prod_{m<i} e_m
+        c = np.vstack([np.ones((1, 2)), np.cumprod(e, axis=0)])           # (n+1, 2)
+        acc = np.vstack([np.zeros((1, 2)), np.cumsum(b / c[1:], axis=0)])
+        x = c * (self.position_m[None, :] + acc)                          # (n+1, 2)
+        self.position_m = x[-1].copy()
+        return x[:-1]

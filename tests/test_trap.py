@@ -184,3 +184,26 @@ def test_mpc_traps_over_the_paper_range_and_beats_pi_on_average(period_s, radius
         mpc_rms.append(m["rms_position_error_um"])
         pi_rms.append(p["rms_position_error_um"])
     assert np.mean(mpc_rms) < 1.05 * np.mean(pi_rms)
+
+
+def test_batched_control_period_equals_the_per_step_loop():
+    """The plant's hold() and the vesicle's advance_many() reproduce the fine-step loop exactly."""
+    from stokestrap.vesicle_point import PointVesicle
+
+    class PerStep:   # a vesicle model without advance_many forces the per-step path
+        def __init__(self):
+            self.v = PointVesicle(radius_um=10.0)
+
+        @property
+        def position_m(self):
+            return self.v.position_m
+
+        def advance(self, *args):
+            self.v.advance(*args)
+
+    kw = dict(period_s=2.0, eps0_per_s=2.5, cycles=0.5, controller="pi", seed=3, pressure_noise_pa=5.0)
+    fast = run_trap(**kw)
+    slow = run_trap(vesicle=PerStep(), **kw)
+    np.testing.assert_allclose(fast.position_fine_um, slow.position_fine_um, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(fast.pressure_pa, slow.pressure_pa, rtol=1e-12)
+    np.testing.assert_allclose(fast.eps_x_per_s, slow.eps_x_per_s, rtol=1e-12, atol=1e-12)
