@@ -1,0 +1,88 @@
+"""``bisolver run``: simulate one vesicle in LAOE (or steady planar extension) and write HDF5.
+
+Example: bisolver run --nu 0.85 --ca 28.8 --de 6.4 --lam 1 --cycles 10 --level 3 --out run.h5
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import time
+from pathlib import Path
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--nu", type=float, default=0.85, help="reduced volume, 0.6 <= nu <= 1 (default 0.85)")
+    p.add_argument("--ca", type=float, default=10.0, help="capillary number Ca > 0 (default 10)")
+    p.add_argument("--de", type=float, default=1.0, help="Deborah number De > 0 (LAOE; default 1)")
+    p.add_argument("--lam", type=float, default=1.0, help="viscosity ratio mu_in/mu_out >= 0 (default 1)")
+    p.add_argument("--cycles", type=float, default=1.0, help="number of flow cycles > 0 (default 1)")
+    p.add_argument("--level", type=int, default=3, help="icosphere level 1..5 (level 3: 642 vertices)")
+    p.add_argument("--flow", choices=("laoe", "planar"), default="laoe",
+                   help="laoe (default) or planar (steady extension; runs cycles/De time units)")
+    p.add_argument("--shape", choices=("prolate", "oblate"), default="prolate", help="initial shape family")
+    p.add_argument("--out", type=Path, required=True, help="output HDF5 file")
+    p.add_argument("--resume", action="store_true", help="continue a killed run from its last checkpoint")
+    p.add_argument("--dt", type=float, default=None, help="fixed time step (turns adaptivity off unless --tol)")
+    p.add_argument("--tol", type=float, default=None, help="local error tolerance per step (default 2e-4)")
+    p.add_argument("--scheme", choices=("semi-implicit", "explicit"), default="semi-implicit")
+    p.add_argument("--snapshot-every", type=float, default=None, help="time between shape snapshots")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def _check(args: argparse.Namespace) -> None:
+    def bad(name: str, rng: str, val) -> None:
+        raise ValueError(f"--{name} must be {rng}, got {val}")
+
+    if not (math.isfinite(args.nu) and 0.6 <= args.nu <= 1.0):
+        bad("nu", "in [0.6, 1]", args.nu)
+    if not (math.isfinite(args.ca) and args.ca > 0):
+        bad("ca", "> 0", args.ca)
+    if not (math.isfinite(args.de) and args.de > 0):
+        bad("de", "> 0", args.de)
+    if not (math.isfinite(args.lam) and args.lam >= 0):
+        bad("lam", ">= 0", args.lam)
+    if not (math.isfinite(args.cycles) and args.cycles > 0):
+        bad("cycles", "> 0", args.cycles)
+    if not 1 <= args.level <= 5:
+        bad("level", "in 1..5", args.level)
+    if args.dt is not None and not (math.isfinite(args.dt) and args.dt > 0):
+        bad("dt", "> 0", args.dt)
+    if args.tol is not None and not (math.isfinite(args.tol) and args.tol > 0):
+        bad("tol", "> 0", args.tol)
+    if args.snapshot_every is not None and not (math.isfinite(args.snapshot_every) and args.snapshot_every > 0):
+        bad("snapshot-every", "> 0", args.snapshot_every)
+    if args.resume and not args.out.exists():
+        raise ValueError(f"--resume: {args.out} does not exist")
+
+
+def run(args: argparse.Namespace) -> int:
+    _check(args)
+    import numpy as np
+
+    import bisolver
+    from bisolver.trajectory import read_checkpoint
+
+    flow = bisolver.LAOE(Ca=args.ca, De=args.de) if args.flow == "laoe" else bisolver.PlanarExtension(Ca=args.ca)
+    t_end = args.cycles / args.de
+    ck = read_checkpoint(args.out) if args.resume else None
+    if ck is not None:
+        import h5py
+        with h5py.File(args.out, "r") as h:
+            faces = h["shapes/faces"][:]
+        v = bisolver.Vesicle(vertices=np.asarray(ck["vertices"]), faces=faces)
+    else:
+        nu = args.nu
+        shape = "sphere" if nu == 1.0 else args.shape
+        v = bisolver.make_vesicle(nu=nu, level=args.level, shape=shape, relax=nu < 1.0)
+    t0 = time.perf_counter()
+    traj = bisolver.simulate(v, flow, lam=args.lam, t_end=t_end, dt=args.dt, scheme=args.scheme, tol=args.tol,
+                             output=args.out, snapshot_every=args.snapshot_every, progress=not args.no_progress,
+                             resume=args.resume)
+    wall = time.perf_counter() - t0
+    dA, dV = traj.drift()
+    D = traj.D
+    print(f"bisolver run: nu={args.nu} Ca={args.ca} De={args.de} lam={args.lam} level={args.level} "
+          f"{args.scheme}: {traj.attrs.get('steps', len(D))} steps ({traj.attrs.get('rejected_steps', 0)} rejected) "
+          f"in {wall:.1f} s to t={traj.t[-1]:.4g}; D in [{D.min():+.3f}, {D.max():+.3f}], area drift {dA:.1e}, "
+          f"volume drift {dV:.1e}, min angle {traj.attrs.get('min_angle_deg', float('nan')):.1f} deg -> {args.out}")
+    return 0
