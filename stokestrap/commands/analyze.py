@@ -14,7 +14,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--pixel-size", type=float, default=None, metavar="UM",
                    help="object-space pixel size in um (default: from the file's metadata)")
     p.add_argument("--channel", type=int, default=None, help="channel of a multi-channel file (default 0)")
-    p.add_argument("--modes", type=int, default=12, help="Fourier modes of the contour (4..40)")
+    p.add_argument("--modes", type=int, default=None, help="Fourier modes of the contour (4..40; default: adapted to the elongation)")
     p.add_argument("--out", required=True, help="output table: .csv, or .h5/.hdf5 (one dataset per column)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
@@ -50,7 +50,7 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError(f"--out: directory does not exist: {out.parent}")
     if args.pixel_size is not None and not (math.isfinite(args.pixel_size) and args.pixel_size > 0):
         raise ValueError(f"--pixel-size: must be a number > 0 (um), got {args.pixel_size}")
-    if not 4 <= args.modes <= 40:
+    if args.modes is not None and not 4 <= args.modes <= 40:
         raise ValueError(f"--modes: must be in [4, 40], got {args.modes}")
 
     def bar(it):

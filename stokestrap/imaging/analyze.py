@@ -22,7 +22,7 @@ COLUMNS = ["frame", "x_um", "y_um", "lx_um", "ly_um", "D", "nu", "a_um", "ok", "
            "sigma_a_um", "x_px", "y_px", "axis_angle_deg", "residual_um", "snr", "n_rays"]
 
 
-def analyze_frames(frames: np.ndarray, pixel_size_um: float, *, n_modes: int = 12,
+def analyze_frames(frames: np.ndarray, pixel_size_um: float, *, n_modes: int | None = None,
                    progress: Callable[[Iterable], Iterable] | None = None) -> pd.DataFrame:
     """Measure one tracked vesicle in every frame of an (n, H, W) array; one row per frame."""
     frames = np.asarray(frames)
@@ -43,7 +43,7 @@ def analyze_frames(frames: np.ndarray, pixel_size_um: float, *, n_modes: int = 1
 
 
 def analyze_stack(path, pixel_size_um: float | None = None, *, channel: int | None = None,
-                  n_modes: int = 12, progress: Callable[[Iterable], Iterable] | None = None) -> pd.DataFrame:
+                  n_modes: int | None = None, progress: Callable[[Iterable], Iterable] | None = None) -> pd.DataFrame:
     """Read a stack (read_stack) and measure the tracked vesicle in every frame.
 
     pixel_size_um overrides the file's metadata; it is required when the file has none.

@@ -6,7 +6,9 @@ bilinear). On every ray the brightest sample is refined by the three-point Gauss
 (exact for a sampled Gaussian ridge; background is subtracted first). Outliers beyond
 3.5 robust sigma of a first fit are dropped and r(theta) is fitted by least squares with
     r(theta) = c0 + sum_{k=1..K} (a_k cos k theta + b_k sin k theta),
-which smooths the contour: pixel noise on r would otherwise inflate the arc length.
+which smooths the contour: pixel noise on r would otherwise inflate the arc length. K is
+lowered to pi/g when the valid rays leave an angular gap g (a fit with more modes than the
+gap supports oscillates wildly inside it).
 """
 from __future__ import annotations
 
@@ -137,10 +139,15 @@ def ring_contour(img: np.ndarray, cx: float, cy: float, r_min: float, r_max: flo
     off = np.clip(off, -0.5, 0.5)
     r = start[:, 0] + dr * (jj + off)
     th, r = theta[valid], r[valid]
-    p = 2 * n_modes + 1
+    if th.size < 16:
+        return None
+    # a gap of g radians without valid rays supports about pi/g modes: fewer keep the fit stable
+    gap = float(np.max(np.diff(np.append(th, th[0] + 2.0 * math.pi))))
+    k_fit = max(2, min(n_modes, int(math.pi / gap), (th.size - 8) // 4))
+    p = 2 * k_fit + 1
     if th.size < 2 * p + 8:
         return None
-    X = X_all[valid]
+    X = X_all[valid][:, :p]
     coef = _lsq(X, r)
     res = r - X @ coef
     s = _robust_std(res)

@@ -160,19 +160,28 @@ def _nu_a_sigma(c: RingContour, cov: np.ndarray, n: int = 128) -> tuple[float, f
     return float(math.sqrt(max(Jn @ cov @ Jn, 0.0))), float(math.sqrt(max(Ja @ cov @ Ja, 0.0)))
 
 
+def adaptive_modes(q: float, tol: float = 1e-4) -> int:
+    """Fourier modes for a contour of polar elongation q: 2 ceil(ln tol / ln q), in [12, 40]."""
+    if q <= 1e-3:
+        return 12
+    return int(np.clip(2 * math.ceil(math.log(tol) / math.log(min(q, 0.9))), 12, 40))
+
+
 def measure(frame, pixel_size_um: float = 0.16, *, center_um: tuple[float, float] = (0.0, 0.0),
-            n_modes: int = 12, guess_px: tuple[float, float] | None = None,
+            n_modes: int | None = None, guess_px: tuple[float, float] | None = None,
             n_contour: int = 256, min_snr: float = 5.0) -> Measurement:
     """Measure the (largest, or nearest to guess_px) vesicle ring in a 2-D frame.
 
     pixel_size_um: object-space pixel (um); center_um: lab (x, y) of the image centre;
-    n_modes: Fourier modes K of the contour (4..40); guess_px: (col, row) prior position, e.g. the
+    n_modes: Fourier modes K of the contour (4..40); None (default) adapts K to the elongation,
+    K = 2 ceil(ln 1e-4 / ln q) within [12, 40], q = (r_max - r_min)/(r_max + r_min) of the first
+    contour (an ellipse's polar harmonics decay as q^(k/2): a 2.6:1 vesicle needs K ~ 24); guess_px: (col, row) prior position, e.g. the
     last frame's; n_contour: points of the returned contour. Returns a Measurement
     with ok=False and flags saying why when no usable ring is found; bad input raises ValueError.
     """
     if not (isinstance(pixel_size_um, (int, float)) and math.isfinite(pixel_size_um) and pixel_size_um > 0):
         raise ValueError(f"pixel_size_um: must be a finite number > 0, got {pixel_size_um!r}")
-    if not (isinstance(n_modes, (int, np.integer)) and 4 <= n_modes <= 40):
+    if n_modes is not None and not (isinstance(n_modes, (int, np.integer)) and 4 <= n_modes <= 40):
         raise ValueError(f"n_modes: must be an integer in [4, 40], got {n_modes!r}")
     if not (isinstance(n_contour, (int, np.integer)) and 64 <= n_contour <= 100000):
         raise ValueError(f"n_contour: must be an integer in [64, 100000], got {n_contour!r}")
@@ -189,7 +198,7 @@ def measure(frame, pixel_size_um: float = 0.16, *, center_um: tuple[float, float
     nb = noise * NOISE_BLUR_FACTOR
     rmin0, rmax0 = 0.55 * min(hw, hh) - 3.0, 1.25 * max(hw, hh) + 4.0
     c = ring_contour(roi, cx - c0, cy - r0, rmin0, rmax0, background=bg, noise=nb,
-                     n_modes=min(n_modes, 6), min_snr=min_snr, dr=1.0, n_rays=128)
+                     n_modes=8 if n_modes is None else min(n_modes, 8), min_snr=min_snr, dr=1.0, n_rays=128)
     if c is None:
         return Measurement(flags=("no_ring",))
     # second pass about the contour's own centre, with a window hugging the first contour
@@ -204,9 +213,12 @@ def measure(frame, pixel_size_um: float = 0.16, *, center_um: tuple[float, float
     X0 = fourier_design(t128, K0)
     prior = RingContour(cx=ccx, cy=ccy, coef=np.linalg.solve(X0.T @ X0, X0.T @ rr), theta=t128, r=rr,
                         residual_px=c.residual_px, n_rays=128, peak_contrast=c.peak_contrast, noise=nb)
-    c2 = ring_contour(roi, ccx, ccy, 0.0, 0.0, background=bg, noise=nb, n_modes=n_modes,
+    q = float((rr.max() - rr.min()) / (rr.max() + rr.min()))
+    K = n_modes if n_modes is not None else adaptive_modes(q)
+    trunc = q ** (K0 / 2 + 1) * float(rr.mean())          # what the 8-mode prior may miss at the tips
+    c2 = ring_contour(roi, ccx, ccy, 0.0, 0.0, background=bg, noise=nb, n_modes=K,
                       min_snr=min_snr, n_rays=int(np.clip(round(math.pi * float(rr.max())), 96, 720)),
-                      prior=prior, half_window=4.0)
+                      prior=prior, half_window=4.0 + min(trunc, 6.0))
     if c2 is None:
         return Measurement(flags=("no_ring",))
     c = c2
