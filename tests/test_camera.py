@@ -167,3 +167,24 @@ def test_vectorial_psf_kernel():
     yy, xx = np.indices(k.shape) - c
     var_px = float((k * xx ** 2).sum())
     assert var_px * 0.16 ** 2 > (0.21 * 0.58 / 1.3) ** 2
+
+
+def test_pn_subdivision_removes_the_facet_sag():
+    # a coarse sphere (level 2, 162 vertices): flat triangles sit inside the sphere by the chord
+    # sag; point-normal midpoints restore it, so the imaged radius approaches R
+    from stokestrap.camera.smooth import pn_subdivide
+
+    v, f = bisolver.icosphere(2)
+    v, f = np.asarray(v), np.asarray(f)
+    v1, f1 = pn_subdivide(v, f, 1)
+    assert len(f1) == 4 * len(f) and np.allclose(v1[: len(v)], v)
+    r1 = np.linalg.norm(v1, axis=1)
+    assert abs(r1 - 1).max() < 0.003                  # new midpoints lie on the sphere to 0.3 %
+    R = 10.0
+    radii = {}
+    for n in (0, 1):
+        cam = stokestrap.Camera(sectioning="confocal", mesh_subdivisions=n)
+        m = stokestrap.measure(stokestrap.render_frame(v * R, f, cam, rng=0), 0.16)
+        radii[n] = m.a_um
+    assert abs(radii[1] / R - 1) < 0.006              # sag / 4 after one subdivision, + sectioning
+    assert abs(radii[0] / R - 1) > 2 * abs(radii[1] / R - 1)

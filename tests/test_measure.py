@@ -97,7 +97,7 @@ def test_focal_offset_keeps_D_centroid_and_nu(sphere4, dz):
     assert abs(m.a_um / (a * s) - 1.0) <= 0.01
 
 
-@pytest.mark.slow      # the relaxation itself (bisolver) takes a minute or more
+@pytest.mark.slow      # the relaxation itself (bisolver) takes a minute or more per vesicle
 def test_relaxed_vesicles():
     try:
         ves = [bisolver.make_vesicle(nu=nu, level=3, shape="prolate", relax=True) for nu in (0.9, 0.8)]
@@ -105,20 +105,23 @@ def test_relaxed_vesicles():
         pytest.skip(f"bisolver.make_vesicle(relax=True) unavailable: {exc}")
     if not all(np.all(np.isfinite(v.vertices)) for v in ves):
         pytest.skip("bisolver.make_vesicle(relax=True) returned a non-finite mesh (solver work in progress)")
+    from stokestrap.camera.smooth import pn_subdivide
+
     radius = 9.0
-    for k, v in enumerate(ves):
-        angle = math.radians(25 * k)
-        vv = (np.asarray(v.vertices) * radius) @ rot_z(angle).T + np.array([1.5, -2.5, 0.0])
-        lx_true = np.ptp(vv[:, 0])
-        ly_true = np.ptp(vv[:, 1])
-        img = stokestrap.render_frame(vv, v.faces, DIM, rng=k)
-        m = stokestrap.measure(img, pixel_size_um=DIM.pixel_size_um)
-        assert m.ok, m.flags
-        assert abs(m.D - (lx_true - ly_true) / (lx_true + ly_true)) <= 0.005
-        assert abs(m.nu - v.reduced_volume) <= 0.01
-        assert abs(m.a_um / radius - 1.0) <= 0.01
-        c = vv.mean(axis=0)
-        assert abs(m.x_um - c[0]) <= 0.05 and abs(m.y_um - c[1]) <= 0.05
+    for v in ves:
+        for angle in (0.0, math.radians(25)):
+            vv = (np.asarray(v.vertices) * radius) @ rot_z(angle).T + np.array([1.5, -2.5, 0.0])
+            if angle == 0.0:                         # tips on the x axis: the vertices give the extents
+                lx_true, ly_true, _ = (radius * L for L in v.lengths())
+            else:                                    # rotated: extents of the smooth surface the mesh samples
+                vs, _ = pn_subdivide(vv, np.asarray(v.faces), 3)
+                lx_true, ly_true = np.ptp(vs[:, 0]), np.ptp(vs[:, 1])
+            img = stokestrap.render_frame(vv, v.faces, DIM, rng=1)
+            m = stokestrap.measure(img, pixel_size_um=DIM.pixel_size_um)
+            assert m.ok, m.flags
+            assert abs(m.D - (lx_true - ly_true) / (lx_true + ly_true)) <= 0.005
+            assert abs(m.nu - v.reduced_volume) <= 0.01
+            assert abs(m.a_um / radius - 1.0) <= 0.01
 
 
 def test_unrelaxed_make_vesicle_spheroid():

@@ -6,7 +6,8 @@ lab y (rows grow downward), pixel centres at
 so a vesicle at lab (0, 0) with the flow x axis along x is imaged centred with its x extent
 along the columns, and D = (lx - ly)/(lx + ly) of the image is the solver's D.
 
-Model: the membrane is a thin fluorescent shell (photons per um^2). Samples within 4 sigma_z
+Model: the membrane is a thin fluorescent shell (photons per um^2), the mesh first smoothed by
+point-normal subdivision (Camera.mesh_subdivisions). Samples within 4 sigma_z
 of the focal plane are splatted with weight exp(-dz^2/2 sigma_z^2) and blurred by the lateral
 PSF; in widefield the remaining light of every triangle is added as haze blurred by
 sigma(dz) = max(sigma_xy, |dz| tan(asin(NA/n))/2) on a coarse grid. Photobleaching multiplies
@@ -22,6 +23,7 @@ import numpy as np
 from .config import Camera
 from .psf import apply_psf
 from .sensor import add_noise, auto_frame, digitise, expected_electrons
+from .smooth import pn_subdivide
 from .splat import face_centroids_areas, splat_in_focus, splat_points
 
 SAMPLE_SPACING_PX = 0.8       # membrane sample spacing, px: ripple after tent + PSF blur < 1e-3 (confocal), 2e-6 (widefield)
@@ -92,6 +94,8 @@ def render_photons(vertices_um, faces, camera: Camera | None = None, *, focal_z_
         raise ValueError(f"elapsed_s: must be a finite number >= 0, got {elapsed_s!r}")
     if focal_z_um is None:
         focal_z_um = 0.5 * (v[:, 2].min() + v[:, 2].max())
+    if cam.mesh_subdivisions:
+        v, f = pn_subdivide(v, f, cam.mesh_subdivisions)
     H, W = cam.shape
     p = cam.pixel_size_um
     col, row = lab_to_pixel(v[:, 0], v[:, 1], (H, W), p, center_um)
