@@ -37,7 +37,9 @@ class Camera:
     (+ dark), + Gaussian read noise, clipped at ``full_well_e``; ADU = offset + gain * e,
     rounded and clipped to [0, 2^bit_depth - 1]. The mesh is first refined by
     ``mesh_subdivisions`` point-normal midpoint subdivisions (camera.smooth), so that a coarse
-    solver mesh is imaged as the smooth membrane it samples rather than as flat facets.
+    solver mesh is imaged as the smooth membrane it samples rather than as flat facets (by
+    default once when the mean edge is longer than 0.8 um, whose chord sag at a 4 um tip radius
+    is 0.02 um).
     """
 
     shape: tuple[int, int] = (512, 512)            # (rows H, columns W)
@@ -60,7 +62,8 @@ class Camera:
     bit_depth: int = 16
     full_well_e: float = 30000.0
     noise: str = "auto"                            # "auto" | "poisson" | "gaussian" | "none"
-    mesh_subdivisions: int = 1                     # PN midpoint subdivisions before rendering (0: facets)
+    mesh_subdivisions: int | None = None           # PN midpoint subdivisions before rendering (0: facets;
+                                                   # None: 1 when the mean edge exceeds 0.8 um)
 
     def __post_init__(self) -> None:
         if (len(self.shape) != 2 or any(int(s) != s or s < 8 or s > 16384 for s in self.shape)):
@@ -87,8 +90,8 @@ class Camera:
             raise ValueError(f"psf: must be one of {PSF_MODELS}, got {self.psf!r}")
         if self.noise not in NOISE_MODELS:
             raise ValueError(f"noise: must be one of {NOISE_MODELS}, got {self.noise!r}")
-        if self.mesh_subdivisions not in (0, 1, 2):
-            raise ValueError(f"mesh_subdivisions: must be 0, 1 or 2, got {self.mesh_subdivisions!r}")
+        if self.mesh_subdivisions not in (None, 0, 1, 2):
+            raise ValueError(f"mesh_subdivisions: must be None, 0, 1 or 2, got {self.mesh_subdivisions!r}")
         if self.axial_sigma_um is not None:
             _check_positive("axial_sigma_um", self.axial_sigma_um)
 
@@ -101,8 +104,8 @@ class Camera:
     @property
     def sigma_z_um(self) -> float:
         """Gaussian sigma of the optical-sectioning response, um."""
-        if self.mesh_subdivisions not in (0, 1, 2):
-            raise ValueError(f"mesh_subdivisions: must be 0, 1 or 2, got {self.mesh_subdivisions!r}")
+        if self.mesh_subdivisions not in (None, 0, 1, 2):
+            raise ValueError(f"mesh_subdivisions: must be None, 0, 1 or 2, got {self.mesh_subdivisions!r}")
         if self.axial_sigma_um is not None:
             return float(self.axial_sigma_um)
         c = 2.0 if self.sectioning == "widefield" else 1.4

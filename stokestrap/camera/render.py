@@ -29,6 +29,7 @@ from .splat import face_centroids_areas, splat_in_focus, splat_points
 SAMPLE_SPACING_PX = 0.8       # membrane sample spacing, px: ripple after tent + PSF blur < 1e-3 (confocal), 2e-6 (widefield)
 Z_CUT_SIGMAS = 4.0            # in-focus sampling stops at 4 sigma_z
 HAZE_BIN = 8                  # haze is rendered on a grid 8x coarser
+AUTO_SUBDIVIDE_EDGE_UM = 0.8  # Camera.mesh_subdivisions=None: subdivide once above this mean edge
 
 
 def pixel_to_lab_um(col, row, shape, pixel_size_um, center_um=(0.0, 0.0)):
@@ -94,8 +95,13 @@ def render_photons(vertices_um, faces, camera: Camera | None = None, *, focal_z_
         raise ValueError(f"elapsed_s: must be a finite number >= 0, got {elapsed_s!r}")
     if focal_z_um is None:
         focal_z_um = 0.5 * (v[:, 2].min() + v[:, 2].max())
-    if cam.mesh_subdivisions:
-        v, f = pn_subdivide(v, f, cam.mesh_subdivisions)
+    v0, f0 = v, f                                   # the haze needs no refinement
+    levels = cam.mesh_subdivisions
+    if levels is None:
+        e = v[f[:, 1]] - v[f[:, 0]]
+        levels = 1 if float(np.sqrt(np.einsum("ij,ij->i", e, e)).mean()) > AUTO_SUBDIVIDE_EDGE_UM else 0
+    if levels:
+        v, f = pn_subdivide(v, f, levels)
     H, W = cam.shape
     p = cam.pixel_size_um
     col, row = lab_to_pixel(v[:, 0], v[:, 1], (H, W), p, center_um)
@@ -109,7 +115,7 @@ def render_photons(vertices_um, faces, camera: Camera | None = None, *, focal_z_
     img = apply_psf(img, cam.psf, cam.lateral_sigma_um, cam.numerical_aperture,
                     cam.emission_wavelength_um, p, cam.immersion_index)
     if cam.sectioning == "widefield":
-        cen, area = face_centroids_areas(v, f)
+        cen, area = face_centroids_areas(v0, f0)
         ccol, crow = lab_to_pixel(cen[:, 0], cen[:, 1], (H, W), p, center_um)
         img += _haze(cam, ccol, crow, cen[:, 2] - focal_z_um, area, scale, (H, W))
     img += np.float32(cam.background_photons_per_px_s * T)
