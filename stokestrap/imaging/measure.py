@@ -129,17 +129,18 @@ def coarse_find(img: np.ndarray, guess_px: tuple[float, float] | None = None):
     return (cx, cy, 0.5 * (x1 - x0) * b, 0.5 * (y1 - y0) * b), bg, noise_full
 
 
-def _nu_a_sigma(c: RingContour, cov: np.ndarray, n: int = 128) -> tuple[float, float]:
+def _nu_a_sigma(c: RingContour, cov: np.ndarray, phi: float | None = None, n: int = 128) -> tuple[float, float]:
     """1-sigma of nu and a (px) by linear propagation of the Fourier-coefficient covariance.
 
     The contour is revolved about its long axis through the fit centre; the halves are the
     polar ranges [phi, phi + pi] and [phi + pi, phi + 2 pi], so one vectorised frustum sum
     (axisymmetric module) gives nu and a for the base and every perturbed coefficient vector.
     """
-    x, y = c.points(n)
-    _, cx, cy, J = polygon_moments(x, y)
-    e = np.linalg.eigh(J)[1][:, 1]
-    phi = math.atan2(e[1], e[0])
+    if phi is None:                       # long-axis angle, unless the caller knows it
+        x, y = c.points(n)
+        J = polygon_moments(x, y)[3]
+        e = np.linalg.eigh(J)[1][:, 1]
+        phi = math.atan2(e[1], e[0])
     t = phi + np.linspace(0.0, 2.0 * math.pi, n + 1)            # both halves, closed
     X = fourier_design(t, c.n_modes)
     p = c.coef.size
@@ -263,7 +264,7 @@ def measure(frame, pixel_size_um: float = 0.16, *, center_um: tuple[float, float
     Xd = uniform_design(c.n_rays, c.n_modes)[1]
     Xd = Xd[np.isin(uniform_design(c.n_rays, 1)[0], c.theta)] if n < c.n_rays else Xd
     cov = sr ** 2 * np.linalg.inv(Xd.T @ Xd) * (n / n_eff)
-    s_nu, s_a = _nu_a_sigma(c, cov)
+    s_nu, s_a = _nu_a_sigma(c, cov, rev.axis_angle_rad)
     s_a *= p
     xpx = (xc - center_um[0]) / p + (W - 1) / 2.0
     ypx = (yc - center_um[1]) / p + (H - 1) / 2.0
