@@ -26,6 +26,10 @@ class SolverSettings:
     """All numerical settings of a run (non-dimensional).
 
     scheme: "semi-implicit" (bending implicit) or "explicit" (reference).
+    implicit_factor: alpha >= 1 in f_b(X + dt u) ~ f_b(X) + alpha dt B u (stabilisation: the
+        scheme is stable for any dt if the true bending Jacobian J <= 2 alpha B mode by mode).
+    bending_force: "fit" (pointwise-convergent curvature fits) or "variational" (exact
+        gradient of the discrete Helfrich energy per vertex area; ``helfrich``).
     tol: local error per step, max normal displacement error (units of a); adaptive only.
     dt_initial: first step (None: 1e-4 / (1 + Ca)); dt_min, dt_max bound the step.
     adaptive: error-controlled dt (False: every step is dt_initial).
@@ -37,6 +41,8 @@ class SolverSettings:
     """
 
     scheme: str = "semi-implicit"
+    implicit_factor: float = 1.0
+    bending_force: str = "fit"
     tol: float = 2e-4
     dt_initial: float | None = None
     dt_min: float = 1e-9
@@ -63,6 +69,10 @@ class SolverSettings:
             raise ValueError(f"dt must be a positive number, got {self.dt_initial}")
         if not 0 < self.dt_min <= self.dt_max:
             raise ValueError(f"need 0 < dt_min <= dt_max, got {self.dt_min}, {self.dt_max}")
+        if self.bending_force not in ("fit", "variational"):
+            raise ValueError(f"bending_force must be 'fit' or 'variational', got {self.bending_force!r}")
+        if not (np.isfinite(self.implicit_factor) and self.implicit_factor >= 1.0):
+            raise ValueError(f"implicit_factor must be >= 1, got {self.implicit_factor}")
         if self.relax_rate < 0:
             raise ValueError(f"relax_rate must be >= 0, got {self.relax_rate}")
         if int(self.checkpoint_every) < 1:
@@ -145,7 +155,8 @@ class Stepper:
         """Velocity solve at the current shape (no step): ``timestepping.Evaluation``."""
         t = self.state.t if t is None else t
         with single_threaded_blas():
-            ev = ShapeOperators(self.state.vertices, self.faces, self.lam, self.settings.quadrature()).evaluate(
+            ev = ShapeOperators(self.state.vertices, self.faces, self.lam, self.settings.quadrature(),
+                               self.settings.bending_force).evaluate(
                 _as_grad_fn(grad_u)(t), 0.0, self.settings.deflate, self.settings.gmres_rtol)
         self.last_evaluation = ev
         return ev

@@ -8,7 +8,8 @@ units kappa/a^3 (sigma in kappa/a^2). The boundary-integral equation of the pape
 is solved for the vertex velocities u and the tension field sigma (one value per vertex).
 Semi-implicit bending (Veerapaneni et al. 2009/2011): the stiff part of f_b is linearised
 about the current shape, f_b(X + dt u) ~ f_b(X) + dt B u with the leading-order operator
-B u = n Delta_s(n . Delta_s u) (from f_b ~ -2 Delta_s H n and H = -n . Delta_s X / 2), so
+B u = n Delta_s(n . Delta_s (u_n n)), u_n = u . n (from f_b ~ -2 Delta_s H n and
+H = -n . Delta_s X / 2; only the normal motion changes the shape), so
 the system becomes  L u + S T sigma + dt S B u = u_inf - S f_b(X).
 
 Solution: P, the same system with L replaced by mu I (mu = (1+lam)/2), is solved directly:
@@ -29,6 +30,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from .curvature import fitted_curvature, laplace_beltrami_matrix, surface_gradient_matrices, vertex_area_weights
+from .geometry import vertex_areas
 from .operators import rigid_modes
 
 
@@ -42,14 +44,21 @@ class MembraneOperators:
     div: sp.csr_matrix       # (N, 3N): div_s u
     T: sp.csr_matrix         # (3N, N): sigma -> 2 H sigma n - grad_s sigma
     Nm: sp.csr_matrix        # (3N, N): w -> w n
-    V: sp.csr_matrix         # (N, 3N): u -> Delta_s(n . Delta_s u)
+    V: sp.csr_matrix         # (N, 3N): u -> Delta_s(n . Delta_s ((u . n) n))
     grad: sp.csr_matrix      # (3N, N): sigma -> grad_s sigma
+    flux: np.ndarray         # (3N,): q with q . u = dV/dt for the normal motion (u . n) n
     lap: sp.csr_matrix       # (N, N): Delta_s
-    n_lap: sp.csr_matrix     # (N, 3N): u -> n . Delta_s u   (V = lap @ n_lap)
+    n_lap: sp.csr_matrix     # (N, 3N): u -> n . Delta_s ((u . n) n)   (V = lap @ n_lap)
 
 
-def membrane_operators(v: np.ndarray, f: np.ndarray) -> MembraneOperators:
-    """Build the tension/bending operators at the shape (v, f)."""
+def membrane_operators(v: np.ndarray, f: np.ndarray, tension_operator: str = "adjoint") -> MembraneOperators:
+    """Build the tension/bending operators at the shape (v, f).
+
+    tension_operator: "adjoint" (default, T = W^-1 div^T W, energy-consistent) or "pointwise"
+    (T sigma = 2 H sigma n - grad_s sigma with fitted H and n).
+    """
+    if tension_operator not in ("adjoint", "pointwise"):
+        raise ValueError(f"tension_operator must be 'adjoint' or 'pointwise', got {tension_operator!r}")
     N = len(v)
     fit = fitted_curvature(v, f)
     n, H = fit.normals, fit.H
@@ -64,12 +73,31 @@ def membrane_operators(v: np.ndarray, f: np.ndarray) -> MembraneOperators:
     grad = sp.csr_matrix((np.concatenate([g.data for g in G]),
                           (np.concatenate([3 * g.row + d for d, g in enumerate(G)]), np.concatenate([g.col for g in G]))),
                          shape=(3 * N, N))
-    T = (Nm @ sp.diags(2.0 * H) - grad).tocsr()
+    w = vertex_areas(v, f)  # barycentric: sum_i w_i (div u)_i is then exactly the area rate
+    if tension_operator == "adjoint":
+        # T = W^-1 div^T W: the exact discrete adjoint of div, so the tension does no work on
+        # any velocity that satisfies the constraint (<T sigma, u>_W = <sigma, div u>_W)
+        T = (sp.diags(1.0 / np.repeat(w, 3)) @ div.T @ sp.diags(w)).tocsr()
+    else:
+        T = (Nm @ sp.diags(2.0 * H) - grad).tocsr()
     Lap = laplace_beltrami_matrix(v, f)
     Lap3 = sp.kron(Lap, sp.eye(3), format="csr")
-    n_lap = (Nm.T @ Lap3).tocsr()
+    # only the normal part of u moves the shape, so B acts on (u . n) n
+    n_lap = ((Nm.T @ Lap3 @ Nm) @ Nm.T).tocsr()
     V = (Lap @ n_lap).tocsr()
-    return MembraneOperators(n, H, vertex_area_weights(v, f), div, T, Nm, V, grad, Lap, n_lap)
+    gV = volume_gradient(v, f)
+    flux = (np.einsum("ij,ij->i", gV, n)[:, None] * n).reshape(-1)
+    return MembraneOperators(n, H, w, div, T, Nm, V, grad, flux, Lap, n_lap)
+
+
+def volume_gradient(v: np.ndarray, f: np.ndarray) -> np.ndarray:
+    """Exact nodal gradient dV/dx_i (N, 3) of the enclosed volume V = (1/6) sum x0.(x1 x x2)."""
+    g = np.zeros_like(v)
+    for k in range(3):
+        c = np.cross(v[f[:, (k + 1) % 3]], v[f[:, (k + 2) % 3]]) / 6.0
+        for d in range(3):
+            g[:, d] += np.bincount(f[:, k], c[:, d], len(v))
+    return g
 
 
 def tension_traction(ops: MembraneOperators, sigma: np.ndarray) -> np.ndarray:
@@ -117,7 +145,7 @@ class MembraneSolver:
 
     def __init__(self, S: np.ndarray, K: np.ndarray | None, lam: float, ops: MembraneOperators,
                  v: np.ndarray, dt_implicit: float = 0.0, deflate: bool = True, gmres_rtol: float = 1e-9,
-                 gmres_maxiter: int = 100) -> None:
+                 gmres_maxiter: int = 100, volume_border: bool = True) -> None:
         if not np.isfinite(lam) or lam < 0:
             raise ValueError(f"lam must be a finite number >= 0, got {lam}")
         if lam != 1.0 and K is None:
@@ -129,11 +157,13 @@ class MembraneSolver:
         self.dt = float(dt_implicit)
         self.deflate = deflate
         self.gmres_rtol, self.gmres_maxiter = gmres_rtol, gmres_maxiter
+        self.volume_border = volume_border
+        self._flux_cache = None
         N = ops.H.shape[0]
         self.N = N
-        # S Nm: column j is S[:, 3j:3j+3] . n_j; S T = 2 (S Nm) diag(H) - S grad
+        # S Nm: column j is S[:, 3j:3j+3] . n_j
         self.SN = np.einsum("rjd,jd->rj", S.reshape(3 * N, N, 3), ops.normals)   # (3N, N)
-        self.ST = 2.0 * self.SN * ops.H[None, :] - dense_times_sparse(S, ops.grad)  # (3N, N)
+        self.ST = dense_times_sparse(S, ops.T)                                   # (3N, N)
         self.DST = ops.div @ self.ST                        # (N, N)
         if self.dt > 0:
             VST = ops.lap @ (ops.n_lap @ self.ST)
@@ -173,12 +203,9 @@ class MembraneSolver:
             out += (self.mu - self.lam) * self.nu * np.dot(self.nu, self.w3 * u)
         return out
 
-    def solve(self, u_inf: np.ndarray, f_b: np.ndarray, div_target: np.ndarray | float = 0.0) -> MembraneSolution:
-        """Velocity, tension and traction jump for the far field u_inf (N, 3) and the
-        bending traction f_b (N, 3); ``div_target`` the imposed div_s u (0: inextensible)."""
+    def _solve_raw(self, r1: np.ndarray, r2: np.ndarray, with_iterations: bool = False):
+        """The saddle-point solve for right-hand sides (r1, r2), without volume bordering."""
         N = self.N
-        r1 = np.asarray(u_inf, dtype=float).reshape(-1) - self.S @ np.asarray(f_b, dtype=float).reshape(-1)
-        r2 = np.broadcast_to(np.asarray(div_target, dtype=float), (N,)).astype(float)
         its = 0
         if self.lam == 1.0:
             u, sigma, w = self._solve_P(r1, r2)
@@ -206,6 +233,36 @@ class MembraneSolver:
             u, sigma, w = self._solve_P(y[:n3], y[n3:])
             if self.deflate:
                 u = u + (self.mu - 1.0) * (self.Psi @ (self.Psi.T @ (self.w3 * u)))
+        if with_iterations:
+            return u, sigma, its
+        return u, sigma
+
+    def _flux_response(self) -> tuple[np.ndarray, np.ndarray]:
+        """(u1, sigma1) solving the system with right-hand side mu n (no traction), cached."""
+        if self._flux_cache is None:
+            saved = self.volume_border
+            self.volume_border = False
+            try:
+                sol = self._solve_raw(self.mu * self.ops.normals.reshape(-1), np.zeros(self.N))
+            finally:
+                self.volume_border = saved
+            self._flux_cache = sol
+        return self._flux_cache
+
+    def solve(self, u_inf: np.ndarray, f_b: np.ndarray, div_target: np.ndarray | float = 0.0) -> MembraneSolution:
+        """Velocity, tension and traction jump for the far field u_inf (N, 3) and the
+        bending traction f_b (N, 3); ``div_target`` the imposed div_s u (0: inextensible)."""
+        N = self.N
+        r1 = np.asarray(u_inf, dtype=float).reshape(-1) - self.S @ np.asarray(f_b, dtype=float).reshape(-1)
+        r2 = np.broadcast_to(np.asarray(div_target, dtype=float), (N,)).astype(float)
+        u, sigma, its = self._solve_raw(r1, r2, with_iterations=True)
+        if self.volume_border:
+            # exact discrete volume constraint: add c times the response to a uniform normal
+            # velocity (the flux mode that S n = 0 leaves to discretisation error)
+            u1, s1 = self._flux_response()
+            q = self.ops.flux
+            c = -np.dot(q, u) / np.dot(q, u1)
+            u, sigma = u + c * u1, sigma + c * s1
         traction = np.asarray(f_b, dtype=float).reshape(-1) + self.ops.T @ sigma
         if self.dt > 0:
             traction = traction + self.dt * (self.ops.Nm @ (self.ops.V @ u))

@@ -97,11 +97,12 @@ class ShapeOperators:
     """Operators of one shape (single/double layer, membrane operators, bending force), built
     once and reused by every solve at that shape (a rejected step only refactorises)."""
 
-    def __init__(self, v: np.ndarray, f: np.ndarray, lam: float, quad: QuadratureConfig) -> None:
+    def __init__(self, v: np.ndarray, f: np.ndarray, lam: float, quad: QuadratureConfig,
+                 bending_method: str = "fit") -> None:
         self.v, self.f, self.lam = v, f, float(lam)
         self.S, self.K = assemble_layers(v, f, self.lam != 1.0, quad)
         self.ops = membrane_operators(v, f)
-        self.fb = bending_force_density(v, f)
+        self.fb = bending_force_density(v, f, method=bending_method)
         self._solvers: dict[float, MembraneSolver] = {}
 
     def solver(self, dt_implicit: float, deflate: bool = True, gmres_rtol: float = 1e-9) -> MembraneSolver:
@@ -195,14 +196,15 @@ def take_step(state: StepperState, f: np.ndarray, grad_fn: Callable[[float], np.
               settings: Any, t_stop: float) -> tuple[StepperState, StepResult]:
     """Advance ``state`` by one accepted step (not beyond t_stop); returns the new state."""
     v = state.vertices
-    shape_ops = ShapeOperators(v, f, lam, settings.quadrature())
+    shape_ops = ShapeOperators(v, f, lam, settings.quadrature(), settings.bending_force)
     semi = settings.scheme == "semi-implicit"
     grad = grad_fn(state.t)
     dt = min(state.dt, t_stop - state.t)
     last = dt >= t_stop - state.t
     err = 0.0
     while True:
-        ev = shape_ops.evaluate(grad, dt if semi else 0.0, settings.deflate, settings.gmres_rtol)
+        ev = shape_ops.evaluate(grad, settings.implicit_factor * dt if semi else 0.0, settings.deflate,
+                                settings.gmres_rtol)
         un = ev.normal_velocity
         if not settings.adaptive or state.un_prev is None:
             new_dt = state.dt if not settings.adaptive else min(settings.dt_max, state.dt * 1.25)

@@ -27,19 +27,26 @@ def ellipsoid3():
 
 def test_operators_identities(ellipsoid3):
     v, f, S, _, ops = ellipsoid3
-    # div of rigid motions vanishes; constant tension on a sphere-like surface gives 2 H sigma n
+    # div of rigid motions vanishes; a constant tension gives the Laplace traction 2 H sigma n
+    # (T = W^-1 div^T W, the discrete adjoint of div, approximates it to O(h))
     Psi = rigid_modes(v, ops.weights)
     assert np.abs(ops.div @ Psi).max() < 1e-10
     ft = tension_traction(ops, np.ones(len(v)))
-    assert np.allclose(ft, 2 * ops.H[:, None] * ops.normals)
-    # T is the adjoint of div in the area-weighted inner product (integration by parts)
+    lap = 2 * ops.H[:, None] * ops.normals
+    assert np.sum(ops.weights * np.linalg.norm(ft - lap, axis=1)) < 0.05 * np.sum(ops.weights * np.linalg.norm(lap, axis=1))
+    pw = membrane_operators(v, f, "pointwise")
+    assert np.allclose(tension_traction(pw, np.ones(len(v))), lap)
+    # T is the adjoint of div in the area-weighted inner product (exactly, by construction;
+    # for the pointwise operator to O(h): integration by parts)
     rng = np.random.default_rng(2)
     sig = np.sin(2 * v[:, 0]) + v[:, 1] * v[:, 2]
     u = np.stack([np.cos(v[:, 1]), v[:, 0] * v[:, 2], np.sin(v[:, 2])], 1)
     w = ops.weights
     lhs = np.sum(w[:, None] * tension_traction(ops, sig) * u)
     rhs = np.sum(w * sig * (ops.div @ u.reshape(-1)))
-    assert abs(lhs - rhs) < 0.02 * abs(rhs)
+    assert abs(lhs - rhs) < 1e-12 * abs(rhs)
+    lhs_pw = np.sum(w[:, None] * tension_traction(pw, sig) * u)
+    assert abs(lhs_pw - rhs) < 0.03 * abs(rhs)
     # the numba dense x sparse product agrees with scipy
     A = rng.normal(size=(7, 3 * len(v)))
     assert np.allclose(dense_times_sparse(A, ops.T), (ops.T.T @ A.T).T)
@@ -81,10 +88,10 @@ def test_gmres_agrees_with_direct_solve(ellipsoid3, lam):
     A = np.block([[L, S @ ops.T.toarray()], [ops.div.toarray(), np.zeros((N, N))]])
     b = np.concatenate([uinf.reshape(-1) - S @ fb.reshape(-1), np.zeros(N)])
     u_direct = np.linalg.solve(A, b)[:3 * N].reshape(-1, 3)
-    plain = MembraneSolver(S, K, lam, ops, v, deflate=False).solve(uinf, fb)
+    plain = MembraneSolver(S, K, lam, ops, v, deflate=False, volume_border=False).solve(uinf, fb)
     assert np.abs(plain.u - u_direct).max() < 1e-6 * np.abs(u_direct).max()
     assert plain.iterations <= 20
-    ms = MembraneSolver(S, K, lam, ops, v, deflate=True)
+    ms = MembraneSolver(S, K, lam, ops, v, deflate=True, volume_border=False)
     defl = ms.solve(uinf, fb)
     mu = ms.mu
     w3 = ms.w3
@@ -96,6 +103,23 @@ def test_gmres_agrees_with_direct_solve(ellipsoid3, lam):
     assert np.abs(defl.u - u2).max() < 1e-6 * np.abs(u2).max()
     assert defl.iterations <= 20
     assert np.abs(defl.u - plain.u).max() < 0.06 * np.abs(u_direct).max()
+
+
+def test_volume_bordering_makes_the_flux_vanish(ellipsoid3):
+    """S n = 0 holds only to discretisation error, so the raw solve leaks volume; the bordered
+    solve (a uniform normal velocity fixed by the discrete volume rate) has zero flux and
+    still satisfies div_s u = 0."""
+    from bisolver.helfrich import bending_force_density
+    v, f, S, _, ops = ellipsoid3
+    fb = bending_force_density(v, f)
+    raw = MembraneSolver(S, None, 1.0, ops, v, volume_border=False).solve(v @ E.T, fb)
+    bor = MembraneSolver(S, None, 1.0, ops, v).solve(v @ E.T, fb)
+    q = ops.flux
+    scale = np.sum(np.abs(q)) * np.abs(raw.u).max()
+    assert abs(np.dot(q, raw.u.reshape(-1))) > 1e-4 * scale
+    assert abs(np.dot(q, bor.u.reshape(-1))) < 1e-12 * scale
+    assert np.abs(ops.div @ bor.u.reshape(-1)).max() < 1e-8
+    assert np.abs(bor.u - raw.u).max() < 0.05 * np.abs(raw.u).max()
 
 
 def test_bad_parameters(sphere3):

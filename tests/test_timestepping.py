@@ -1,0 +1,85 @@
+"""Time-stepping pieces: constraint gradients, area/volume projection, tangential mesh
+relaxation, and the stability of the explicit and semi-implicit schemes (level 2)."""
+import numpy as np
+import pytest
+
+import bisolver
+from bisolver import icosphere
+from bisolver.dynamics import SolverSettings, Stepper
+from bisolver.geometry import enclosed_volume, min_angle_deg, total_area, vertex_normals
+from bisolver.helfrich import bending_energy
+from bisolver.timestepping import area_volume_gradients, project_area_volume, relax_tangential
+
+
+def _ellipsoid(level=2):
+    v, f = icosphere(level)
+    return v * np.array([1.2, 1.0, 0.85]), f
+
+
+def test_constraint_gradients_match_finite_differences():
+    v, f = _ellipsoid()
+    gA, gV = area_volume_gradients(v, f)
+    h = 1e-6
+    for i, d in [(3, 0), (40, 1), (100, 2)]:
+        w = v.copy()
+        w[i, d] += h
+        assert abs((total_area(w, f) - total_area(v, f)) / h - gA[i, d]) < 1e-5
+        assert abs((enclosed_volume(w, f) - enclosed_volume(v, f)) / h - gV[i, d]) < 1e-5
+
+
+def test_projection_restores_area_and_volume_with_small_displacement():
+    v, f = _ellipsoid()
+    A0, V0 = total_area(v, f), enclosed_volume(v, f)
+    rng = np.random.default_rng(0)
+    w = v * 1.002 + 1e-3 * rng.normal(size=v.shape)
+    x = project_area_volume(w, f, A0, V0)
+    assert abs(total_area(x, f) / A0 - 1) < 1e-12 and abs(enclosed_volume(x, f) / V0 - 1) < 1e-12
+    assert np.abs(x - w).max() < 0.01
+
+
+def test_tangential_relaxation_improves_angles_and_keeps_the_shape():
+    v, f = icosphere(3)
+    rng = np.random.default_rng(1)
+    n = vertex_normals(v, f)
+    t = rng.normal(size=v.shape) * 0.02
+    t -= np.einsum("ij,ij->i", t, n)[:, None] * n
+    w = v + t
+    w /= np.linalg.norm(w, axis=1)[:, None]         # a distorted mesh of the same sphere
+    x = w
+    for _ in range(5):
+        x = relax_tangential(x, f, vertex_normals(x, f), 0.5)
+    assert min_angle_deg(x, f) > min_angle_deg(w, f) + 5
+    r = np.linalg.norm(x, axis=1)
+    assert np.abs(r - 1).max() < 0.01                # moved along the surface
+
+
+@pytest.fixture(scope="module")
+def wrinkled():
+    """A prolate spheroid (nu = 0.95, level 2) with a small random perturbation: stiff
+    short-wavelength bending modes are excited."""
+    v = bisolver.make_vesicle(0.95, level=2, relax=False)
+    rng = np.random.default_rng(0)
+    v.vertices[:] = v.vertices + 0.003 * rng.normal(size=v.vertices.shape)
+    return v
+
+
+def _run(v, scheme, dt, steps=25):
+    st = Stepper(v, 1.0, SolverSettings(scheme=scheme, adaptive=False, dt_initial=dt, relax_rate=0.0))
+    W0 = bending_energy(st.state.vertices, st.faces)
+    for _ in range(steps):
+        st.step(np.zeros((3, 3)), 1e9)
+        W = bending_energy(st.state.vertices, st.faces)
+        if not np.isfinite(W) or W > 3 * W0:
+            return False, W0, W
+    return True, W0, W
+
+
+def test_explicit_unstable_where_semi_implicit_is_stable(wrinkled):
+    """At level 2 the explicit scheme blows up at dt = 0.1 (bending is stiff; it is marginal
+    at 0.03); the semi-implicit one relaxes the bending energy at 0.1 and at 0.3 (10x the
+    explicit margin)."""
+    ok_e, _, _ = _run(wrinkled, "explicit", 0.1, steps=12)
+    assert not ok_e
+    for dt in (0.1, 0.3):
+        ok_s, W0, W = _run(wrinkled, "semi-implicit", dt, steps=12)
+        assert ok_s and W < W0
