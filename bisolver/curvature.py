@@ -3,15 +3,16 @@
 Discretisation (the same one the bending energy in ``helfrich`` uses, so H, W and the force
 agree with each other):
 
-* vertex areas A_i: circumcentric (Voronoi) areas, A_i = (1/8) sum_j (cot a_ij + cot b_ij)
-  |x_i - x_j|^2; they sum exactly to the mesh area and are the quadrature weights of vertex
-  values. (Barycentric areas were tried first: with them H_i does not converge pointwise on
-  the icosphere - 15 % error on the sphere at every level - and the force diverges, because
-  on a sphere theta_e = (circumcentric dual edge)/R, i.e. M_i = A_i^Voronoi / R exactly.)
-* mean curvature (Juelicher 1993): H_i = M_i / A_i with the integrated mean curvature
-  M_i = (1/4) sum over the edges e at i of l_e theta_e, theta_e the signed dihedral angle
-  between the two face normals (positive where the surface is convex), so that
-  sum_i M_i = int H dA exactly for a polyhedron. H = +1 on the unit sphere.
+* vertex areas: barycentric A_i (one third of the incident triangles; positive, sum = area)
+  are the quadrature weights and the areas of the discrete energy; mixed Voronoi areas
+  (Meyer et al. 2003) divide the pointwise operators (Laplace-Beltrami, K, Juelicher H).
+  Circumcentric areas inside the energy were tried and rejected: they turn negative on
+  obtuse triangles and the minimiser exploits that (measured W/8pi = 0.43 < 1).
+* integrated mean curvature (Juelicher 1993): M_i = (1/4) sum over the edges e at i of
+  l_e theta_e, theta_e the signed dihedral angle between the face normals (> 0 where
+  convex); sum_i M_i = int H dA for a polyhedron. It defines the discrete energy.
+* pointwise H, K, n and Delta_s H (default): local quartic fits over 2-rings (below),
+  because the edge/cotangent formulas are inconsistent pointwise on our meshes (measured).
 * Gaussian curvature: angle deficit K_i = (2 pi - sum of the angles at i) / A_i
   (Gauss-Bonnet: sum K_i A_i = 4 pi exactly on a genus-0 mesh);
 * Laplace-Beltrami: the cotangent formula (Delta_s u)_i = (1/(2 A_i)) sum_j
@@ -94,16 +95,30 @@ def corner_cotangents(v: np.ndarray, f: np.ndarray) -> np.ndarray:
 
 
 def vertex_area_weights(v: np.ndarray, f: np.ndarray) -> np.ndarray:
-    """Circumcentric (Voronoi) vertex areas A_i (N,); they sum exactly to the mesh area.
+    """Barycentric vertex areas A_i (N,): one third of every incident triangle.
 
-    Per triangle, corner q gets (|e_{q+1}|^2 cot_{q+1} + |e_{q+2}|^2 cot_{q+2}) / 8 with e_m
-    the edge opposite corner m. Obtuse triangles give a signed (still exact in sum) split;
-    the meshes we use keep angles well below 90 degrees.
+    Always positive and summing exactly to the mesh area: the quadrature weights of vertex
+    values (int g dA ~ sum_i g_i A_i) and the areas of the discrete bending energy.
+    """
+    a = face_areas(v, f) / 3.0
+    return np.bincount(f.reshape(-1), np.repeat(a, 3), len(v))
+
+
+def voronoi_areas(v: np.ndarray, f: np.ndarray) -> np.ndarray:
+    """Mixed Voronoi vertex areas (Meyer et al. 2003), positive, summing to the mesh area.
+
+    Non-obtuse triangle: corner q gets (|e_{q+1}|^2 cot_{q+1} + |e_{q+2}|^2 cot_{q+2}) / 8
+    (e_m opposite corner m); obtuse triangle: A_f/2 to the obtuse corner, A_f/4 to the
+    others. Used where pointwise values are divided by an area (Laplace-Beltrami, K).
     """
     cot = corner_cotangents(v, f)
     L = np.stack([np.sum((v[f[:, (m + 2) % 3]] - v[f[:, (m + 1) % 3]]) ** 2, axis=1) for m in range(3)], axis=1)
     lc = L * cot
     part = np.stack([lc[:, 1] + lc[:, 2], lc[:, 2] + lc[:, 0], lc[:, 0] + lc[:, 1]], axis=1) / 8.0
+    af = face_areas(v, f)
+    obtuse = cot < 0
+    bad = obtuse.any(axis=1)
+    part[bad] = np.where(obtuse[bad], 0.5, 0.25) * af[bad, None]
     return np.bincount(f.reshape(-1), part.reshape(-1), len(v))
 
 
@@ -137,15 +152,15 @@ def mean_curvature(v: np.ndarray, f: np.ndarray, method: str = "fit") -> np.ndar
     if method == "fit":
         return fitted_curvature(v, f).H
     if method == "juelicher":
-        return integrated_mean_curvature(v, f) / vertex_area_weights(v, f)
+        return integrated_mean_curvature(v, f) / voronoi_areas(v, f)
     raise ValueError(f"method must be 'fit' or 'juelicher', got {method!r}")
 
 
 def gaussian_curvature(v: np.ndarray, f: np.ndarray) -> np.ndarray:
-    """Gaussian curvature K_i = (2 pi - sum of angles at i) / A_i (N,)."""
+    """Gaussian curvature K_i = (2 pi - sum of angles at i) / A_i^Voronoi (N,); sum K_i A_i = 4 pi."""
     ang = triangle_angles(v, f)
     s = np.bincount(f.reshape(-1), ang.reshape(-1), len(v))
-    return (2.0 * np.pi - s) / vertex_area_weights(v, f)
+    return (2.0 * np.pi - s) / voronoi_areas(v, f)
 
 
 def cotangent_weights(v: np.ndarray, f: np.ndarray) -> sp.csr_matrix:
@@ -166,10 +181,10 @@ def cotangent_weights(v: np.ndarray, f: np.ndarray) -> sp.csr_matrix:
 def laplace_beltrami_matrix(v: np.ndarray, f: np.ndarray) -> sp.csr_matrix:
     """Laplace-Beltrami operator (N, N): (L u)_i = (Delta_s u)_i, per unit area.
 
-    L = diag(1/A_i) C with the cotangent matrix C; negative semi-definite in the A-weighted
-    inner product, L @ const = 0. Units: 1/length^2.
+    L = diag(1/A_i) C with the cotangent matrix C and mixed Voronoi areas A_i; negative
+    semi-definite in the A-weighted inner product, L @ const = 0. Units: 1/length^2.
     """
-    return (sp.diags(1.0 / vertex_area_weights(v, f)) @ cotangent_weights(v, f)).tocsr()
+    return (sp.diags(1.0 / voronoi_areas(v, f)) @ cotangent_weights(v, f)).tocsr()
 
 
 def face_gradient_basis(v: np.ndarray, f: np.ndarray) -> np.ndarray:

@@ -2,7 +2,7 @@
 
 Continuous: W = int (kappa/2)(2H)^2 dA, kappa = 1 (8 pi for any sphere).
 Discrete (Juelicher 1993, see ``curvature``): with M_i = (1/4) sum_{e at i} l_e theta_e and
-circumcentric (Voronoi) A_i,   W_h = sum_i (1/2)(2 M_i / A_i)^2 A_i = sum_i 2 M_i^2 / A_i.
+barycentric A_i (positive, so W_h >= 0 cannot be lowered by degenerating the mesh),   W_h = sum_i (1/2)(2 M_i / A_i)^2 A_i = sum_i 2 M_i^2 / A_i.
 
 The nodal gradient dW_h/dx_i is computed in closed form (chain rule through edge lengths,
 dihedral angles and triangle areas), so the force is exactly minus the gradient of the
@@ -42,7 +42,7 @@ def _energy_parts(v: np.ndarray, f: np.ndarray):
     theta = dihedral_angles(v, topo, fn)
     w = 0.25 * le * theta
     M = np.bincount(topo.i, w, n) + np.bincount(topo.j, w, n)
-    A = vertex_area_weights(v, f)
+    A = np.bincount(f.reshape(-1), np.repeat(dbl / 6.0, 3), n)
     return topo, fv, dbl, fn, e, le, theta, M, A
 
 
@@ -87,32 +87,13 @@ def energy_and_gradient(v: np.ndarray, f: np.ndarray) -> tuple[float, np.ndarray
     for name, c in contrib.items():
         for d in range(3):
             grad[:, d] += np.bincount(idx[name], c[:, d], n)
-    # area term: A_i = sum over faces of (L_m cot_m) / 8 split to the two corners beside edge m
-    # (L_m = |e_m|^2, e_m opposite corner m); dW += -2 sum_i h_i^2 dA_i
-    wv = -2.0 * h * h
-    wf = wv[f]                                           # (M, 3)
-    for m in range(3):
-        p, q = (m + 1) % 3, (m + 2) % 3
-        xm, xp, xq = v[f[:, m]], v[f[:, p]], v[f[:, q]]
-        coef = (wf[:, p] + wf[:, q]) / 8.0               # corners beside edge m get L_m cot_m / 8
-        a, b = xp - xm, xq - xm
-        ab = np.einsum("ij,ij->i", a, b)
-        two_a = dbl[:, None]
-        cot = ab / dbl
-        epq = xq - xp
-        Lm = np.einsum("ij,ij->i", epq, epq)
-        # d(2A)/dx_r = n x (x_{r+2} - x_{r+1})
-        d2A_m = np.cross(fn, xq - xp)
-        d2A_p = np.cross(fn, xm - xq)
-        d2A_q = np.cross(fn, xp - xm)
-        dcot_m = (-(a + b) - cot[:, None] * d2A_m) / two_a
-        dcot_p = (b - cot[:, None] * d2A_p) / two_a
-        dcot_q = (a - cot[:, None] * d2A_q) / two_a
-        cL = (coef * cot)[:, None] * 2.0 * epq           # c_m dL_m: dL/dx_q = 2 epq, dL/dx_p = -2 epq
-        cc = (coef * Lm)[:, None]
-        for verts, vec in ((f[:, m], cc * dcot_m), (f[:, p], cc * dcot_p - cL), (f[:, q], cc * dcot_q + cL)):
-            for d in range(3):
-                grad[:, d] += np.bincount(verts, vec[:, d], n)
+    # area term: A_i = sum_{f at i} A_f / 3, dA_f/dx_q = (1/2) n_f x (x_{q+2} - x_{q+1})
+    h2 = h * h
+    cf = (2.0 / 3.0) * (h2[f[:, 0]] + h2[f[:, 1]] + h2[f[:, 2]])
+    for q in range(3):
+        dA = 0.5 * np.cross(fn, v[f[:, (q + 2) % 3]] - v[f[:, (q + 1) % 3]])
+        for d in range(3):
+            grad[:, d] -= np.bincount(f[:, q], cf * dA[:, d], n)
     return W, grad
 
 

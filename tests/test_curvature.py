@@ -47,7 +47,7 @@ def test_gauss_bonnet_exact_and_sphere_K():
     for level in (2, 3, 4):
         v, f = icosphere(level)
         K = C.gaussian_curvature(v, f)
-        A = C.vertex_area_weights(v, f)
+        A = C.voronoi_areas(v, f)
         assert abs(np.sum(K * A) - 4 * np.pi) < 1e-10
         errs.append(np.abs(K - 1).max())
     print("sphere K errors", errs, "orders", order(errs))
@@ -55,10 +55,13 @@ def test_gauss_bonnet_exact_and_sphere_K():
 
 
 def test_vertex_areas_sum_to_area():
-    v, f = spheroid_mesh(3, 0.8, 1.4)
-    from bisolver.geometry import total_area
-    assert abs(C.vertex_area_weights(v, f).sum() - total_area(v, f)) < 1e-12
-    assert C.vertex_area_weights(v, f).min() > 0
+    a, c = S.spheroid_semi_axes(0.65, "prolate")      # stretched: has obtuse triangles
+    v, f = spheroid_mesh(3, a, c)
+    from bisolver.geometry import total_area, triangle_angles
+    assert triangle_angles(v, f).max() > np.pi / 2
+    for w in (C.vertex_area_weights(v, f), C.voronoi_areas(v, f)):
+        assert abs(w.sum() - total_area(v, f)) < 1e-12
+        assert w.min() > 0
 
 
 def _poles_equator(v, axis):
