@@ -1,0 +1,129 @@
+"""Vesicle dynamics end to end: spurious velocities at rest, conservation, time-step
+convergence and scheme agreement, resume, the Stepper, errors. Long runs are marked slow."""
+import numpy as np
+import pytest
+
+import bisolver
+from bisolver.dynamics import SolverSettings, Stepper, simulate
+from bisolver.vesicle import Vesicle
+
+
+@pytest.fixture(scope="module")
+def relaxed2():
+    return bisolver.make_vesicle(0.9, level=2)
+
+
+def test_sphere_at_rest_has_no_spurious_velocity():
+    v, f = bisolver.icosphere(3)
+    ev = Stepper(Vesicle(vertices=v, faces=f)).evaluate(np.zeros((3, 3)))
+    assert np.abs(ev.sol.u).max() < 1e-3
+
+
+def test_relaxed_equilibrium_stays_put(relaxed2):
+    """The surface layer's relaxed shape (nu = 0.9, level 2) under no flow: its spurious
+    velocity (a mismatch of discrete equilibria, O(h)) is a fraction of the relaxation velocity
+    of the unrelaxed spheroid, decays, and the shape barely moves."""
+    st = Stepper(relaxed2)
+    u0 = np.abs(st.evaluate(np.zeros((3, 3))).normal_velocity).max()
+    u_spheroid = np.abs(Stepper(bisolver.make_vesicle(0.9, level=2, relax=False)).evaluate(
+        np.zeros((3, 3))).normal_velocity).max()
+    assert u0 < 0.25 * u_spheroid
+    out = st.advance(np.zeros((3, 3)), 0.0, 0.3)
+    u1 = np.abs(st.evaluate(np.zeros((3, 3))).normal_velocity).max()
+    assert u1 < 0.5 * u0
+    assert abs(out.vesicle.deformation() - relaxed2.deformation()) < 0.01
+    assert np.abs(out.vesicle.vertices - relaxed2.vertices).max() < 0.05
+
+
+def test_time_step_convergence_first_order_and_schemes_agree():
+    """Planar extension Ca = 2 from a nu = 0.95 spheroid (level 2), D(t = 0.04) at fixed
+    dt = 4, 2, 1 e-3: observed order ~1 for both schemes, and they agree at small dt."""
+    v = bisolver.make_vesicle(0.95, level=2, relax=False)
+    flow = bisolver.PlanarExtension(2.0)
+    D = {}
+    for scheme in ("explicit", "semi-implicit"):
+        for dt in (0.004, 0.002, 0.001):
+            D[scheme, dt] = simulate(v, flow, t_end=0.04, dt=dt, scheme=scheme).D[-1]
+        e1 = D[scheme, 0.004] - D[scheme, 0.002]
+        e2 = D[scheme, 0.002] - D[scheme, 0.001]
+        assert 0.8 < np.log2(e1 / e2) < 1.3
+    assert abs(D["semi-implicit", 0.001] - D["explicit", 0.001]) < 1e-4
+    assert D["semi-implicit", 0.001] > v.deformation()  # extension along x stretches it
+
+
+def test_conservation_laoe_short(relaxed2):
+    """nu = 0.9, LAOE(Ca = 10, De = 1), a quarter cycle at level 2: area and volume drift
+    below 1e-4 (the constraint plus the flux bordering; the projection removes the rest)."""
+    tr = simulate(relaxed2, bisolver.LAOE(10.0, 1.0), t_end=0.25)
+    dA, dV = tr.drift()
+    assert dA < 1e-4 and dV < 1e-4
+    assert tr.D.min() < relaxed2.deformation() - 0.05  # x is compressional first
+    assert np.all(np.isfinite(tr.N1)) and tr.attrs["min_angle_deg"] > 15
+
+
+@pytest.mark.slow
+def test_conservation_laoe_two_cycles_level3():
+    v = bisolver.make_vesicle(0.9, level=3)
+    tr = simulate(v, bisolver.LAOE(10.0, 1.0), t_end=2.0)
+    dA, dV = tr.drift()
+    assert dA < 1e-4 and dV < 1e-4
+    assert tr.attrs["min_angle_deg"] > 15
+
+
+def test_resume_continues_to_the_same_result(tmp_path):
+    v = bisolver.make_vesicle(0.95, level=2, relax=False)
+    flow = bisolver.PlanarExtension(2.0)
+    s = SolverSettings(checkpoint_every=3)
+    full = simulate(v, flow, t_end=0.02, tol=2e-4, settings=s, output=tmp_path / "full.h5")
+    path = tmp_path / "killed.h5"
+    simulate(v, flow, t_end=0.02, tol=2e-4, settings=s, output=path, max_steps=5)  # "killed"
+    resumed = simulate(v, flow, t_end=0.02, tol=2e-4, settings=s, output=path, resume=True)
+    assert len(resumed.t) == len(full.t)
+    assert np.allclose(resumed.t, full.t, rtol=0, atol=1e-14)
+    assert np.allclose(resumed.D, full.D, rtol=0, atol=1e-12)
+    assert np.allclose(resumed.S, full.S, rtol=0, atol=1e-10)
+    back = bisolver.Trajectory.from_hdf5(path)
+    assert np.allclose(back.D, full.D, rtol=0, atol=1e-12)
+    assert back.attrs["solver_checkpoint_every"] == 3
+
+
+def test_stepper_chunks_match_one_call():
+    """A control loop advancing in short chunks follows the same path as one long call."""
+    v = bisolver.make_vesicle(0.95, level=2, relax=False)
+    g = 3.0 * np.diag([1.0, -1.0, 0.0])
+    one = Stepper(v).advance(g, 0.0, 0.02)
+    st = Stepper(v)
+    for k in range(8):
+        out = st.advance(lambda t: g, k * 0.0025, (k + 1) * 0.0025)
+    assert abs(out.t - 0.02) < 1e-12
+    assert abs(out.vesicle.deformation() - one.vesicle.deformation()) < 2e-4
+    assert np.allclose(out.stresslet_per_volume, one.stresslet_per_volume, atol=0.05 * np.abs(one.stresslet_per_volume).max())
+
+
+def test_bad_parameters():
+    v = bisolver.make_vesicle(0.95, level=1, relax=False)
+    flow = bisolver.PlanarExtension(1.0)
+    with pytest.raises(ValueError, match="t_end"):
+        simulate(v, flow, t_end=-1.0)
+    with pytest.raises(ValueError, match="lam"):
+        simulate(v, flow, lam=-0.5, t_end=0.1)
+    with pytest.raises(ValueError, match="scheme"):
+        simulate(v, flow, t_end=0.1, scheme="rk4")
+    with pytest.raises(ValueError, match="dt"):
+        simulate(v, flow, t_end=0.1, dt=0.0)
+    with pytest.raises(ValueError, match="resume"):
+        simulate(v, flow, t_end=0.1, resume=True)
+    with pytest.raises(ValueError, match="t1 > t0"):
+        Stepper(v).advance(np.zeros((3, 3)), 1.0, 0.5)
+
+
+@pytest.mark.slow
+def test_mesh_convergence_of_D():
+    """D(t = 0.1) in planar extension Ca = 2 (nu = 0.95 spheroid) at levels 2, 3, 4:
+    differences shrink with an observed order > 1."""
+    D = []
+    for level in (2, 3, 4):
+        v = bisolver.make_vesicle(0.95, level=level, relax=False)
+        D.append(simulate(v, bisolver.PlanarExtension(2.0), t_end=0.1, tol=1e-4).D[-1])
+    e1, e2 = abs(D[0] - D[1]), abs(D[1] - D[2])
+    assert e2 < e1 and np.log2(e1 / e2) > 1.0
