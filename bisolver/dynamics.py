@@ -312,7 +312,10 @@ def simulate(vesicle: Any, flow: Any, lam: float = 1.0, t_end: float = 1.0, dt: 
                 bar.set_postfix_str(f"t={st.t:.4g} dt={res.dt:.2e} D={D:+.4f} "
                                     f"dA={A / st.area0 - 1:+.1e} dV={V / st.volume0 - 1:+.1e}", refresh=False)
                 bar.update(st.t - t)
-        # final state: a velocity solve at t_end for its stresslet
+        # final state: a velocity solve at t_end for its stresslet (checkpoint first, so that
+        # resuming a finished run rewrites the same last row instead of adding one)
+        if writer is not None:
+            _checkpoint_state(writer, stepper.state, next_snap)
         ev = stepper.evaluate(grad_fn, t_end)
         record(t_end, stepper.state.vertices, ev)
         snapshot(t_end, stepper.state.vertices)
@@ -324,7 +327,6 @@ def simulate(vesicle: Any, flow: Any, lam: float = 1.0, t_end: float = 1.0, dt: 
             writer.h.attrs["min_angle_deg"] = float(min_angle)
             writer.h.attrs["steps"] = int(stepper.state.steps)
             writer.h.attrs["rejected_steps"] = int(stepper.state.rejected)
-            _checkpoint_state(writer, stepper.state, next_snap)
     finally:
         if bar is not None:
             bar.close()

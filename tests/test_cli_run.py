@@ -1,0 +1,47 @@
+"""``bisolver run``: a short run writes the contract's HDF5 layout and a one-line summary;
+--resume continues; bad parameters exit 2 with a message naming the parameter."""
+import h5py
+import numpy as np
+import pytest
+
+from bisolver.cli import main
+
+
+def test_run_writes_contract_layout_and_summary(tmp_path, capsys):
+    out = tmp_path / "run.h5"
+    rc = main(["run", "--nu", "0.95", "--ca", "2", "--de", "1", "--cycles", "0.02", "--level", "2",
+               "--out", str(out), "--no-progress"])
+    assert rc == 0
+    line = capsys.readouterr().out.strip().splitlines()[-1]
+    assert line.startswith("bisolver run:") and "area drift" in line and str(out) in line
+    with h5py.File(out, "r") as h:
+        n = len(h["t"])
+        for k in ("t", "D", "lx", "ly", "lz", "area", "volume", "Ca_x", "N1", "N2"):
+            assert h[k].shape == (n,)
+        assert h["S"].shape == (n, 3, 3)
+        assert h["shapes/vertices"].shape[1:] == (162, 3) and h["shapes/faces"].shape == (320, 3)
+        for k in ("nu", "Ca", "De", "lam", "level", "solver_scheme", "solver_tol", "package_version"):
+            assert k in h.attrs
+        assert h.attrs["level"] == 2 and abs(h["t"][-1] - 0.02) < 1e-12
+        assert np.all(np.diff(h["t"][:]) > 0)
+    # resuming a finished run keeps it as it is
+    rc = main(["run", "--nu", "0.95", "--ca", "2", "--de", "1", "--cycles", "0.02", "--level", "2",
+               "--out", str(out), "--no-progress", "--resume"])
+    assert rc == 0
+    with h5py.File(out, "r") as h:
+        assert len(h["t"]) == n
+
+
+@pytest.mark.parametrize("args, name", [
+    (["--nu", "1.2"], "--nu"), (["--ca", "-1"], "--ca"), (["--de", "0"], "--de"),
+    (["--lam", "-2"], "--lam"), (["--level", "7"], "--level"), (["--cycles", "0"], "--cycles"),
+    (["--dt=-1e-3"], "--dt"), (["--tol", "0"], "--tol")])
+def test_bad_parameters_exit_2(tmp_path, capsys, args, name):
+    rc = main(["run", "--out", str(tmp_path / "x.h5"), "--no-progress"] + args)
+    assert rc == 2
+    assert name in capsys.readouterr().err
+
+
+def test_resume_of_missing_file_is_an_error(tmp_path, capsys):
+    rc = main(["run", "--out", str(tmp_path / "none.h5"), "--resume", "--no-progress"])
+    assert rc == 2 and "--resume" in capsys.readouterr().err
