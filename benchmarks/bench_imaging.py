@@ -3,7 +3,8 @@
 Run:  python benchmarks/bench_imaging.py [--repeat N] [--accuracy]
 One thread everywhere (BLAS, OpenCV, numba); a level-3 (642-vertex) and a level-4 mesh of a
 prolate vesicle of 10 um radius; the default Camera (widefield) with its noise model. Targets
-of issue 6: render_frame >= 200 frames/s and measure >= 500 frames/s at 512x512.
+of issue 6: render_frame >= 200 frames/s and measure >= 500 frames/s at 512x512. "tracked":
+measure with previous= the last frame's Measurement (the closed loop's and analyze_stack's case).
 --accuracy adds a table of measure's errors on rendered prolate spheroids (known D, centroid,
 nu, a analytically) over dye brightness (ring SNR), in-plane angle, position and focal offset.
 """
@@ -113,16 +114,18 @@ def main() -> None:
             frame = stokestrap.render_frame(vv, v.faces, cam, rng=1)
             t_m = timeit(lambda: stokestrap.measure(frame, cam.pixel_size_um), args.repeat)
             m = stokestrap.measure(frame, cam.pixel_size_um)
-            rows.append((size, level, len(v.vertices), t_r, t_rn, t_m, m.ok, WALL[-3], WALL[-1]))
+            t_t = timeit(lambda: stokestrap.measure(frame, cam.pixel_size_um, previous=m), args.repeat)
+            rows.append((size, level, len(v.vertices), t_r, t_rn, t_m, m.ok, WALL[-4], WALL[-2], t_t))
     print("CPU time per frame (one thread); wall-clock medians in the last two columns")
     print(f"{'frame':>9} {'mesh':>10} {'render ms':>10} {'render/s':>9} {'(no noise)/s':>12} "
-          f"{'measure ms':>11} {'measure/s':>10} {'ok':>4} {'wall render ms':>15} {'wall measure ms':>16}")
-    for size, level, nv, t_r, t_rn, t_m, ok, w_r, w_m in rows:
+          f"{'measure ms':>11} {'measure/s':>10} {'tracked/s':>10} {'ok':>4} {'wall render ms':>15} {'wall measure ms':>16}")
+    for size, level, nv, t_r, t_rn, t_m, ok, w_r, w_m, t_t in rows:
         print(f"{size:>4}x{size:<4} L{level} {nv:>6}v {1e3 * t_r:>10.2f} {1 / t_r:>9.0f} {1 / t_rn:>12.0f} "
-              f"{1e3 * t_m:>11.2f} {1 / t_m:>10.0f} {str(ok):>4} {1e3 * w_r:>15.2f} {1e3 * w_m:>16.2f}")
+              f"{1e3 * t_m:>11.2f} {1 / t_m:>10.0f} {1 / t_t:>10.0f} {str(ok):>4} {1e3 * w_r:>15.2f} {1e3 * w_m:>16.2f}")
     r512 = [r for r in rows if r[0] == 512 and r[1] == 3][0]
     print(f"512x512, level 3: render {1 / r512[3]:.0f} frames/s (target 200), "
-          f"measure {1 / r512[5]:.0f} frames/s (target 500); measure/render speed ratio {r512[3] / r512[5]:.2f}")
+          f"measure {1 / r512[5]:.0f} frames/s cold, {1 / r512[9]:.0f} tracked (target 500); "
+          f"cold/tracked time ratio {r512[5] / r512[9]:.2f}")
     if args.accuracy:
         accuracy_table()
 

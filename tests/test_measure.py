@@ -188,3 +188,24 @@ def test_empty_frame_filled_blob_and_edge_are_flagged(sphere4):
 def test_bad_input_names_the_parameter(frame, kw, name):
     with pytest.raises(ValueError, match=name):
         stokestrap.measure(frame, **kw)
+
+
+def test_tracking_with_the_previous_contour(sphere4):
+    # a drifting, deforming spheroid: tracked frames agree with cold starts to well within the
+    # targets, and a jump beyond the search window falls back to the cold start
+    v, f = sphere4
+    prev = None
+    for k in range(5):
+        A = 10.0 + 0.5 * k
+        B = math.sqrt(1000.0 / A)
+        x, y = 0.4 * k, -0.3 * k
+        img = stokestrap.render_frame(v * np.array([A, B, B]) + np.array([x, y, 0.0]), f, DIM, rng=k)
+        cold = stokestrap.measure(img, 0.16)
+        warm = stokestrap.measure(img, 0.16, previous=prev)
+        assert warm.ok and cold.ok
+        assert abs(warm.D - (A - B) / (A + B)) <= 0.005 and abs(warm.x_um - x) <= 0.05
+        assert abs(warm.D - cold.D) < 0.002 and abs(warm.nu - cold.nu) < 0.002
+        prev = warm
+    far = stokestrap.render_frame(v * 9.0 + np.array([-20.0, 15.0, 0.0]), f, DIM, rng=9)
+    m = stokestrap.measure(far, 0.16, previous=prev)
+    assert m.ok and abs(m.x_um + 20.0) < 0.05 and abs(m.y_um - 15.0) < 0.05

@@ -1,7 +1,8 @@
 """analyze_stack: track one vesicle through a stack and measure it in every frame.
 
-The vesicle is the largest ring in the first frame; in later frames the search is seeded by
-the last good position (measure's guess_px), so a neighbour does not steal the track.
+The vesicle is the largest ring in the first frame; later frames are searched around the last
+good contour (measure's ``previous``: tracking), falling back to a cold start seeded by the last
+good position (``guess_px``), so a neighbour does not steal the track.
 Columns: frame, t_s (if the file has a frame interval), x_um, y_um (image centre = 0, x along
 columns, y along rows), lx_um, ly_um, D, nu, a_um, ok, flags, the sigma_* uncertainties,
 x_px, y_px (top-left pixel centre = 0), axis_angle_deg, residual_um, snr, n_rays.
@@ -30,12 +31,12 @@ def analyze_frames(frames: np.ndarray, pixel_size_um: float, *, n_modes: int | N
         frames = frames[None]
     if frames.ndim != 3 or frames.shape[0] == 0:
         raise ValueError(f"frames: must be an (n, H, W) array with n >= 1, got shape {frames.shape}")
-    rows, guess = [], None
+    rows, guess, last = [], None, None
     it = range(frames.shape[0])
     for i in (progress(it) if progress else it):
-        m = measure(frames[i], pixel_size_um, n_modes=n_modes, guess_px=guess)
+        m = measure(frames[i], pixel_size_um, n_modes=n_modes, guess_px=guess, previous=last)
         if m.ok:
-            guess = (m.x_px, m.y_px)
+            guess, last = (m.x_px, m.y_px), m
         d = m.as_dict()
         d["frame"] = i
         rows.append(d)

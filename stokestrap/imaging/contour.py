@@ -77,7 +77,16 @@ def _lsq(X: np.ndarray, r: np.ndarray) -> np.ndarray:
 
 
 def _robust_std(x: np.ndarray) -> float:
-    return 1.4826 * float(np.median(np.abs(x - np.median(x)))) if x.size else float("nan")
+    if not x.size:
+        return float("nan")
+    return 1.4826 * fast_median(np.abs(x - fast_median(x)))
+
+
+def fast_median(x: np.ndarray) -> float:
+    """Median (upper one for even sizes) by a single partition: np.median's overhead is ~10x."""
+    x = np.asarray(x).ravel()
+    k = x.size // 2
+    return float(np.partition(x, k)[k])
 
 
 def ring_contour(img: np.ndarray, cx: float, cy: float, r_min: float, r_max: float, *,
@@ -158,5 +167,5 @@ def ring_contour(img: np.ndarray, cx: float, cy: float, r_min: float, r_max: flo
         res = r - X @ coef
         s = _robust_std(res)
     return RingContour(cx=float(cx), cy=float(cy), coef=coef, theta=th, r=r, residual_px=s,
-                       n_rays=n_rays, peak_contrast=float(np.median(peak[valid]) - background),
+                       n_rays=n_rays, peak_contrast=fast_median(peak[valid]) - background,
                        noise=float(noise))

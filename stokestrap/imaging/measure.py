@@ -20,13 +20,13 @@ nu and a by linear propagation of the Fourier-coefficient covariance sigma_r^2 (
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import cv2
 import numpy as np
 
 from .axisymmetric import polygon_moments, revolve_contour
-from .contour import RingContour, fourier_design, ring_contour, uniform_design
+from .contour import RingContour, fast_median, fourier_design, ring_contour, uniform_design
 
 COARSE_SIZE = 128
 PRE_BLUR_PX = 1.0
@@ -60,9 +60,12 @@ class Measurement:
     residual_um: float = math.nan      # robust scatter of the ray peaks about the smooth contour
     snr: float = math.nan              # ring peak above background / pixel noise
     n_rays: int = 0                    # valid rays in the fit
+    background_adu: float = math.nan   # background level and pixel noise used
+    noise_adu: float = math.nan
+    ring_px: RingContour | None = field(default=None, repr=False)   # fitted contour, frame pixels
 
     def as_dict(self) -> dict:
-        d = {k: getattr(self, k) for k in self.__dataclass_fields__ if k != "contour_um"}
+        d = {k: getattr(self, k) for k in self.__dataclass_fields__ if k not in ("contour_um", "ring_px")}
         d["flags"] = ",".join(self.flags)
         return d
 
@@ -94,8 +97,8 @@ def coarse_find(img: np.ndarray, guess_px: tuple[float, float] | None = None):
     Hc, Wc = H // b, W // b
     small = cv2.resize(img[:Hc * b, :Wc * b], (Wc, Hc), interpolation=cv2.INTER_AREA).astype(np.float32)
     flat = small[::2, ::2].ravel()
-    bg = float(np.median(flat))
-    noise_c = 1.4826 * float(np.median(np.abs(flat - bg)))
+    bg = fast_median(flat)
+    noise_c = 1.4826 * fast_median(np.abs(flat - bg))
     sm = cv2.GaussianBlur(small, (0, 0), 1.0)
     peak = float(sm.max())
     noise_full = max(noise_c * b, 1e-6)
@@ -161,32 +164,8 @@ def _nu_a_sigma(c: RingContour, cov: np.ndarray, phi: float | None = None, n: in
     return float(math.sqrt(max(Jn @ cov @ Jn, 0.0))), float(math.sqrt(max(Ja @ cov @ Ja, 0.0)))
 
 
-def adaptive_modes(q: float, tol: float = 1e-4) -> int:
-    """Fourier modes for a contour of polar elongation q: 2 ceil(ln tol / ln q), in [12, 40]."""
-    if q <= 1e-3:
-        return 12
-    return int(np.clip(2 * math.ceil(math.log(tol) / math.log(min(q, 0.9))), 12, 40))
-
-
-def measure(frame, pixel_size_um: float = 0.16, *, center_um: tuple[float, float] = (0.0, 0.0),
-            n_modes: int | None = None, guess_px: tuple[float, float] | None = None,
-            n_contour: int = 256, min_snr: float = 5.0) -> Measurement:
-    """Measure the (largest, or nearest to guess_px) vesicle ring in a 2-D frame.
-
-    pixel_size_um: object-space pixel (um); center_um: lab (x, y) of the image centre;
-    n_modes: Fourier modes K of the contour (4..40); None (default) adapts K to the elongation,
-    K = 2 ceil(ln 1e-4 / ln q) within [12, 40], q = (r_max - r_min)/(r_max + r_min) of the first
-    contour (an ellipse's polar harmonics decay as q^(k/2): a 2.6:1 vesicle needs K ~ 24); guess_px: (col, row) prior position, e.g. the
-    last frame's; n_contour: points of the returned contour. Returns a Measurement
-    with ok=False and flags saying why when no usable ring is found; bad input raises ValueError.
-    """
-    if not (isinstance(pixel_size_um, (int, float)) and math.isfinite(pixel_size_um) and pixel_size_um > 0):
-        raise ValueError(f"pixel_size_um: must be a finite number > 0, got {pixel_size_um!r}")
-    if n_modes is not None and not (isinstance(n_modes, (int, np.integer)) and 4 <= n_modes <= 40):
-        raise ValueError(f"n_modes: must be an integer in [4, 40], got {n_modes!r}")
-    if not (isinstance(n_contour, (int, np.integer)) and 64 <= n_contour <= 100000):
-        raise ValueError(f"n_contour: must be an integer in [64, 100000], got {n_contour!r}")
-    img = _as_image(frame)
+def _locate(img, guess_px, n_modes, min_snr):
+    """Cold start: coarse detection, first contour, hugging second contour."""
     H, W = img.shape
     found = coarse_find(img, guess_px)
     if found is None:
@@ -222,6 +201,68 @@ def measure(frame, pixel_size_um: float = 0.16, *, center_um: tuple[float, float
                       prior=prior, half_window=4.0 + min(trunc, 6.0))
     if c2 is None:
         return Measurement(flags=("no_ring",))
+    return roi, c0, r0, bg, noise, c2
+
+
+def _track(img, previous, n_modes, min_snr, margin: float = 14.0, half_window: float = 6.0):
+    """Tracking: search +-half_window px around the previous frame's contour; None if lost."""
+    H, W = img.shape
+    pr = previous.ring_px
+    xs, ys = pr.points(128)
+    c0, c1 = int(max(0, math.floor(xs.min() - margin))), int(min(W, math.ceil(xs.max() + margin) + 1))
+    r0, r1 = int(max(0, math.floor(ys.min() - margin))), int(min(H, math.ceil(ys.max() + margin) + 1))
+    if c1 - c0 < 16 or r1 - r0 < 16:
+        return None
+    roi = cv2.GaussianBlur(img[r0:r1, c0:c1].astype(np.float32), (0, 0), PRE_BLUR_PX)
+    bg, noise = previous.background_adu, previous.noise_adu
+    prior = replace(pr, cx=pr.cx - c0, cy=pr.cy - r0)
+    rr = np.hypot(xs - pr.cx, ys - pr.cy)
+    K = adaptive_modes(float((rr.max() - rr.min()) / (rr.max() + rr.min()))) if n_modes is None else n_modes
+    c = ring_contour(roi, 0.0, 0.0, 0.0, 0.0, background=bg, noise=noise * NOISE_BLUR_FACTOR, n_modes=K,
+                     min_snr=min_snr, n_rays=pr.n_rays, prior=prior, half_window=half_window)
+    if c is None or c.theta.size < 0.9 * c.n_rays:
+        return None
+    return roi, c0, r0, bg, noise, c
+
+
+def adaptive_modes(q: float, tol: float = 1e-4) -> int:
+    """Fourier modes for a contour of polar elongation q: 2 ceil(ln tol / ln q), in [12, 40]."""
+    if q <= 1e-3:
+        return 12
+    return int(np.clip(2 * math.ceil(math.log(tol) / math.log(min(q, 0.9))), 12, 40))
+
+
+def measure(frame, pixel_size_um: float = 0.16, *, center_um: tuple[float, float] = (0.0, 0.0),
+            n_modes: int | None = None, guess_px: tuple[float, float] | None = None,
+            n_contour: int = 256, min_snr: float = 5.0,
+            previous: "Measurement | None" = None) -> Measurement:
+    """Measure the (largest, or nearest to guess_px) vesicle ring in a 2-D frame.
+
+    pixel_size_um: object-space pixel (um); center_um: lab (x, y) of the image centre;
+    n_modes: Fourier modes K of the contour (4..40); None (default) adapts K to the elongation,
+    K = 2 ceil(ln 1e-4 / ln q) within [12, 40], q = (r_max - r_min)/(r_max + r_min) of the first
+    contour (an ellipse's polar harmonics decay as q^(k/2): a 2.6:1 vesicle needs K ~ 24); guess_px: (col, row) prior position, e.g. the
+    last frame's; n_contour: points of the returned contour; previous: the last frame's ok
+    Measurement, whose contour then seeds a +-6 px search (tracking, ~2x faster; falls back
+    to the cold start when the ring is lost). Returns a Measurement
+    with ok=False and flags saying why when no usable ring is found; bad input raises ValueError.
+    """
+    if not (isinstance(pixel_size_um, (int, float)) and math.isfinite(pixel_size_um) and pixel_size_um > 0):
+        raise ValueError(f"pixel_size_um: must be a finite number > 0, got {pixel_size_um!r}")
+    if n_modes is not None and not (isinstance(n_modes, (int, np.integer)) and 4 <= n_modes <= 40):
+        raise ValueError(f"n_modes: must be an integer in [4, 40], got {n_modes!r}")
+    if not (isinstance(n_contour, (int, np.integer)) and 64 <= n_contour <= 100000):
+        raise ValueError(f"n_contour: must be an integer in [64, 100000], got {n_contour!r}")
+    img = _as_image(frame)
+    H, W = img.shape
+    got = None
+    if previous is not None and previous.ok and previous.ring_px is not None:
+        got = _track(img, previous, n_modes, min_snr)          # fast path: the last contour as prior
+    if got is None:
+        got = _locate(img, guess_px, n_modes, min_snr)
+    if isinstance(got, Measurement):
+        return got
+    roi, c0, r0, bg, noise, c2 = got
     c = c2
     xs, ys = c.points(n_contour)
     flags = []
@@ -239,7 +280,7 @@ def measure(frame, pixel_size_um: float = 0.16, *, center_um: tuple[float, float
     # interior should be darker than the ring: a filled blob is not a membrane ring
     inner = roi[int(round(c.cy - 0.3 * R)):int(round(c.cy + 0.3 * R)) + 1,
                 int(round(c.cx - 0.3 * R)):int(round(c.cx + 0.3 * R)) + 1]
-    if inner.size and float(np.median(inner)) - bg > 0.7 * c.peak_contrast:
+    if inner.size and fast_median(inner) - bg > 0.7 * c.peak_contrast:
         flags.append("filled")
     p = pixel_size_um
     xs_px, ys_px = xs + c0, ys + r0
@@ -274,4 +315,4 @@ def measure(frame, pixel_size_um: float = 0.16, *, center_um: tuple[float, float
         sigma_x_um=s_xy, sigma_y_um=s_xy, sigma_lx_um=s_l, sigma_ly_um=s_l, sigma_D=s_D,
         sigma_nu=s_nu, sigma_a_um=s_a, x_px=xpx, y_px=ypx,
         axis_angle_deg=math.degrees(rev.axis_angle_rad) % 180.0, residual_um=sr * p, snr=snr,
-        n_rays=n)
+        n_rays=n, background_adu=bg, noise_adu=noise, ring_px=replace(c, cx=c.cx + c0, cy=c.cy + r0))
