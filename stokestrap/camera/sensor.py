@@ -4,7 +4,8 @@ electrons ~ Poisson(QE * photons + dark * t) (shot noise), + Normal(0, read_nois
 clipped to [0, full_well_e]; ADU = round(offset + gain * electrons), clipped to
 [0, 2^bit_depth - 1]. Noise models: "poisson" exact (numpy Generator; slow, ~14 ms at 512x512); "gaussian" the
 normal approximation N(lam, lam + read^2); "auto" (default), one fused numba pass over the
-frame fed by 128 random bits per pixel from the numpy Generator: exact Poisson by inversion of
+frame fed by 128 random bits per pixel from a SplitMix64 stream seeded by the numpy Generator
+(so a seed still fixes the frame): exact Poisson by inversion of
 the CDF where the mean is below 30 e- (plus read noise from a 64-bit binomial), elsewhere
 lam + sqrt(lam + read^2) * (B - 64)/sqrt(32) with B the number of set bits in the 128 bits
 (Binomial(128, 1/2): exact mean and variance, skewness 0 against Poisson's 1/sqrt(lam) < 0.18,
@@ -85,16 +86,32 @@ def _binomial_normal(b0, b1, lam, read2, out):
         out[i] = lam[i] + c * k * np.sqrt(lam[i] + read2)
 
 
+@numba.njit(cache=True, inline="always")
+def _splitmix64(state):
+    """SplitMix64 (Steele, Lea, Flood 2014): returns (new state, 64 random bits)."""
+    state = state + np.uint64(0x9E3779B97F4A7C15)
+    z = state
+    z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+    z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+    return state, z ^ (z >> np.uint64(31))
+
+
 @numba.njit(cache=True)
-def _auto_frame(photons, qe, dark, read_sd, gain, offset, full_well, max_adu, b0, b1, out):
-    """Fused sensor pass for noise "auto" (see module docstring); photons and out are flat."""
+def _auto_frame(photons, qe, dark, read_sd, gain, offset, full_well, max_adu, seed, out):
+    """Fused sensor pass for noise "auto" (see module docstring); photons and out are flat.
+
+    The 128 bits per pixel come from a SplitMix64 stream seeded by the caller's Generator.
+    """
     k128 = np.float32(1.0 / np.sqrt(32.0))
     k64 = np.float32(0.25)
     read2 = np.float32(read_sd * read_sd)
+    state = np.uint64(seed)
     for i in range(photons.size):
+        state, b0 = _splitmix64(state)
+        state, b1 = _splitmix64(state)
         lam = np.float32(qe) * photons[i] + np.float32(dark)
         if lam < POISSON_EXACT_BELOW_E:
-            u = np.float64(b0[i] >> np.uint64(11)) * (1.0 / 9007199254740992.0)
+            u = np.float64(b0 >> np.uint64(11)) * (1.0 / 9007199254740992.0)
             p = np.exp(-np.float64(lam))
             F = p
             k = 0
@@ -102,9 +119,9 @@ def _auto_frame(photons, qe, dark, read_sd, gain, offset, full_well, max_adu, b0
                 k += 1
                 p *= lam / k
                 F += p
-            e = np.float32(k) + np.float32(read_sd) * k64 * (np.float32(_popcount64(b1[i])) - np.float32(32.0))
+            e = np.float32(k) + np.float32(read_sd) * k64 * (np.float32(_popcount64(b1)) - np.float32(32.0))
         else:
-            c = np.float32(_popcount64(b0[i]) + _popcount64(b1[i])) - np.float32(64.0)
+            c = np.float32(_popcount64(b0) + _popcount64(b1)) - np.float32(64.0)
             e = lam + c * k128 * np.sqrt(lam + read2)
         if e < 0:
             e = 0.0
@@ -120,9 +137,9 @@ def auto_frame(photons: np.ndarray, rng: np.random.Generator, *, qe: float, dark
                read_noise_e: float, gain: float, offset: float, full_well: float,
                max_adu: int) -> np.ndarray:
     """Expected photons (H, W) -> noisy digital frame in one pass (noise model "auto")."""
-    bits = rng.bit_generator.random_raw(2 * photons.size).reshape(2, -1)
+    seed = int(rng.integers(0, 2 ** 63 - 1))
     out = np.empty(photons.shape, np.uint8 if max_adu <= 255 else np.uint16)
     _auto_frame(np.ascontiguousarray(photons, dtype=np.float32).reshape(-1), float(qe), float(dark_e),
                 float(read_noise_e), float(gain), float(offset), float(full_well), float(max_adu),
-                bits[0], bits[1], out.reshape(-1))
+                seed, out.reshape(-1))
     return out
