@@ -38,6 +38,8 @@ class SolverSettings:
     deflate, gmres_rtol: Wielandt deflation and GMRES tolerance for lam != 1.
     n_duffy, near_levels, near_factor, mid_factor: quadrature (``operators.QuadratureConfig``).
     checkpoint_every: steps between HDF5 checkpoints (resume points).
+    refactor_every: steps between LU factorisations of the reduced system (1: every step); in
+        between the last LU preconditions GMRES (lam = 1). Must divide checkpoint_every.
     """
 
     scheme: str = "semi-implicit"
@@ -57,6 +59,7 @@ class SolverSettings:
     near_factor: float = 1.5
     mid_factor: float = 3.0
     checkpoint_every: int = 25
+    refactor_every: int = 5
 
     def __post_init__(self) -> None:
         if self.scheme not in SCHEMES:
@@ -77,6 +80,9 @@ class SolverSettings:
             raise ValueError(f"relax_rate must be >= 0, got {self.relax_rate}")
         if int(self.checkpoint_every) < 1:
             raise ValueError(f"checkpoint_every must be >= 1, got {self.checkpoint_every}")
+        if int(self.refactor_every) < 1 or int(self.checkpoint_every) % int(self.refactor_every):
+            raise ValueError(f"refactor_every must be >= 1 and divide checkpoint_every ({self.checkpoint_every}), "
+                             f"got {self.refactor_every}")
         self.quadrature()  # validates the quadrature fields
 
     def quadrature(self) -> QuadratureConfig:

@@ -47,6 +47,7 @@ class MembraneOperators:
     V: sp.csr_matrix         # (N, 3N): u -> Delta_s(n . Delta_s ((u . n) n))
     grad: sp.csr_matrix      # (3N, N): sigma -> grad_s sigma
     flux: np.ndarray         # (3N,): q with q . u = dV/dt for the normal motion (u . n) n
+    fit: object              # curvature.FittedCurvature of this shape (H, K, n, Delta_s H)
     lap: sp.csr_matrix       # (N, N): Delta_s
     n_lap: sp.csr_matrix     # (N, 3N): u -> n . Delta_s ((u . n) n)   (V = lap @ n_lap)
 
@@ -87,7 +88,7 @@ def membrane_operators(v: np.ndarray, f: np.ndarray, tension_operator: str = "ad
     V = (Lap @ n_lap).tocsr()
     gV = volume_gradient(v, f)
     flux = (np.einsum("ij,ij->i", gV, n)[:, None] * n).reshape(-1)
-    return MembraneOperators(n, H, w, div, T, Nm, V, grad, flux, Lap, n_lap)
+    return MembraneOperators(n, H, w, div, T, Nm, V, grad, flux, fit, Lap, n_lap)
 
 
 def volume_gradient(v: np.ndarray, f: np.ndarray) -> np.ndarray:
@@ -126,6 +127,25 @@ def dense_times_sparse(A: np.ndarray, C: sp.spmatrix) -> np.ndarray:
                             C.data.astype(np.float64), C.shape[1])
 
 
+LAGGED_MAXITER = 12
+
+
+@dataclass
+class Factorization:
+    """LU factors of the reduced system at one shape, reusable as a preconditioner at nearby
+    shapes with the same N, mu and (within a factor 1.5) the same implicit step."""
+
+    lu: tuple
+    dt: float
+    mu: float
+    N: int
+
+    def compatible(self, N: int, mu: float, dt: float) -> bool:
+        if N != self.N or mu != self.mu or (dt > 0) != (self.dt > 0):
+            return False
+        return dt == 0 or 1 / 1.5 <= dt / self.dt <= 1.5
+
+
 @dataclass
 class MembraneSolution:
     """Velocity (N, 3), tension (N,), traction jump [[f]] (N, 3) and GMRES iterations."""
@@ -145,7 +165,7 @@ class MembraneSolver:
 
     def __init__(self, S: np.ndarray, K: np.ndarray | None, lam: float, ops: MembraneOperators,
                  v: np.ndarray, dt_implicit: float = 0.0, deflate: bool = True, gmres_rtol: float = 1e-9,
-                 gmres_maxiter: int = 100, volume_border: bool = True) -> None:
+                 gmres_maxiter: int = 100, volume_border: bool = True, lagged: "Factorization | None" = None) -> None:
         if not np.isfinite(lam) or lam < 0:
             raise ValueError(f"lam must be a finite number >= 0, got {lam}")
         if lam != 1.0 and K is None:
@@ -159,40 +179,83 @@ class MembraneSolver:
         self.gmres_rtol, self.gmres_maxiter = gmres_rtol, gmres_maxiter
         self.volume_border = volume_border
         self._flux_cache = None
-        N = ops.H.shape[0]
-        self.N = N
-        # S Nm: column j is S[:, 3j:3j+3] . n_j
-        self.SN = np.einsum("rjd,jd->rj", S.reshape(3 * N, N, 3), ops.normals)   # (3N, N)
-        self.ST = dense_times_sparse(S, ops.T)                                   # (3N, N)
-        self.DST = ops.div @ self.ST                        # (N, N)
-        if self.dt > 0:
-            VST = ops.lap @ (ops.n_lap @ self.ST)
-            VSN = ops.lap @ (ops.n_lap @ self.SN)
-            DSN = ops.div @ self.SN
-            Q = np.block([[self.mu * np.eye(N) + self.dt * VSN, VST], [self.dt * DSN, self.DST]])
-            self.lu = sla.lu_factor(Q, check_finite=False)
-        else:
-            self.lu = sla.lu_factor(self.DST, check_finite=False)
         if self.lam != 1.0:
             w3 = np.repeat(ops.weights, 3)
             self.w3 = w3
             self.Psi = rigid_modes(v, ops.weights)
             nu = ops.normals.reshape(-1)
             self.nu = nu / np.sqrt(np.sum(w3 * nu * nu))
+        N = ops.H.shape[0]
+        self.N = N
+        self.lagged_iterations = 0
+        if lagged is not None and lagged.compatible(N, self.mu, self.dt):
+            # reuse an earlier shape's factorisation as the preconditioner of GMRES on the
+            # current (matrix-free) reduced system; see _solve_reduced
+            self.factorization = lagged
+            self.lagged = True
+        else:
+            self.lagged = False
+            self.factorization = self._factorise()
+
+    def _factorise(self) -> "Factorization":
+        ops, S, N = self.ops, self.S, self.N
+        # S Nm: column j is S[:, 3j:3j+3] . n_j
+        SN = np.einsum("rjd,jd->rj", S.reshape(3 * N, N, 3), ops.normals)   # (3N, N)
+        ST = dense_times_sparse(S, ops.T)                                   # (3N, N)
+        DST = ops.div @ ST                                                  # (N, N)
+        if self.dt > 0:
+            VST = ops.lap @ (ops.n_lap @ ST)
+            VSN = ops.lap @ (ops.n_lap @ SN)
+            DSN = ops.div @ SN
+            Q = np.block([[self.mu * np.eye(N) + self.dt * VSN, VST], [self.dt * DSN, DST]])
+            return Factorization(sla.lu_factor(Q, check_finite=False), self.dt, self.mu, N)
+        return Factorization(sla.lu_factor(DST, check_finite=False), 0.0, self.mu, N)
+
+    def _reduced_matvec(self, z: np.ndarray) -> np.ndarray:
+        """The reduced operator applied matrix-free: (w, sigma) -> (mu w + V y, div y) with
+        y = S (dt w n + T sigma) (semi-implicit), or sigma -> div S T sigma (explicit)."""
+        ops, N = self.ops, self.N
+        if self.dt > 0:
+            w, sigma = z[:N], z[N:]
+            y = self.S @ (self.dt * (ops.Nm @ w) + ops.T @ sigma)
+            return np.concatenate([self.mu * w + ops.V @ y, ops.div @ y])
+        return ops.div @ (self.S @ (ops.T @ z))
+
+    def _solve_reduced(self, rhs: np.ndarray) -> np.ndarray:
+        """Solve the reduced (w, sigma) system: LU, or GMRES preconditioned by a lagged LU."""
+        lu = self.factorization.lu
+        if not self.lagged:
+            return sla.lu_solve(lu, rhs, check_finite=False)
+        n = rhs.shape[0]
+        prec = spla.LinearOperator((n, n), matvec=lambda x: sla.lu_solve(lu, x, check_finite=False), dtype=float)
+        op = spla.LinearOperator((n, n), matvec=self._reduced_matvec, dtype=float)
+        counter = [0]
+
+        def cb(_):
+            counter[0] += 1
+
+        z, info = spla.gmres(op, rhs, M=prec, rtol=1e-11, atol=0.0, restart=LAGGED_MAXITER, maxiter=LAGGED_MAXITER,
+                             callback=cb, callback_type="pr_norm")
+        self.lagged_iterations += counter[0]
+        if info != 0:  # the old factorisation is too far from this shape: refactorise
+            self.lagged = False
+            self.factorization = self._factorise()
+            return sla.lu_solve(self.factorization.lu, rhs, check_finite=False)
+        return z
+
 
     # -- the direct part P^-1 ------------------------------------------------------------
     def _solve_P(self, r1: np.ndarray, r2: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Solve mu u + S T sigma + dt S Nm V u = r1, div u = r2; returns (u, sigma, w)."""
         ops, mu = self.ops, self.mu
         if self.dt > 0:
-            rhs = np.concatenate([ops.V @ r1, ops.div @ r1 - mu * r2])
-            z = sla.lu_solve(self.lu, rhs, check_finite=False)
+            z = self._solve_reduced(np.concatenate([ops.V @ r1, ops.div @ r1 - mu * r2]))
             w, sigma = z[:self.N], z[self.N:]
-            u = (r1 - self.ST @ sigma - self.dt * (self.SN @ w)) / mu
+            u = (r1 - self.S @ (ops.T @ sigma + self.dt * (ops.Nm @ w))) / mu
         else:
-            sigma = sla.lu_solve(self.lu, ops.div @ r1 - mu * r2, check_finite=False)
+            sigma = self._solve_reduced(ops.div @ r1 - mu * r2)
             w = np.zeros(self.N)
-            u = (r1 - self.ST @ sigma) / mu
+            u = (r1 - self.S @ (ops.T @ sigma)) / mu
         return u, sigma, w
 
     def _extra(self, u: np.ndarray) -> np.ndarray:

@@ -13,6 +13,11 @@ tangent plane, a fraction ``relax_rate * dt * (1 + |E|)`` per step, capped at 1/
 projection onto the initial area and volume (Newton on the two constraints along their
 gradients; it removes the O(dt^2) per-step error the linear constraint leaves).
 
+Factorisations: the LU of the reduced (tension, bending) system is rebuilt every
+``refactor_every`` steps; in between, the previous one preconditions GMRES on the current
+system (a few iterations; a refactorisation if it does not converge in 12). Rebuilding at
+step counts that divide ``checkpoint_every`` keeps a resumed run identical to the original.
+
 Adaptive dt: the local error of Euler is dt^2/2 |du/dt|; with u_n^k the normal velocity of
 step k, err_k = dt_k^2 / 2 max|u_n^k - u_n^{k-1}| / dt_{k-1} (no extra solve). A step with
 err > tol is recomputed with a smaller dt; the next dt is dt 0.9 sqrt(tol/err), within
@@ -102,21 +107,30 @@ class ShapeOperators:
         self.v, self.f, self.lam = v, f, float(lam)
         self.S, self.K = assemble_layers(v, f, self.lam != 1.0, quad)
         self.ops = membrane_operators(v, f)
-        self.fb = bending_force_density(v, f, method=bending_method)
+        if bending_method == "fit":
+            # helfrich.bending_force_density(method="fit") from the fit already made above
+            fc = self.ops.fit
+            self.fb = (4.0 * fc.K * fc.H - 4.0 * fc.H ** 3 - 2.0 * fc.laplacian_H)[:, None] * fc.normals
+        else:
+            self.fb = bending_force_density(v, f, method=bending_method)
         self._solvers: dict[float, MembraneSolver] = {}
 
-    def solver(self, dt_implicit: float, deflate: bool = True, gmres_rtol: float = 1e-9) -> MembraneSolver:
+    def solver(self, dt_implicit: float, deflate: bool = True, gmres_rtol: float = 1e-9,
+               lagged: Any = None) -> MembraneSolver:
         key = float(dt_implicit)
         if key not in self._solvers:
             self._solvers = {k: s for k, s in self._solvers.items() if k == 0.0}  # keep at most two
-            self._solvers[key] = MembraneSolver(self.S, self.K, self.lam, self.ops, self.v, key, deflate, gmres_rtol)
-        return self._solvers[key]
+            self._solvers[key] = MembraneSolver(self.S, self.K, self.lam, self.ops, self.v, key, deflate, gmres_rtol,
+                                                lagged=lagged if self.lam == 1.0 else None)
+        self.last_solver = self._solvers[key]
+        return self.last_solver
 
     def evaluate(self, grad: np.ndarray, dt_implicit: float = 0.0, deflate: bool = True,
-                 gmres_rtol: float = 1e-9) -> Evaluation:
-        """Velocity, tension and traction for u_inf = grad . x."""
+                 gmres_rtol: float = 1e-9, lagged: Any = None) -> Evaluation:
+        """Velocity, tension and traction for u_inf = grad . x (``lagged``: a factorisation
+        of an earlier shape to precondition with instead of refactorising; lam = 1 only)."""
         grad = np.asarray(grad, dtype=float)
-        sol = self.solver(dt_implicit, deflate, gmres_rtol).solve(self.v @ grad.T, self.fb)
+        sol = self.solver(dt_implicit, deflate, gmres_rtol, lagged).solve(self.v @ grad.T, self.fb)
         St = stresslet_tensor(self.v, self.ops.weights, sol.traction, sol.u, self.ops.normals, self.lam)
         return Evaluation(sol, self.ops, grad, St)
 
@@ -181,6 +195,7 @@ class StepperState:
     dt_prev: float = 0.0
     steps: int = 0
     rejected: int = 0
+    factorization: Any = None       # transient: last LU (rebuilt every settings.refactor_every steps)
 
 
 @dataclass
@@ -202,9 +217,11 @@ def take_step(state: StepperState, f: np.ndarray, grad_fn: Callable[[float], np.
     dt = min(state.dt, t_stop - state.t)
     last = dt >= t_stop - state.t
     err = 0.0
+    k = int(settings.refactor_every)
+    lagged = state.factorization if (k > 1 and state.steps % k != 0) else None
     while True:
         ev = shape_ops.evaluate(grad, settings.implicit_factor * dt if semi else 0.0, settings.deflate,
-                                settings.gmres_rtol)
+                                settings.gmres_rtol, lagged)
         un = ev.normal_velocity
         if not settings.adaptive or state.un_prev is None:
             new_dt = state.dt if not settings.adaptive else min(settings.dt_max, state.dt * 1.25)
@@ -231,5 +248,6 @@ def take_step(state: StepperState, f: np.ndarray, grad_fn: Callable[[float], np.
     x = project_area_volume(x, f, state.area0, state.volume0)
     t_new = t_stop if last else state.t + dt
     new = StepperState(t=t_new, vertices=x, dt=new_dt, area0=state.area0, volume0=state.volume0,
-                       un_prev=un, dt_prev=dt, steps=state.steps + 1, rejected=state.rejected)
+                       un_prev=un, dt_prev=dt, steps=state.steps + 1, rejected=state.rejected,
+                       factorization=shape_ops.last_solver.factorization)
     return new, StepResult(ev, dt, err)

@@ -73,7 +73,7 @@ def test_conservation_laoe_two_cycles_level3():
 def test_resume_continues_to_the_same_result(tmp_path):
     v = bisolver.make_vesicle(0.95, level=2, relax=False)
     flow = bisolver.PlanarExtension(2.0)
-    s = SolverSettings(checkpoint_every=3)
+    s = SolverSettings(checkpoint_every=3, refactor_every=3)
     full = simulate(v, flow, t_end=0.02, tol=2e-4, settings=s, output=tmp_path / "full.h5")
     path = tmp_path / "killed.h5"
     simulate(v, flow, t_end=0.02, tol=2e-4, settings=s, output=path, max_steps=5)  # "killed"
