@@ -116,3 +116,15 @@ def test_bad_contours_raise():
     x[3] = np.nan
     with pytest.raises(ValueError, match="contour"):
         revolve_contour(x, y)
+
+
+def test_principal_axis_angle_matches_the_eigenvector():
+    from stokestrap.imaging.axisymmetric import principal_axis_angle
+
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        M = rng.normal(size=(2, 2))
+        J = M @ M.T
+        e = np.linalg.eigh(J)[1][:, 1]
+        phi = principal_axis_angle(J)
+        assert abs(abs(math.cos(phi) * e[0] + math.sin(phi) * e[1]) - 1.0) < 1e-12

@@ -47,6 +47,12 @@ def polygon_moments(x: np.ndarray, y: np.ndarray) -> tuple[float, float, float, 
     return float(area), float(cx), float(cy), J
 
 
+def principal_axis_angle(J: np.ndarray) -> float:
+    """Angle (rad, in (-pi/2, pi/2]) of the eigenvector of the larger eigenvalue of a symmetric 2x2:
+    0.5 atan2(2 Jxy, Jxx - Jyy)."""
+    return 0.5 * math.atan2(2.0 * float(J[0, 1]), float(J[0, 0] - J[1, 1]))
+
+
 def _half(u: np.ndarray, w: np.ndarray) -> tuple[float, float]:
     du = np.diff(u)
     w0, w1 = w[:-1], w[1:]
@@ -67,10 +73,8 @@ def revolve_contour(x, y, axis_angle_rad: float | None = None,
     if not (np.all(np.isfinite(x)) and np.all(np.isfinite(y))):
         raise ValueError("contour: contains NaN or inf")
     _, cx, cy, J = polygon_moments(x, y)
-    if axis_angle_rad is None:
-        evals, evecs = np.linalg.eigh(J)
-        e1 = evecs[:, 1]
-        axis_angle_rad = math.atan2(e1[1], e1[0])
+    if axis_angle_rad is None:            # major principal axis of the 2x2 tensor, closed form
+        axis_angle_rad = principal_axis_angle(J)
     px, py = (cx, cy) if axis_point is None else (float(axis_point[0]), float(axis_point[1]))
     c, s = math.cos(axis_angle_rad), math.sin(axis_angle_rad)
     u = (x - px) * c + (y - py) * s

@@ -25,7 +25,7 @@ from dataclasses import dataclass, field, replace
 import cv2
 import numpy as np
 
-from .axisymmetric import polygon_moments, revolve_contour
+from .axisymmetric import polygon_moments, principal_axis_angle, revolve_contour
 from .contour import RingContour, fast_median, fourier_design, ring_contour, uniform_design
 
 COARSE_SIZE = 128
@@ -141,9 +141,7 @@ def _nu_a_sigma(c: RingContour, cov: np.ndarray, phi: float | None = None, n: in
     """
     if phi is None:                       # long-axis angle, unless the caller knows it
         x, y = c.points(n)
-        J = polygon_moments(x, y)[3]
-        e = np.linalg.eigh(J)[1][:, 1]
-        phi = math.atan2(e[1], e[0])
+        phi = principal_axis_angle(polygon_moments(x, y)[3])
     t = phi + np.linspace(0.0, 2.0 * math.pi, n + 1)            # both halves, closed
     X = fourier_design(t, c.n_modes)
     p = c.coef.size
