@@ -75,6 +75,10 @@ def test_cli_csv_and_hdf5(stack_file, tmp_path, capsys):
     assert last.startswith("analyze: 6 frames") and "6 ok" in last
     df = pd.read_csv(out)
     assert len(df) == N_FRAMES and df["ok"].all()
+    png = tmp_path / "check.png"
+    assert main(["analyze", str(stack_file), "--out", str(out), "--overlay", str(png), "--no-progress"]) == 0
+    assert png.stat().st_size > 1000
+    capsys.readouterr()
     h5 = tmp_path / "t.h5"
     assert main(["analyze", str(stack_file), "--pixel-size", "0.16", "--out", str(h5), "--no-progress"]) == 0
     with h5py.File(h5) as h:
@@ -86,6 +90,7 @@ def test_cli_csv_and_hdf5(stack_file, tmp_path, capsys):
     (["--out", "t.txt"], "--out"),
     (["--pixel-size", "-2", "--out", "t.csv"], "--pixel-size"),
     (["--modes", "99", "--out", "t.csv"], "--modes"),
+    (["--overlay", "t.jpg", "--out", "t.csv"], "--overlay"),
 ])
 def test_cli_bad_parameters_exit_2(stack_file, tmp_path, capsys, argv, name):
     argv = [a if not a.startswith("t.") else str(tmp_path / a) for a in argv]

@@ -1,4 +1,5 @@
-"""``stokestrap analyze stack.tif [--pixel-size UM] --out table.csv|table.h5``: D, nu, a per frame."""
+"""``stokestrap analyze stack.tif [--pixel-size UM] --out table.csv|table.h5 [--overlay check.png]``:
+D, nu, a per frame, with an optional overlay of the first and last frames to check by eye."""
 from __future__ import annotations
 
 import argparse
@@ -16,6 +17,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--channel", type=int, default=None, help="channel of a multi-channel file (default 0)")
     p.add_argument("--modes", type=int, default=None, help="Fourier modes of the contour (4..40; default: adapted to the elongation)")
     p.add_argument("--out", required=True, help="output table: .csv, or .h5/.hdf5 (one dataset per column)")
+    p.add_argument("--overlay", default=None, metavar="PNG",
+                   help="also write the first and last frames with their measured contours (PNG)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
@@ -38,6 +41,25 @@ def write_table(table, out: Path) -> None:
             h.attrs[k] = "\n".join(v) if isinstance(v, list) else v
 
 
+def _write_overlay(args, table, path: Path) -> None:
+    """First and last frame side by side with their contours (green) and centroids (red)."""
+    from stokestrap.imaging.measure import measure
+    from stokestrap.imaging.overlay import measurement_overlay, save_png
+    from stokestrap.imaging.stack import read_stack
+
+    if path.suffix.lower() != ".png":
+        raise ValueError(f"--overlay: must end in .png, got {str(path)!r}")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        frames, _ = read_stack(args.stack, channel=args.channel)
+    px = table.attrs["pixel_size_um"]
+    panels = []
+    for i in sorted({0, len(frames) - 1}):
+        m = measure(frames[i], px, n_modes=args.modes)
+        panels.append(measurement_overlay(frames[i], m, px))
+    save_png(path, np.hstack(panels))
+
+
 def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
@@ -50,6 +72,8 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError(f"--out: directory does not exist: {out.parent}")
     if args.pixel_size is not None and not (math.isfinite(args.pixel_size) and args.pixel_size > 0):
         raise ValueError(f"--pixel-size: must be a number > 0 (um), got {args.pixel_size}")
+    if args.overlay and Path(args.overlay).suffix.lower() != ".png":
+        raise ValueError(f"--overlay: must end in .png, got {args.overlay!r}")
     if args.modes is not None and not 4 <= args.modes <= 40:
         raise ValueError(f"--modes: must be in [4, 40], got {args.modes}")
 
@@ -71,6 +95,8 @@ def run(args: argparse.Namespace) -> int:
             msg = "--channel:" + msg[8:]
         raise ValueError(msg) from None
     write_table(table, out)
+    if args.overlay:
+        _write_overlay(args, table, Path(args.overlay))
     ok = table[table["ok"]]
     for w in table.attrs.get("warnings", []):
         print(f"warning: {w}")
