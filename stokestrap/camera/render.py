@@ -26,10 +26,17 @@ from .sensor import add_noise, auto_frame, digitise, expected_electrons
 from .smooth import pn_subdivide
 from .splat import face_centroids_areas, splat_in_focus, splat_points
 
-SAMPLE_SPACING_PX = 0.8       # membrane sample spacing, px: ripple after tent + PSF blur < 1e-3 (confocal), 2e-6 (widefield)
 Z_CUT_SIGMAS = 4.0            # in-focus sampling stops at 4 sigma_z
 HAZE_BIN = 8                  # haze is rendered on a grid 8x coarser
 AUTO_SUBDIVIDE_EDGE_UM = 0.8  # Camera.mesh_subdivisions=None: subdivide once above this mean edge
+MAX_SAMPLE_SPACING_PX = 1.0   # membrane samples at most 1 px apart (and 1.6 smoothing sigmas)
+
+
+def sample_spacing_px(cam: Camera) -> float:
+    """Membrane sample spacing (px): min(1, 1.6 s), s^2 = blur + tent (1/6 px^2) variance, so the
+    ripple of a sampled line after smoothing, 2 exp(-2 pi^2 s^2 / h^2), stays below 1e-3."""
+    s2 = (cam.lateral_sigma_um / cam.pixel_size_um) ** 2 - 1.0 / 12.0 + 1.0 / 6.0
+    return float(min(MAX_SAMPLE_SPACING_PX, 1.6 * math.sqrt(max(s2, 1.0 / 6.0))))
 
 
 def pixel_to_lab_um(col, row, shape, pixel_size_um, center_um=(0.0, 0.0)):
@@ -111,7 +118,7 @@ def render_photons(vertices_um, faces, camera: Camera | None = None, *, focal_z_
     scale = cam.membrane_photons_per_um2_s * T * bleach           # photons per um^2 in focus
     img = np.zeros((H, W), np.float32)
     sz = cam.sigma_z_um
-    splat_in_focus(col, row, dz, f, p, sz, Z_CUT_SIGMAS * sz, SAMPLE_SPACING_PX, scale, img)
+    splat_in_focus(col, row, dz, f, p, sz, Z_CUT_SIGMAS * sz, sample_spacing_px(cam), scale, img)
     img = apply_psf(img, cam.psf, cam.lateral_sigma_um, cam.numerical_aperture,
                     cam.emission_wavelength_um, p, cam.immersion_index)
     if cam.sectioning == "widefield":

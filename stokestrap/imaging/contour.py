@@ -93,7 +93,7 @@ def ring_contour(img: np.ndarray, cx: float, cy: float, r_min: float, r_max: flo
                  background: float, noise: float, n_modes: int = 12, dr: float = 0.5,
                  n_rays: int | None = None, min_snr: float = 3.0,
                  prior: RingContour | None = None, half_window: float = 4.0,
-                 pick: str = "max") -> RingContour | None:
+                 pick: str = "max", interpolation: int = INTERP) -> RingContour | None:
     """Fit the ring around (cx, cy) (px, in img's coordinates) between radii r_min..r_max.
 
     With ``prior`` (an earlier fit about the same centre) each ray searches only
@@ -120,7 +120,7 @@ def ring_contour(img: np.ndarray, cx: float, cy: float, r_min: float, r_max: flo
     _, X1 = uniform_design(n_rays, 1)
     mx = (cx + X1[:, 1:2] * rr).astype(np.float32)
     my = (cy + X1[:, 2:3] * rr).astype(np.float32)
-    prof = cv2.remap(img, mx, my, interpolation=INTERP, borderMode=cv2.BORDER_CONSTANT,
+    prof = cv2.remap(img, mx, my, interpolation=interpolation, borderMode=cv2.BORDER_CONSTANT,
                      borderValue=float(background))
     rows = np.arange(n_rays)
     if pick == "first":

@@ -132,7 +132,7 @@ def coarse_find(img: np.ndarray, guess_px: tuple[float, float] | None = None):
     return (cx, cy, 0.5 * (x1 - x0) * b, 0.5 * (y1 - y0) * b), bg, noise_full
 
 
-def _nu_a_sigma(c: RingContour, cov: np.ndarray, phi: float | None = None, n: int = 128) -> tuple[float, float]:
+def _nu_a_sigma(c: RingContour, cov: np.ndarray, phi: float | None = None, n: int = 96) -> tuple[float, float]:
     """1-sigma of nu and a (px) by linear propagation of the Fourier-coefficient covariance.
 
     The contour is revolved about its long axis through the fit centre; the halves are the
@@ -176,7 +176,8 @@ def _locate(img, guess_px, n_modes, min_snr):
     nb = noise * NOISE_BLUR_FACTOR
     rmin0, rmax0 = 0.55 * min(hw, hh) - 3.0, 1.25 * max(hw, hh) + 4.0
     c = ring_contour(roi, cx - c0, cy - r0, rmin0, rmax0, background=bg, noise=nb,
-                     n_modes=8 if n_modes is None else min(n_modes, 8), min_snr=min_snr, dr=1.0, n_rays=128)
+                     n_modes=8 if n_modes is None else min(n_modes, 8), min_snr=min_snr, dr=1.0, n_rays=128,
+                     interpolation=cv2.INTER_LINEAR)       # a first guess: bilinear is enough
     if c is None:
         return Measurement(flags=("no_ring",))
     # second pass about the contour's own centre, with a window hugging the first contour
