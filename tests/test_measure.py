@@ -97,8 +97,7 @@ def test_focal_offset_keeps_D_centroid_and_nu(sphere4, dz):
     assert abs(m.a_um / (a * s) - 1.0) <= 0.01
 
 
-@pytest.mark.slow      # the relaxation itself (bisolver) takes a minute or more per vesicle
-def test_relaxed_vesicles():
+def test_relaxed_vesicles():          # ~4 s, almost all of it bisolver's relaxation
     try:
         ves = [bisolver.make_vesicle(nu=nu, level=3, shape="prolate", relax=True) for nu in (0.9, 0.8)]
     except (ImportError, NotImplementedError) as exc:   # bisolver's relaxation not merged yet
