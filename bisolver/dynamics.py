@@ -149,7 +149,6 @@ class Stepper:
         dt0 = self.settings.dt_initial or 1e-4
         self.state = StepperState(t=0.0, vertices=v, dt=dt0, area0=total_area(v, self.faces),
                                   volume0=enclosed_volume(v, self.faces))
-        self._vesicle_type = type(vesicle)
         self.last_evaluation = None
 
     @property
