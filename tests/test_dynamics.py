@@ -127,3 +127,16 @@ def test_mesh_convergence_of_D():
         D.append(simulate(v, bisolver.PlanarExtension(2.0), t_end=0.1, tol=1e-4).D[-1])
     e1, e2 = abs(D[0] - D[1]), abs(D[1] - D[2])
     assert e2 < e1 and np.log2(e1 / e2) > 1.0
+
+
+def test_viscosity_contrast_slows_the_deformation():
+    """Planar extension from a nu = 0.95 spheroid (level 2): the deformation gained by
+    t = 0.05 decreases with lam, as the quasi-spherical factor 1/(32 + 23 lam) says; the
+    lam != 1 runs (deflated GMRES) conserve area and volume too."""
+    v = bisolver.make_vesicle(0.95, level=2, relax=False)
+    gain = {}
+    for lam in (0.1, 1.0, 10.0):
+        tr = simulate(v, bisolver.PlanarExtension(2.0), lam=lam, t_end=0.05)
+        gain[lam] = tr.D[-1] - tr.D[0]
+        assert max(tr.drift()) < 1e-10
+    assert gain[0.1] > gain[1.0] > gain[10.0] > 0
