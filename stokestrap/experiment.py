@@ -72,7 +72,7 @@ class SceneMeasurement:
     frames: list = field(default_factory=list)
     last: dict = field(default_factory=dict)
     k: int = 0
-    guess_px: tuple | None = None
+    previous: Any = None   # last good Measurement: measure()'s tracked fast path
 
     def __post_init__(self) -> None:
         if self.scene.imaging.mode == "rendered":
@@ -122,7 +122,7 @@ class SceneMeasurement:
         illum_s = since_start_s * self.camera.exposure_s / (self.scene.controller.period_s * self.scene.imaging.frame_every)
         frame = render_frame(v_um, f, self.camera, focal_z_um=-drift, rng=rng, elapsed_s=illum_s)
         t1 = time.perf_counter()
-        m = measure(frame, self.camera.pixel_size_um, guess_px=self.guess_px)
+        m = measure(frame, self.camera.pixel_size_um, previous=self.previous)
         t2 = time.perf_counter()
         self.timer.add("render", t1 - t0)
         self.timer.add("measure", t2 - t1)
@@ -130,7 +130,7 @@ class SceneMeasurement:
             self.frames.append(frame)
         if not m.ok:
             return None, {"D": math.nan, "nu": math.nan, "a_um": math.nan}
-        self.guess_px = (m.x_px, m.y_px)
+        self.previous = m
         return np.array([m.x_um, m.y_um]) * UM, {"D": m.D, "nu": m.nu, "a_um": m.a_um}
 
 
