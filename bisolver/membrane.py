@@ -1,7 +1,9 @@
 """Inextensible membrane: tension from the surface-incompressibility constraint, traction jump.
 
 Traction jump (PHYSICS.md):  [[f]] = f_b + f_t,  f_t = T sigma = 2 H sigma n - grad_s sigma,
-units kappa/a^3 (sigma in kappa/a^2). The boundary-integral equation of the paper,
+units kappa/a^3 (sigma in kappa/a^2). Discretely T = W^-1 div^T W (W: vertex areas), the exact
+adjoint of the divergence, which approximates 2 H sigma n - grad_s sigma to O(h) and makes the
+tension do no work on admissible velocities. The boundary-integral equation of the paper,
 
     L u + S [[f]] = u_inf,      L = (1+lam)/2 I - (1-lam) K,      div_s u = 0,
 
@@ -18,6 +20,8 @@ system (N x N Schur complement Div S T sigma = ... for the explicit scheme, dt =
 LU-factorised once per step. For lam = 1, P is the whole system. Otherwise GMRES on the
 right-preconditioned system A P^-1 with the Wielandt-deflated double layer (``operators``)
 converges in a number of iterations that does not grow with lam (measured in the tests).
+The solve is bordered with the response to a uniform normal velocity so that the discrete
+volume rate vanishes exactly (S n = 0 holds only to discretisation error).
 """
 from __future__ import annotations
 
@@ -29,7 +33,7 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from .curvature import fitted_curvature, laplace_beltrami_matrix, surface_gradient_matrices, vertex_area_weights
+from .curvature import fitted_curvature, laplace_beltrami_matrix, surface_gradient_matrices
 from .geometry import vertex_areas
 from .operators import rigid_modes
 
