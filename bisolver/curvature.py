@@ -293,15 +293,32 @@ class FittedCurvature:
     laplacian_H: np.ndarray
 
 
-def fitted_curvature(v: np.ndarray, f: np.ndarray, degree: int = _FIT_DEGREE, rings: int = _FIT_RINGS) -> FittedCurvature:
-    """H, K, n and Delta_s H at every vertex by weighted least-squares polynomial fits.
+@dataclass(frozen=True)
+class LocalFits:
+    """Weighted least-squares height fits z = h(u, w) in each vertex's tangent frame."""
 
-    Height fit z = h(u, w) in the frame (t1, t2, n0) of the area-weighted vertex normal n0;
-    H = -div(grad h / sqrt(1 + |grad h|^2)) / 2 and K = det(Hess h) / (1 + |grad h|^2)^2 at
-    the vertex (H = +1 on the unit sphere, outward normals). Delta_s H: the same fit of the
-    H values; at the origin of a height-function chart with grad h = 0 the metric is flat to
-    first order, so Delta_s F = F_uu + F_ww (the small tilt of n0 is corrected for below).
-    """
+    t1: np.ndarray          # (N, 3) frame
+    t2: np.ndarray
+    n0: np.ndarray
+    scale: np.ndarray       # (N,) stencil length scale (coordinates are divided by it)
+    idx: np.ndarray         # (N, R) stencil
+    Xt: np.ndarray          # (N, P, R) X^T W
+    Minv: np.ndarray        # (N, P, P)
+    exps: list
+    height: np.ndarray      # (N, P) coefficients of the height fit (scaled coordinates)
+
+    def solve(self, values: np.ndarray) -> np.ndarray:
+        """Coefficients (N, P) of the fit of stencil values (N, R)."""
+        return (self.Minv @ (self.Xt @ values[..., None]))[..., 0]
+
+    def evaluate_height(self, u: np.ndarray, w: np.ndarray) -> np.ndarray:
+        """h_i(u_i, w_i) for one tangential offset per vertex (unscaled coordinates)."""
+        X, _ = _monomials(u / self.scale, w / self.scale, len(self.exps) and max(p + q for p, q in self.exps))
+        return np.sum(X * self.height, axis=1)
+
+
+def local_fits(v: np.ndarray, f: np.ndarray, degree: int = _FIT_DEGREE, rings: int = _FIT_RINGS) -> LocalFits:
+    """Height fits over the k-ring of every vertex in the frame of the area-weighted normal."""
     from .geometry import vertex_normals
 
     n = len(v)
@@ -315,23 +332,37 @@ def fitted_curvature(v: np.ndarray, f: np.ndarray, degree: int = _FIT_DEGREE, ri
     u = np.einsum("nrk,nk->nr", d, t1)
     w = np.einsum("nrk,nk->nr", d, t2)
     z = np.einsum("nrk,nk->nr", d, n0)
-    hs = np.sqrt(np.sum(mask * (u * u + w * w), axis=1) / np.maximum(mask.sum(axis=1) - 1, 1))  # stencil scale
+    hs = np.sqrt(np.sum(mask * (u * u + w * w), axis=1) / np.maximum(mask.sum(axis=1) - 1, 1))
     us, ws = u / hs[:, None], w / hs[:, None]
     X, exps = _monomials(us, ws, degree)                    # (N, R, P)
-    r2 = us * us + ws * ws
-    wt = np.where(mask, np.exp(-0.5 * r2 / 4.0), 0.0)
+    wt = np.where(mask, np.exp(-0.125 * (us * us + ws * ws)), 0.0)
     wt[:, 0] = 10.0                                         # anchor the fit at the vertex itself
     Xt = (X * wt[..., None]).transpose(0, 2, 1)             # X^T W, (N, P, R)
     Minv = np.linalg.inv(Xt @ X)                            # weighted normal equations, (N, P, P)
-    col = {e: k for k, e in enumerate(exps)}
+    fits = LocalFits(t1, t2, n0, hs, idx, Xt, Minv, exps, np.zeros((n, len(exps))))
+    return LocalFits(t1, t2, n0, hs, idx, Xt, Minv, exps, fits.solve(z))
 
-    def derivs(values: np.ndarray) -> tuple[np.ndarray, ...]:
-        c = (Minv @ (Xt @ values[..., None]))[..., 0]
+
+def fitted_curvature(v: np.ndarray, f: np.ndarray, degree: int = _FIT_DEGREE, rings: int = _FIT_RINGS) -> FittedCurvature:
+    """H, K, n and Delta_s H at every vertex by weighted least-squares polynomial fits.
+
+    Height fit z = h(u, w) in the frame (t1, t2, n0) of the area-weighted vertex normal n0;
+    H = -div(grad h / sqrt(1 + |grad h|^2)) / 2 and K = det(Hess h) / (1 + |grad h|^2)^2 at
+    the vertex (H = +1 on the unit sphere, outward normals). Delta_s H: the same fit of the
+    H values; at the origin of a height-function chart with grad h = 0 the metric is flat to
+    first order, so Delta_s F = F_uu + F_ww (the small tilt of n0 is corrected for below).
+    """
+    fits = local_fits(v, f, degree, rings)
+    idx, hs, t1, t2, n0 = fits.idx, fits.scale, fits.t1, fits.t2, fits.n0
+    col = {e: k for k, e in enumerate(fits.exps)}
+
+    def derivs(values: np.ndarray | None) -> tuple[np.ndarray, ...]:
+        c = fits.height if values is None else fits.solve(values)
         s1, s2 = 1.0 / hs, 1.0 / hs ** 2
         return (c[:, col[(1, 0)]] * s1, c[:, col[(0, 1)]] * s1,
                 2.0 * c[:, col[(2, 0)]] * s2, c[:, col[(1, 1)]] * s2, 2.0 * c[:, col[(0, 2)]] * s2)
 
-    hu, hw, huu, huw, hww = derivs(z)
+    hu, hw, huu, huw, hww = derivs(None)
     g = 1.0 + hu * hu + hw * hw
     H = -((1.0 + hw * hw) * huu - 2.0 * hu * hw * huw + (1.0 + hu * hu) * hww) / (2.0 * g ** 1.5)
     K = (huu * hww - huw * huw) / g ** 2

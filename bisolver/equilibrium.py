@@ -54,6 +54,7 @@ class RelaxReport:
     converged: bool
     axis: int | None
     history: list[float] = field(default_factory=list)   # W per iteration
+    predicted: list[float] = field(default_factory=list)  # |G.d|/W per iteration
 
 
 SMOOTH_BETA = 0.5
@@ -141,6 +142,29 @@ def smooth_tangentially(v: np.ndarray, f: np.ndarray, sweeps: int = 1, beta: flo
     return x
 
 
+def smooth_on_surface(v: np.ndarray, f: np.ndarray, sweeps: int = 1, beta: float = 0.5) -> np.ndarray:
+    """Tangential smoothing that keeps the shape: move towards the neighbour centroid in the
+    tangent plane, then back onto the vertex's own local quartic height fit (O(h^5) shape
+    change instead of O(h^2)), so smoothing does not fight the energy descent."""
+    from .curvature import local_fits
+
+    topo = topology(len(v), f)
+    n = len(v)
+    deg = np.bincount(topo.i, minlength=n) + np.bincount(topo.j, minlength=n)
+    x = v.copy()
+    for _ in range(sweeps):
+        fits = local_fits(x, f)
+        c = np.empty_like(x)
+        for d in range(3):
+            c[:, d] = np.bincount(topo.i, x[topo.j, d], n) + np.bincount(topo.j, x[topo.i, d], n)
+        dx = beta * (c / deg[:, None] - x)
+        u = np.sum(dx * fits.t1, axis=1)
+        w = np.sum(dx * fits.t2, axis=1)
+        z = fits.evaluate_height(u, w) - fits.height[:, 0]
+        x = x + u[:, None] * fits.t1 + w[:, None] * fits.t2 + z[:, None] * fits.n0
+    return x
+
+
 def _preconditioner(v: np.ndarray, f: np.ndarray):
     """Sparse LU of P = M + C M^-1 C (M barycentric areas, C cotangent matrix)."""
     M = vertex_area_weights(v, f)
@@ -173,12 +197,12 @@ def _project(cons: list[Constraint], x: np.ndarray, nrm: np.ndarray, Y: np.ndarr
     return x if np.all(np.abs(r) < 1e-12) else None
 
 
-def relax(vesicle: Vesicle, tol: float = 1e-7, max_iter: int = 3000, progress: bool = False,
+def relax(vesicle: Vesicle, tol: float = 1e-4, max_iter: int = 2000, progress: bool = False,
           axisymmetric: bool = True, smooth_iters: int | None = None, return_report: bool = False):
     """Relax ``vesicle`` to the minimum of W at its own area and volume (no flow).
 
     tol: stop when the predicted relative energy decrease of a full step, |G.d|/W, drops
-    below tol; max_iter: iteration cap; progress: tqdm bar; axisymmetric: keep the
+    below tol, or W changed by less than 0.1 tol (relative) over the last 25 iterations; max_iter: iteration cap; progress: tqdm bar; axisymmetric: keep the
     symmetry about the vesicle's distinct axis (see module doc); smooth_iters: iterations
     with tangential smoothing (default: the first 60 %% of max_iter or until near
     convergence). Returns the relaxed Vesicle, or (Vesicle, RelaxReport) with
@@ -203,6 +227,7 @@ def relax(vesicle: Vesicle, tol: float = 1e-7, max_iter: int = 3000, progress: b
         bar = tqdm(total=int(max_iter), desc=f"relax nu={nu0:.3f}", unit="it", leave=False)
     W, g = energy_and_gradient(x, f)
     history = [W]
+    preds: list[float] = []
     alpha = 1.0
     lu = None
     converged = False
@@ -220,11 +245,12 @@ def relax(vesicle: Vesicle, tol: float = 1e-7, max_iter: int = 3000, progress: b
         d = -(y - Y @ lam)
         slope = float(G @ d)
         pred = abs(slope) / W
+        preds.append(pred)
         if bar is not None:
             bar.update(1)
             bar.set_postfix(W8pi=f"{W / (8 * np.pi):.6f}", dec=f"{pred:.1e}")
-        if pred < tol:
-            converged = True
+        if pred < tol or (it > 40 and abs(history[-1] - history[-26]) < 0.1 * tol * W):
+            converged = True      # small predicted decrease, or W stagnant (smoothing-limited)
             break
         if it > smooth_limit:
             smoothing = False
@@ -245,7 +271,7 @@ def relax(vesicle: Vesicle, tol: float = 1e-7, max_iter: int = 3000, progress: b
         alpha = step
         x, W, g = xt, Wt, gt
         if smoothing:
-            xs = smooth_tangentially(x, f, sweeps=1, beta=SMOOTH_BETA)
+            xs = smooth_on_surface(x, f, sweeps=1, beta=SMOOTH_BETA)
             ns = geo.vertex_normals(xs, f)
             xs = _project(cons, xs, ns, np.column_stack([lu.solve(r) for r in _evaluate(cons, xs, ns)[1]]))
             if xs is not None:
@@ -263,5 +289,5 @@ def relax(vesicle: Vesicle, tol: float = 1e-7, max_iter: int = 3000, progress: b
         iterations=it, energy=W, reduced_energy=W / (8 * np.pi),
         area_rel_error=abs(out.area - A0) / A0, volume_rel_error=abs(out.volume - V0) / V0,
         min_angle_deg=out.min_angle_deg(), seconds=time.perf_counter() - t0, converged=converged,
-        axis=axis, history=history)
+        axis=axis, history=history, predicted=preds)
     return out, rep

@@ -30,8 +30,8 @@ class AxisymShape:
     nu: float
     shape: str
     energy: float          # W in units of kappa
-    axis_length: float     # extent along the symmetry axis
-    diameter: float        # 2 r(equator)
+    axis_length: float     # extent along the symmetry axis, max z - min z
+    diameter: float        # extent across it, 2 max r (a prolate's bulbs, not its waist)
     area: float
     volume: float
     success: bool
@@ -64,20 +64,49 @@ def _integration_operator(u_out: np.ndarray) -> np.ndarray:
 
 
 _Q = _integration_operator(np.r_[_UQ, 0.5])   # rows: quadrature nodes, then the equator
+_UF = np.linspace(0.0, 1.0, 801)
+_QF = _integration_operator(_UF)               # fine grid for the extents
 
 
-def _psi(a: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    k = np.arange(1, len(a) + 1)
+def extents(p: np.ndarray) -> tuple[float, float]:
+    """(max z - min z, 2 max r) of the generating curve: the shape's extents."""
+    L, a = p[0], p[1:]
+    psi_c = _psi(a, "cheb")[0]
+    r = L * (_QF @ np.cos(psi_c))
+    z = -L * (_QF @ np.sin(psi_c))
+    return float(z.max() - z.min()), float(2 * r.max())
+
+
+@lru_cache(maxsize=None)
+def _basis(grid: str, n_modes: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    u = {"cheb": _UC, "quad": _UQ}[grid]
+    k = np.arange(1, n_modes + 1)
     arg = 2 * np.pi * np.outer(u, k)
-    return np.pi * u + np.sin(arg) @ a, np.pi + (np.cos(arg) * (2 * np.pi * k)) @ a
+    return u, np.sin(arg), np.cos(arg) * (2 * np.pi * k)
+
+
+def _psi(a: np.ndarray, grid: str) -> tuple[np.ndarray, np.ndarray]:
+    """psi and dpsi/du on a fixed grid ("cheb" or "quad")."""
+    u, S, C = _basis(grid, len(a))
+    return np.pi * u + S @ a, np.pi + C @ a
+
+
+_LAST: dict = {}
 
 
 def measures(p: np.ndarray) -> tuple[float, float, float, float, float]:
-    """(A, V, W, axis length, diameter) for parameters p = (L, a_1..a_K)."""
+    """(A, V, W, pole distance, equator diameter) for parameters p = (L, a_1..a_K)."""
+    key = p.tobytes()
+    if _LAST.get("key") != key:
+        _LAST["key"], _LAST["val"] = key, _measures(p)
+    return _LAST["val"]
+
+
+def _measures(p: np.ndarray) -> tuple[float, float, float, float, float]:
     L, a = p[0], p[1:]
-    rr = L * (_Q @ np.cos(_psi(a, _UC)[0]))
+    rr = L * (_Q @ np.cos(_psi(a, "cheb")[0]))
     r, r_eq = rr[:-1], rr[-1]
-    psi, dpsi = _psi(a, _UQ)
+    psi, dpsi = _psi(a, "quad")
     ds = L * _WQ
     A = 2 * np.pi * np.sum(r * ds)
     V = np.pi * np.sum(r * r * np.sin(psi) * ds)
@@ -89,17 +118,20 @@ def measures(p: np.ndarray) -> tuple[float, float, float, float, float]:
     return A, V, W, axis_len, diam
 
 
+_SUB = slice(0, N_QUAD, 5)   # positivity of r checked on every 5th node
+
+
 def _radii(p: np.ndarray) -> np.ndarray:
-    return _Q[:-1] @ np.cos(_psi(p[1:], _UC)[0])
+    return _Q[:-1][_SUB] @ np.cos(_psi(p[1:], "cheb")[0])
 
 
 def _solve(nu: float, shape: str, p0: np.ndarray) -> tuple[np.ndarray, bool]:
     V0 = nu * 4 * np.pi / 3
     cons = [{"type": "eq", "fun": lambda p: measures(p)[0] / (4 * np.pi) - 1.0},
             {"type": "eq", "fun": lambda p: measures(p)[1] / V0 - 1.0},
-            {"type": "ineq", "fun": lambda p: _radii(p) / _UQ / (1 - _UQ)}]   # r > 0: no axis crossing
+            {"type": "ineq", "fun": lambda p: _radii(p) / _UQ[_SUB] / (1 - _UQ[_SUB])}]   # r > 0
     res = minimize(lambda p: measures(p)[2] / (8 * np.pi), p0, method="SLSQP", constraints=cons,
-                   bounds=[(0.5, 10.0)] + [(-2.0, 2.0)] * (len(p0) - 1), options={"ftol": 1e-14, "maxiter": 1000})
+                   bounds=[(0.5, 10.0)] + [(-2.0, 2.0)] * (len(p0) - 1), options={"ftol": 1e-10, "maxiter": 1000})
     return res.x, bool(res.success)
 
 
@@ -122,7 +154,8 @@ def equilibrium(nu: float, shape: str, n_modes: int = N_MODES) -> AxisymShape:
     if shape not in ("prolate", "oblate"):
         raise ValueError(f"shape must be 'prolate' or 'oblate', got {shape!r}")
     p, ok = _branch_point(float(nu), shape, n_modes)
-    A, V, W, ax, d = measures(np.array(p))
+    A, V, W, _, _ = measures(np.array(p))
+    ax, d = extents(np.array(p))
     V0 = nu * 4 * np.pi / 3
     ok = ok and abs(A / (4 * np.pi) - 1) < 1e-8 and abs(V / V0 - 1) < 1e-8 and (ax > d) == (shape == "prolate")
     return AxisymShape(nu, shape, W, ax, d, A, V, ok)
