@@ -248,7 +248,7 @@ def relax(vesicle: Vesicle, tol: float = 1e-4, max_iter: int = 2000, progress: b
         preds.append(pred)
         if bar is not None:
             bar.update(1)
-            bar.set_postfix(W8pi=f"{W / (8 * np.pi):.6f}", dec=f"{pred:.1e}")
+            bar.set_postfix(W8pi=f"{W / (8 * np.pi):.6f}", dec=f"{pred:.1e}", refresh=False)
         if pred < tol or (it > 40 and abs(history[-1] - history[-26]) < 0.1 * tol * W):
             converged = True      # small predicted decrease, or W stagnant (smoothing-limited)
             break

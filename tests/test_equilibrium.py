@@ -70,7 +70,7 @@ def test_relaxed_prolate_level3(nu):
     assert v.deformation() > 0
 
 
-@pytest.mark.parametrize("nu", [0.9, 0.7])
+@pytest.mark.parametrize("nu", [0.9, 0.8])
 def test_relaxed_oblate_level3(nu):
     v, _ = _check(nu, "oblate", 3, 1e-2, 0.05)
     lx, ly, lz = v.lengths()
@@ -78,7 +78,7 @@ def test_relaxed_oblate_level3(nu):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("nu, shape", [(0.9, "prolate"), (0.8, "prolate"), (0.7, "prolate"), (0.8, "oblate")])
+@pytest.mark.parametrize("nu, shape", [(0.9, "prolate"), (0.8, "prolate"), (0.7, "prolate"), (0.8, "oblate"), (0.7, "oblate")])
 def test_relaxed_level4(nu, shape):
     _check(nu, shape, 4, 3e-3, 0.03)
 
