@@ -235,6 +235,7 @@ def surface_gradient_matrices(v: np.ndarray, f: np.ndarray) -> tuple[sp.csr_matr
 
 _FIT_DEGREE = 4
 _FIT_RINGS = 2
+_FORCE_NUMPY = False   # tests flip this to compare the numba kernel with the numpy path
 
 
 def _monomials(u: np.ndarray, w: np.ndarray, degree: int) -> tuple[np.ndarray, list[tuple[int, int]]]:
@@ -351,7 +352,11 @@ def fitted_curvature(v: np.ndarray, f: np.ndarray, degree: int = _FIT_DEGREE, ri
     the vertex (H = +1 on the unit sphere, outward normals). Delta_s H: the same fit of the
     H values; at the origin of a height-function chart with grad h = 0 the metric is flat to
     first order, so Delta_s F = F_uu + F_ww (the small tilt of n0 is corrected for below).
+    The default degree/rings run in a numba kernel (``fitted_curvature_fast``, ~4 ms at
+    level 3); other settings use the vectorised numpy path, the reference of the tests.
     """
+    if degree == _FIT_DEGREE and rings == _FIT_RINGS and not _FORCE_NUMPY:
+        return fitted_curvature_fast(v, f)
     fits = local_fits(v, f, degree, rings)
     idx, hs, t1, t2, n0 = fits.idx, fits.scale, fits.t1, fits.t2, fits.n0
     col = {e: k for k, e in enumerate(fits.exps)}
@@ -374,4 +379,146 @@ def fitted_curvature(v: np.ndarray, f: np.ndarray, degree: int = _FIT_DEGREE, ri
     trace = gi[0, 0] * Fuu + 2.0 * gi[0, 1] * Fuw + gi[1, 1] * Fww
     mean_h = gi[0, 0] * huu + 2.0 * gi[0, 1] * huw + gi[1, 1] * hww
     lap = trace - mean_h * (hu * Fu + hw * Fw) / g
+    return FittedCurvature(H=H, K=K, normals=nrm, laplacian_H=lap)
+
+
+# --------------------------------------------------------------------------------------
+# numba kernel of fitted_curvature (same maths, one small Cholesky solve per vertex)
+# --------------------------------------------------------------------------------------
+import numba as _nb  # noqa: E402
+
+
+@_nb.njit(cache=True)
+def _chol_solve(L, b):
+    n = b.shape[0]
+    y = np.empty(n)
+    for i in range(n):
+        s = b[i]
+        for k in range(i):
+            s -= L[i, k] * y[k]
+        y[i] = s / L[i, i]
+    x = np.empty(n)
+    for i in range(n - 1, -1, -1):
+        s = y[i]
+        for k in range(i + 1, n):
+            s -= L[k, i] * x[k]
+        x[i] = s / L[i, i]
+    return x
+
+
+@_nb.njit(cache=True)
+def _fit_kernel(v, idx, counts, n0, t1, t2, pe, qe, i10, i01, i20, i11, i02):
+    n = v.shape[0]
+    R = idx.shape[1]
+    P = pe.shape[0]
+    Ls = np.zeros((n, P, P))
+    Xw = np.zeros((n, R, P))          # weighted design rows, W X
+    hs_all = np.empty(n)
+    H = np.empty(n)
+    K = np.empty(n)
+    nrm = np.empty((n, 3))
+    der = np.empty((n, 5))            # hu, hw, huu, huw, hww
+    for i in range(n):
+        m = counts[i]
+        u = np.empty(m)
+        w = np.empty(m)
+        z = np.empty(m)
+        acc = 0.0
+        for r in range(m):
+            j = idx[i, r]
+            d0 = v[j, 0] - v[i, 0]
+            d1 = v[j, 1] - v[i, 1]
+            d2 = v[j, 2] - v[i, 2]
+            u[r] = d0 * t1[i, 0] + d1 * t1[i, 1] + d2 * t1[i, 2]
+            w[r] = d0 * t2[i, 0] + d1 * t2[i, 1] + d2 * t2[i, 2]
+            z[r] = d0 * n0[i, 0] + d1 * n0[i, 1] + d2 * n0[i, 2]
+            acc += u[r] * u[r] + w[r] * w[r]
+        hs = np.sqrt(acc / max(m - 1, 1))
+        hs_all[i] = hs
+        M = np.zeros((P, P))
+        b = np.zeros(P)
+        X = np.empty(P)
+        for r in range(m):
+            us = u[r] / hs
+            ws = w[r] / hs
+            wt = 10.0 if r == 0 else np.exp(-0.125 * (us * us + ws * ws))
+            for k in range(P):
+                X[k] = us ** pe[k] * ws ** qe[k]
+            for k in range(P):
+                xk = wt * X[k]
+                Xw[i, r, k] = xk
+                b[k] += xk * z[r]
+                for l in range(k + 1):
+                    M[k, l] += xk * X[l]
+        L = np.zeros((P, P))
+        for k in range(P):
+            for l in range(k + 1):
+                s = M[k, l]
+                for q in range(l):
+                    s -= L[k, q] * L[l, q]
+                if k == l:
+                    L[k, k] = np.sqrt(s)
+                else:
+                    L[k, l] = s / L[l, l]
+        Ls[i] = L
+        c = _chol_solve(L, b)
+        hu = c[i10] / hs
+        hw = c[i01] / hs
+        huu = 2.0 * c[i20] / hs ** 2
+        huw = c[i11] / hs ** 2
+        hww = 2.0 * c[i02] / hs ** 2
+        der[i, 0] = hu
+        der[i, 1] = hw
+        der[i, 2] = huu
+        der[i, 3] = huw
+        der[i, 4] = hww
+        g = 1.0 + hu * hu + hw * hw
+        H[i] = -((1.0 + hw * hw) * huu - 2.0 * hu * hw * huw + (1.0 + hu * hu) * hww) / (2.0 * g ** 1.5)
+        K[i] = (huu * hww - huw * huw) / g ** 2
+        sg = np.sqrt(g)
+        for d in range(3):
+            nrm[i, d] = (-hu * t1[i, d] - hw * t2[i, d] + n0[i, d]) / sg
+    lap = np.empty(n)
+    for i in range(n):
+        m = counts[i]
+        b = np.zeros(P)
+        for r in range(m):
+            hv = H[idx[i, r]]
+            for k in range(P):
+                b[k] += Xw[i, r, k] * hv
+        c = _chol_solve(Ls[i], b)
+        hs = hs_all[i]
+        Fu = c[i10] / hs
+        Fw = c[i01] / hs
+        Fuu = 2.0 * c[i20] / hs ** 2
+        Fuw = c[i11] / hs ** 2
+        Fww = 2.0 * c[i02] / hs ** 2
+        hu, hw, huu, huw, hww = der[i, 0], der[i, 1], der[i, 2], der[i, 3], der[i, 4]
+        g = 1.0 + hu * hu + hw * hw
+        g00 = (1.0 + hw * hw) / g
+        g01 = -hu * hw / g
+        g11 = (1.0 + hu * hu) / g
+        trace = g00 * Fuu + 2.0 * g01 * Fuw + g11 * Fww
+        mean_h = g00 * huu + 2.0 * g01 * huw + g11 * hww
+        lap[i] = trace - mean_h * (hu * Fu + hw * Fw) / g
+    return H, K, nrm, lap
+
+
+def fitted_curvature_fast(v: np.ndarray, f: np.ndarray) -> FittedCurvature:
+    """``fitted_curvature`` (degree 4, 2-rings) by a numba kernel; same results to rounding."""
+    from .geometry import vertex_normals
+
+    n = len(v)
+    idx, mask = k_ring(n, f, _FIT_RINGS)
+    n0 = vertex_normals(v, f)
+    helper = np.where(np.abs(n0[:, [0]]) < 0.9, np.array([[1.0, 0, 0]]), np.array([[0, 1.0, 0]]))
+    t1 = np.cross(n0, helper)
+    t1 /= np.linalg.norm(t1, axis=1)[:, None]
+    t2 = np.cross(n0, t1)
+    exps = [(p, d - p) for d in range(_FIT_DEGREE + 1) for p in range(d, -1, -1)]
+    pe = np.array([e[0] for e in exps], dtype=np.int64)
+    qe = np.array([e[1] for e in exps], dtype=np.int64)
+    col = {e: k for k, e in enumerate(exps)}
+    H, K, nrm, lap = _fit_kernel(np.ascontiguousarray(v, dtype=np.float64), idx, mask.sum(axis=1).astype(np.int64),
+                                 n0, t1, t2, pe, qe, col[(1, 0)], col[(0, 1)], col[(2, 0)], col[(1, 1)], col[(0, 2)])
     return FittedCurvature(H=H, K=K, normals=nrm, laplacian_H=lap)

@@ -9,8 +9,15 @@ H = (k1 + k2)/2, K = k1 k2. These are the analytic references of the surface tes
 """
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 from scipy.optimize import brentq
+
+
+@lru_cache(maxsize=8)
+def _gauss(n: int) -> tuple[np.ndarray, np.ndarray]:
+    return np.polynomial.legendre.leggauss(n)
 
 
 def spheroid_area(a: float, c: float) -> float:
@@ -109,7 +116,7 @@ def spheroid_laplacian_H(t: np.ndarray, a: float, c: float) -> np.ndarray:
 
 def spheroid_bending_energy(a: float, c: float, n: int = 400) -> float:
     """W = integral of (1/2)(2H)^2 dA = 2 pi int_0^pi 2 H^2 r g dt by Gauss-Legendre (kappa = 1)."""
-    x, w = np.polynomial.legendre.leggauss(n)
+    x, w = _gauss(int(n))
     t = 0.5 * np.pi * (x + 1.0)
     H = spheroid_H(t, a, c)
     dA = 2.0 * np.pi * a * np.sin(t) * np.sqrt(_u(t, a, c))

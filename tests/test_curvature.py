@@ -173,3 +173,13 @@ def test_topology_rejects_open_mesh():
     v, f = icosphere(1)
     with pytest.raises(ValueError, match="faces"):
         C.topology(len(v), f[:-1])
+
+
+def test_numba_kernel_matches_numpy_fit(monkeypatch):
+    a, c = S.spheroid_semi_axes(0.8, "prolate")
+    v, f = spheroid_mesh(3, a, c)
+    fast = C.fitted_curvature(v, f)
+    monkeypatch.setattr(C, "_FORCE_NUMPY", True)
+    ref = C.fitted_curvature(v, f)
+    for x, y in ((fast.H, ref.H), (fast.K, ref.K), (fast.normals, ref.normals), (fast.laplacian_H, ref.laplacian_H)):
+        assert np.abs(x - y).max() < 1e-9 * max(1.0, np.abs(y).max())
