@@ -1,7 +1,6 @@
 """Discrete curvature and surface operators on a closed, outward-oriented triangle mesh.
 
-Discretisation (the same one the bending energy in ``helfrich`` uses, so H, W and the force
-agree with each other):
+Discretisation:
 
 * vertex areas: barycentric A_i (one third of the incident triangles; positive, sum = area)
   are the quadrature weights and the areas of the discrete energy; mixed Voronoi areas
@@ -10,22 +9,19 @@ agree with each other):
   obtuse triangles and the minimiser exploits that (measured W/8pi = 0.43 < 1).
 * integrated mean curvature (Juelicher 1993): M_i = (1/4) sum over the edges e at i of
   l_e theta_e, theta_e the signed dihedral angle between the face normals (> 0 where
-  convex); sum_i M_i = int H dA for a polyhedron. It defines the discrete energy.
-* pointwise H, K, n and Delta_s H (default): local quartic fits over 2-rings (below),
-  because the edge/cotangent formulas are inconsistent pointwise on our meshes (measured).
-* Gaussian curvature: angle deficit K_i = (2 pi - sum of the angles at i) / A_i
+  convex); sum_i M_i = int H dA for a polyhedron. It defines the discrete energy
+  (``helfrich``), whose exact gradient drives the relaxation.
+* pointwise H, K, n and Delta_s H (default for H and for the force): local quartic fits over
+  2-rings (below). Why: the edge/cotangent formulas are inconsistent pointwise on
+  icosphere-derived meshes (measured: O(1) errors at the coarse-edge creases, and the
+  variational force does not converge), as Guckenberger et al. (2016) and Bian, Litvinov &
+  Koumoutsakos (2020) report for most discrete forces; local fitting converges (measured
+  orders about 3 for H, 2-3 for the force; docs/surface_accuracy.md).
+* Gaussian curvature: angle deficit K_i = (2 pi - sum of the angles at i) / A_i^Voronoi
   (Gauss-Bonnet: sum K_i A_i = 4 pi exactly on a genus-0 mesh);
 * Laplace-Beltrami: the cotangent formula (Delta_s u)_i = (1/(2 A_i)) sum_j
-  (cot a_ij + cot b_ij)(u_j - u_i);
+  (cot a_ij + cot b_ij)(u_j - u_i) (first order pointwise on the icosphere, measured);
 * surface gradient: P1 gradient on each triangle, area-weighted average to the vertices.
-
-Why edge/dihedral (Juelicher) curvature: the bending force must be the exact gradient of a
-discrete energy (variational, energy-conserving) and stay accurate on the meshes we use.
-Guckenberger et al. (2016) and Bian, Litvinov & Koumoutsakos (2020) compared discretisations
-and found the plain cotangent-formula force (Laplacian of the mean-curvature normal) the
-least robust on irregular meshes, while the variational Juelicher energy gives accurate
-energies and forces; its gradient needs only dihedral-angle, length and area derivatives,
-which are closed-form and vectorise. The measured orders are in docs/surface_accuracy.md.
 """
 from __future__ import annotations
 
