@@ -351,7 +351,10 @@ def fitted_curvature(v: np.ndarray, f: np.ndarray, degree: int = _FIT_DEGREE, ri
     The default degree/rings run in a numba kernel (``fitted_curvature_fast``, ~4 ms at
     level 3); other settings use the vectorised numpy path, the reference of the tests.
     """
-    if degree == _FIT_DEGREE and rings == _FIT_RINGS and not _FORCE_NUMPY:
+    n_coef = (degree + 1) * (degree + 2) // 2
+    if k_ring(len(v), f, rings)[1].sum(axis=1).min() <= n_coef:
+        degree = 2             # tiny meshes (level 0): too few stencil points for a quartic
+    elif degree == _FIT_DEGREE and rings == _FIT_RINGS and not _FORCE_NUMPY:
         return fitted_curvature_fast(v, f)
     fits = local_fits(v, f, degree, rings)
     idx, hs, t1, t2, n0 = fits.idx, fits.scale, fits.t1, fits.t2, fits.n0

@@ -183,3 +183,11 @@ def test_numba_kernel_matches_numpy_fit(monkeypatch):
     ref = C.fitted_curvature(v, f)
     for x, y in ((fast.H, ref.H), (fast.K, ref.K), (fast.normals, ref.normals), (fast.laplacian_H, ref.laplacian_H)):
         assert np.abs(x - y).max() < 1e-9 * max(1.0, np.abs(y).max())
+
+
+def test_fit_is_finite_on_the_coarsest_meshes():
+    for level in (0, 1):
+        v, f = icosphere(level)
+        fc = C.fitted_curvature(v, f)
+        assert np.all(np.isfinite(fc.H)) and np.all(np.isfinite(fc.laplacian_H))
+        assert np.abs(fc.H - 1).max() < 0.2
