@@ -353,7 +353,7 @@ def fitted_curvature(v: np.ndarray, f: np.ndarray, degree: int = _FIT_DEGREE, ri
     """
     n_coef = (degree + 1) * (degree + 2) // 2
     if k_ring(len(v), f, rings)[1].sum(axis=1).min() <= n_coef:
-        degree = 2             # tiny meshes (level 0): too few stencil points for a quartic
+        degree, rings = 2, 1   # tiny meshes (level 0): the 2-ring wraps the surface; quadratic on 1-rings
     elif degree == _FIT_DEGREE and rings == _FIT_RINGS and not _FORCE_NUMPY:
         return fitted_curvature_fast(v, f)
     fits = local_fits(v, f, degree, rings)
