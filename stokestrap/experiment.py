@@ -233,6 +233,13 @@ def _d_metrics(series: dict[str, np.ndarray]) -> dict[str, float]:
         e = e[np.isfinite(e)]
         out[f"{name}_rms_error"] = float(np.sqrt(np.mean(e ** 2))) if len(e) else math.nan
         out[f"{name}_max_error"] = float(np.max(np.abs(e))) if len(e) else math.nan
+    # nu and a as the experiment takes them: during the zero-flow equilibration (paper, Methods),
+    # where the vesicle is axisymmetric and the solid-of-revolution reconstruction holds
+    eq = series["t_s"] < 0
+    for name, tkey, mkey in (("nu", "nu_true", "nu_measured"), ("a_um", "a_true_um", "a_measured_um")):
+        e = series[mkey][eq] - series[tkey][eq]
+        e = e[np.isfinite(e)]
+        out[f"{name}_equilibration_rms_error"] = float(np.sqrt(np.mean(e ** 2))) if len(e) else math.nan
     out["frames_measured_fraction"] = float(np.mean(np.isfinite(series["D_measured"][lab]))) if lab.any() else 0.0
     out["D_true_max"] = float(np.nanmax(series["D_true"][lab])) if lab.any() else math.nan
     out["D_true_min"] = float(np.nanmin(series["D_true"][lab])) if lab.any() else math.nan

@@ -216,21 +216,52 @@ class QuasiSphericalModel(DeformableVesicle):
 class BoundaryIntegralModel(DeformableVesicle):
     """The full boundary-integral shape: bisolver.Stepper under the realised gradient.
 
-    ``last_stresslet_per_volume`` is S~/V (solver units) of the last solver state.
+    The solver takes its own accuracy-controlled steps (not one per control period): a step
+    [t_n, t_n + dt] is taken once the loop has realised the gradient over all of it, and in
+    between the shape is extrapolated linearly from the last two solver states (error O(dt^2),
+    within the step tolerance). ``last_stresslet_per_volume`` is S~/V of the last solver state.
     """
 
     stepper: Any = None
     last_stresslet_per_volume: np.ndarray | None = None
+    _tau_now: float = 0.0
+    _prev: tuple[float, np.ndarray] | None = None
 
     def __post_init__(self) -> None:
         import bisolver
         v = bisolver.make_vesicle(nu=self.nu, level=self.level, shape=self.shape, relax=True)
         self.stepper = bisolver.Stepper(v, lam=self.lam)
 
-    def _advance_shape(self, grad, tau0, tau1) -> None:
-        out = self.stepper.advance(grad, tau0, tau1)
-        self.last_stresslet_per_volume = out.stresslet_per_volume
+    def sync(self, t_s: float) -> None:
+        """Take every solver step that the realised gradient up to t_s fully covers."""
+        tau = t_s / self.tau_b_s
+        self._tau_now = max(self._tau_now, tau)
+        if not self.history.t_s:
+            return
+        grad = self.history.gradient_function(self.tau_b_s)
+        st = self.stepper.state
+        while st.t + st.dt <= tau:
+            prev = (st.t, st.vertices.copy())
+            self.stepper.step(grad, st.t + st.dt)
+            st = self.stepper.state
+            self._prev = prev
+            ev = self.stepper.last_evaluation
+            if ev is not None and getattr(ev, "S_tilde", None) is not None:
+                from bisolver.geometry import enclosed_volume
+                self.last_stresslet_per_volume = ev.S_tilde / enclosed_volume(st.vertices, self.stepper.faces)
+        # keep the realised gradient from the solver's time on (the next step needs it)
+        keep = np.asarray(self.history.t_s) >= st.t * self.tau_b_s - 1e-12
+        if not keep.all():
+            first = int(np.argmax(keep)) - 1 if keep.any() else len(keep) - 1
+            first = max(first, 0)
+            del self.history.t_s[:first]
+            del self.history.eps_per_s[:first]
+        self.t_shape_s = t_s
 
     def unit_surface(self):
-        v = self.stepper.vesicle
-        return np.asarray(v.vertices), np.asarray(v.faces)
+        st = self.stepper.state
+        v = st.vertices
+        if self._prev is not None and self._tau_now > st.t:
+            t0, v0 = self._prev
+            v = v + (self._tau_now - st.t) / (st.t - t0) * (v - v0)
+        return np.asarray(v), np.asarray(self.stepper.faces)

@@ -123,3 +123,22 @@ def test_experiment_cli(tmp_path, capsys):
     toml.write_text('[vesicle]\nnu = 3\n[protocol]\neps0_per_s = 1.0\nperiod_s = 2.0\n')
     assert main(["experiment", str(toml), "--out", str(tmp_path / "e.h5")]) == 2
     assert "vesicle.nu" in capsys.readouterr().err
+
+
+def test_rendered_bi_scene_measures_the_true_D_and_stays_trapped(tmp_path):
+    """Full BI shape under the realised gradient, imaged and measured in the loop (level 2)."""
+    s = stokestrap.Scene.from_dict({
+        "vesicle": {"model": "bi", "radius_um": 5.0, "nu": 0.9, "level": 2},
+        "protocol": {"Ca": 20.0, "De": 5.0, "cycles": 0.3, "equilibration_s": 0.2},
+        "imaging": {"mode": "rendered", "camera": {"shape": [192, 192]}}})
+    res = stokestrap.run_experiment(s, out=tmp_path / "bi.h5")
+    m = res.metrics
+    assert m["trapped"] and m["rms_position_error_um"] < 0.1
+    assert m["D_true_max"] - m["D_true_min"] > 0.1           # the shape really changed (compression phase)
+    assert m["D_rms_error"] < 0.01 and m["frames_measured_fraction"] > 0.98
+    # nu and a are taken during equilibration, as in the experiment (in flow the shape is not a
+    # solid of revolution and the 2-D reconstruction is biased)
+    assert m["nu_equilibration_rms_error"] < 0.01
+    assert m["a_um_equilibration_rms_error"] < 0.01 * 5.0
+    assert res.effects["shape_solver"] and res.effects["bi_solver_loaded"]
+    assert res.timings_s["shape"] > 0
