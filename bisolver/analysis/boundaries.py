@@ -1,0 +1,142 @@
+"""Phase boundaries of the LAOE regimes located by bisection in Ca at fixed De (BI solver).
+
+The regimes are ordered in Ca at fixed De: pulsating (small Ca/De), reorienting, symmetrical
+(large Ca/De). Boundary 1 (pulsating/reorienting, paper Eq. CaDe1) and boundary 2
+(reorienting/symmetrical, Eq. CaDe2) are each bracketed by two Ca values of different
+regime and the bracket halved (geometrically) until its ratio is below ``rel_tol``. Every
+evaluation is one ``bisolver.simulate`` run classified with ``analyse_regime`` on its last
+cycle; solver units (Ca, De non-dimensional, time by mu_out a^3 / kappa).
+"""
+from __future__ import annotations
+
+import time
+import warnings
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+import numpy as np
+
+from .regimes import RegimeResult, analyse_regime
+
+_ORDER = {"pulsating": 0, "reorienting": 1, "symmetrical": 2}
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """Numerics of one boundary evaluation: mesh level, cycles simulated, step tolerance."""
+
+    level: int = 2
+    cycles: float = 3.0
+    tol: float = 1e-2
+    shape: str = "prolate"
+
+
+@dataclass
+class BoundaryResult:
+    """Brackets [Ca_lo, Ca_hi] of both boundaries at one De, with every evaluation made."""
+
+    nu: float
+    lam: float
+    De: float
+    pulsating_reorienting: tuple[float, float] | None
+    reorienting_symmetrical: tuple[float, float] | None
+    evaluations: list[dict[str, Any]] = field(default_factory=list)
+
+    @staticmethod
+    def _mid(b: tuple[float, float] | None) -> float:
+        return float(np.sqrt(b[0] * b[1])) if b else float("nan")
+
+    @property
+    def slope1(self) -> float:
+        """Ca/De at the pulsating/reorienting boundary (geometric bracket midpoint)."""
+        return self._mid(self.pulsating_reorienting) / self.De
+
+    @property
+    def slope2(self) -> float:
+        """Ca/De at the reorienting/symmetrical boundary."""
+        return self._mid(self.reorienting_symmetrical) / self.De
+
+    @property
+    def D0(self) -> float:
+        """Largest D_max over the evaluations (the paper's D_o for Eqs. CaDe1/CaDe2)."""
+        vals = [e["D_max"] for e in self.evaluations if np.isfinite(e.get("D_max", np.nan))]
+        return float(max(vals)) if vals else float("nan")
+
+
+def bi_regime(nu: float, lam: float, Ca: float, De: float, cfg: RunConfig = RunConfig()) -> RegimeResult:
+    """Regime of one BI run (relaxed ``cfg.shape`` vesicle, ``cfg.cycles`` flow periods)."""
+    import bisolver
+
+    v = bisolver.make_vesicle(nu=nu, level=cfg.level, shape=cfg.shape, relax=True)
+    traj = bisolver.simulate(v, bisolver.LAOE(Ca=Ca, De=De), lam=lam, t_end=cfg.cycles / De, tol=cfg.tol)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return analyse_regime(traj)
+
+
+def locate_boundaries(nu: float, lam: float, De: float, ca_lo: float, ca_hi: float, rel_tol: float = 0.1,
+                      cfg: RunConfig = RunConfig(), evaluate: Callable[[float], RegimeResult] | None = None,
+                      log: Callable[[str], None] | None = None) -> BoundaryResult:
+    """Bisect in Ca on [ca_lo, ca_hi] at fixed De for both regime boundaries.
+
+    ``ca_lo`` should pulsate and ``ca_hi`` be symmetrical; if not, the boundary that the
+    interval does not bracket is returned as None. ``evaluate(Ca)`` replaces the BI run (for
+    tests or the quasi-spherical model). rel_tol: stop when Ca_hi / Ca_lo - 1 < rel_tol.
+    """
+    if not 0 < ca_lo < ca_hi:
+        raise ValueError(f"need 0 < ca_lo < ca_hi, got ca_lo = {ca_lo}, ca_hi = {ca_hi}")
+    if not rel_tol > 0:
+        raise ValueError(f"rel_tol must be > 0, got {rel_tol}")
+    if not De > 0:
+        raise ValueError(f"De must be > 0, got {De}")
+    ev = evaluate or (lambda Ca: bi_regime(nu, lam, Ca, De, cfg))
+    cache: dict[float, RegimeResult] = {}
+    evals: list[dict[str, Any]] = []
+
+    def regime(Ca: float) -> int:
+        if Ca not in cache:
+            t0 = time.perf_counter()
+            r = ev(Ca)
+            cache[Ca] = r
+            evals.append({"Ca": Ca, "De": De, "regime": r.regime, "D_max": r.D_max, "D_min": r.D_min,
+                          "asymmetry": r.asymmetry, "converged": r.converged, "wall_s": time.perf_counter() - t0})
+            if log:
+                log(f"De={De:g} Ca={Ca:.4g}: {r.regime} (D {r.D_min:+.3f}..{r.D_max:+.3f}, "
+                    f"converged={r.converged}, {evals[-1]['wall_s']:.0f} s)")
+        return _ORDER[cache[Ca].regime]
+
+    def bisect(lo: float, hi: float, level: int) -> tuple[float, float]:
+        """Shrink [lo, hi] with regime(lo) < level <= regime(hi)."""
+        while hi / lo - 1 > rel_tol:
+            mid = float(np.sqrt(lo * hi))
+            if regime(mid) >= level:
+                hi = mid
+            else:
+                lo = mid
+        return lo, hi
+
+    r_lo, r_hi = regime(ca_lo), regime(ca_hi)
+    b1 = b2 = None
+    if r_lo < 1 <= r_hi:
+        # one midpoint may already separate both boundaries
+        lo, hi = ca_lo, ca_hi
+        while hi / lo - 1 > rel_tol:
+            mid = float(np.sqrt(lo * hi))
+            rm = regime(mid)
+            if rm == 1:
+                b1 = bisect(lo, mid, 1)
+                if r_hi == 2:
+                    b2 = bisect(mid, hi, 2)
+                break
+            if rm == 0:
+                lo = mid
+            else:
+                hi = mid
+        else:
+            b1 = (lo, hi)
+        if b1 is None:  # no reorienting point found: both boundaries inside the final bracket
+            b1 = (lo, hi)
+            b2 = (lo, hi) if r_hi == 2 else None
+    elif r_lo == 1 and r_hi == 2:
+        b2 = bisect(ca_lo, ca_hi, 2)
+    return BoundaryResult(nu, lam, De, b1, b2, evals)

@@ -1,0 +1,102 @@
+"""LAOE regimes of the BI solver at nu = 0.8, lambda = 1 (paper: symmetrical for Ca >= 3.33 De,
+pulsating for Ca <= 2 De, reorienting in between), the harmonics of N1 in each regime, the same
+limit cycle from oblate and prolate starts, and the bisection of the phase boundaries.
+
+Level 2 meshes with step tolerance 1e-2 keep each run near a minute per flow cycle on this
+machine; the limit cycle is checked by the detector (cycle-to-cycle change of D < 5e-3).
+"""
+from functools import lru_cache
+
+import numpy as np
+import pytest
+
+import bisolver
+from bisolver.analysis.boundaries import BoundaryResult, locate_boundaries
+from bisolver.analysis.cycles import limit_cycle
+from bisolver.analysis.fourier import even_odd_ratio, fourier_modes
+from bisolver.analysis.regimes import RegimeResult, analyse_regime
+
+NU, LAM, DE = 0.8, 1.0, 1.0
+LEVEL, TOL, CYCLES = 2, 1e-2, 3.0
+# well inside each region at De = 1: 1.0 < 2 De, 2 De < 2.6 < 3.33 De, 6 > 3.33 De
+POINTS = {"pulsating": 1.0, "reorienting": 2.6, "symmetrical": 6.0}
+
+
+@lru_cache(maxsize=None)
+def run(Ca: float, shape: str = "prolate", cycles: float = CYCLES):
+    v = bisolver.make_vesicle(nu=NU, level=LEVEL, shape=shape, relax=True)
+    return bisolver.simulate(v, bisolver.LAOE(Ca=Ca, De=DE), lam=LAM, t_end=cycles / DE, tol=TOL)
+
+
+def check_regime(expected: str) -> None:
+    traj = run(POINTS[expected])
+    rep = limit_cycle(traj)
+    assert rep.converged, f"no limit cycle in {rep.n_cycles} cycles: changes {rep.changes}"
+    res = analyse_regime(traj)
+    assert res.regime == expected, res
+    assert np.all(np.isfinite(traj.D)) and np.abs(traj.D).max() < 1
+
+
+def test_symmetrical_well_inside():
+    check_regime("symmetrical")
+
+
+def test_pulsating_well_inside():
+    check_regime("pulsating")
+
+
+@pytest.mark.slow
+def test_reorienting_well_inside():
+    check_regime("reorienting")
+
+
+def test_symmetrical_N1_has_only_odd_harmonics():
+    amps = fourier_modes(run(POINTS["symmetrical"]), "N1", n=6)
+    assert even_odd_ratio(amps) < 0.05, amps
+
+
+def test_pulsating_N1_has_even_harmonics():
+    amps = fourier_modes(run(POINTS["pulsating"]), "N1", n=6)
+    assert even_odd_ratio(amps) > 0.05, amps
+
+
+@pytest.mark.slow
+def test_reorienting_N1_has_even_harmonics():
+    amps = fourier_modes(run(POINTS["reorienting"]), "N1", n=6)
+    assert even_odd_ratio(amps) > 0.05, amps
+
+
+@pytest.mark.slow
+def test_oblate_and_prolate_starts_reach_the_same_limit_cycle():
+    Ca = POINTS["symmetrical"]
+    pro, obl = run(Ca, "prolate"), run(Ca, "oblate")
+    assert abs(obl.D[0]) < 0.02 < pro.D[0]          # the starts differ
+    P = 1.0 / DE
+    phase = np.linspace(0, P, 200, endpoint=False)
+    t_last = np.floor(pro.t[-1] / P - 1e-9) * P - P
+    d_pro = np.interp(t_last + phase, pro.t, pro.D)
+    d_obl = np.interp(t_last + phase, obl.t, obl.D)
+    assert np.max(np.abs(d_pro - d_obl)) < 0.02, np.max(np.abs(d_pro - d_obl))
+
+
+def _fake(ca_star1: float, ca_star2: float):
+    """A regime oracle with boundaries at Ca = ca_star1, ca_star2 (tests the bisection only)."""
+    def ev(Ca: float) -> RegimeResult:
+        reg = "pulsating" if Ca < ca_star1 else ("reorienting" if Ca < ca_star2 else "symmetrical")
+        return RegimeResult(reg, 0.5, -0.5, 0.0, True, 3, 1)
+    return ev
+
+
+def test_bisection_brackets_both_boundaries():
+    res = locate_boundaries(NU, LAM, 2.0, 0.5, 40.0, rel_tol=0.02, evaluate=_fake(4.0, 6.66))
+    assert isinstance(res, BoundaryResult)
+    lo, hi = res.pulsating_reorienting
+    assert lo < 4.0 <= hi and hi / lo - 1 <= 0.02
+    lo, hi = res.reorienting_symmetrical
+    assert lo < 6.66 <= hi and hi / lo - 1 <= 0.02
+    assert res.slope1 == pytest.approx(2.0, rel=0.02) and res.slope2 == pytest.approx(3.33, rel=0.02)
+    # an interval holding no pulsating point only brackets the second boundary
+    res = locate_boundaries(NU, LAM, 2.0, 5.0, 40.0, rel_tol=0.02, evaluate=_fake(4.0, 6.66))
+    assert res.pulsating_reorienting is None and res.reorienting_symmetrical[0] < 6.66
+    with pytest.raises(ValueError, match="ca_lo"):
+        locate_boundaries(NU, LAM, 2.0, 5.0, 1.0)
