@@ -1,0 +1,94 @@
+"""Hard cases of the BI solver stay stable: very large Ca (the experiments reach 1000), extreme
+viscosity ratios, a tubular vesicle, extreme De, and long runs.
+
+Each run must have: no NaN; area and volume drift below 1e-4; a minimum mesh angle above
+MIN_ANGLE_DEG (a well-shaped mesh; the relaxed level-2 icosphere starts near 35 degrees);
+D inside (-1, 1) and a shape whose bounding box still holds its volume (V <= lx ly lz, a
+rigorous bound any real surface satisfies). A run that cannot continue must raise a clear
+exception instead of returning such garbage.
+
+The default suite holds a fast subset (short runs at level 2, seconds each); the full suite
+is marked slow.
+"""
+import numpy as np
+import pytest
+
+import bisolver
+
+MIN_ANGLE_DEG = 10.0
+DRIFT = 1e-4
+TOL = 1e-2
+
+
+def simulate(nu: float, Ca: float, De: float, lam: float, t_end: float, level: int = 2, tol: float = TOL):
+    v = bisolver.make_vesicle(nu=nu, level=level, shape="prolate", relax=True)
+    return bisolver.simulate(v, bisolver.LAOE(Ca=Ca, De=De), lam=lam, t_end=t_end, tol=tol)
+
+
+def assert_healthy(traj, label: str) -> None:
+    series = {n: getattr(traj, n) for n in ("t", "D", "N1", "N2", "area", "volume", "lx", "ly", "lz")}
+    for name, s in series.items():
+        assert np.all(np.isfinite(s)), f"{label}: NaN/inf in {name}"
+    area_drift, volume_drift = traj.drift()
+    assert area_drift < DRIFT and volume_drift < DRIFT, f"{label}: drift {area_drift:.2e}, {volume_drift:.2e}"
+    assert traj.attrs["min_angle_deg"] > MIN_ANGLE_DEG, f"{label}: min angle {traj.attrs['min_angle_deg']:.2f} deg"
+    assert np.abs(traj.D).max() < 1.0, f"{label}: |D| = {np.abs(traj.D).max()}"
+    box = series["lx"] * series["ly"] * series["lz"]
+    assert np.all(series["volume"] <= box * (1 + 1e-9)), f"{label}: volume exceeds its bounding box"
+    assert traj.t[-1] == pytest.approx(traj.attrs["t_end"]), f"{label}: stopped at t = {traj.t[-1]}"
+
+
+# ---- fast subset (default suite) -----------------------------------------------------------
+
+@pytest.mark.parametrize("Ca,t_end", [(100.0, 0.1), (300.0, 0.03)])
+def test_large_Ca_short(Ca, t_end):
+    assert_healthy(simulate(0.9, Ca, 1.0, 1.0, t_end), f"Ca={Ca}")
+
+
+@pytest.mark.parametrize("lam", [0.1, 10.0])
+def test_extreme_viscosity_ratio_short(lam):
+    traj = simulate(0.9, 10.0, 1.0, lam, 0.25)
+    assert_healthy(traj, f"lam={lam}")
+
+
+@pytest.mark.xfail(strict=True, reason="solver bug (reported): an unstable fixed step returns a tangled "
+                   "mesh (area drift ~1e5, min angle < 1 deg) instead of raising")
+def test_a_run_that_cannot_continue_raises_clearly():
+    """A fixed step far too large for Ca = 1000 cannot give a valid run: it must raise, not return garbage."""
+    v = bisolver.make_vesicle(nu=0.9, level=2, shape="prolate", relax=True)
+    try:
+        traj = bisolver.simulate(v, bisolver.LAOE(Ca=1000.0, De=1.0), lam=1.0, t_end=0.05, dt=0.01)
+    except (RuntimeError, FloatingPointError, ArithmeticError) as exc:
+        assert str(exc), "the exception must say what went wrong"
+        return
+    assert_healthy(traj, "dt = 0.01 at Ca = 1000")
+
+
+# ---- full suite (slow) ---------------------------------------------------------------------
+
+@pytest.mark.slow
+@pytest.mark.parametrize("Ca", [100.0, 300.0, 1000.0])
+def test_large_Ca_one_cycle(Ca):
+    assert_healthy(simulate(0.8, Ca, 1.0, 1.0, 1.0), f"Ca={Ca}, one cycle")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("lam", [0.1, 10.0])
+def test_extreme_viscosity_ratio_cycles(lam):
+    assert_healthy(simulate(0.8, 10.0, 1.0, lam, 2.0), f"lam={lam}, two cycles")
+
+
+@pytest.mark.slow
+def test_tubular_vesicle_level4():
+    assert_healthy(simulate(0.64, 10.0, 1.0, 1.0, 0.25, level=4), "nu=0.64 level 4")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("De,Ca,t_end", [(0.1, 0.5, 10.0), (100.0, 500.0, 0.05)])
+def test_extreme_De(De, Ca, t_end):
+    assert_healthy(simulate(0.8, Ca, De, 1.0, t_end), f"De={De}")
+
+
+@pytest.mark.slow
+def test_twenty_cycles():
+    assert_healthy(simulate(0.9, 10.0, 5.0, 1.0, 4.0), "20 cycles at De = 5")
