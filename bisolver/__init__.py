@@ -23,6 +23,7 @@ _EXPORTS = {
     "SolverSettings": "dynamics:SolverSettings",
     "Stepper": "dynamics:Stepper",
     "Trajectory": "trajectory:Trajectory",
+    "SimulationError": "mesh_quality:SimulationError",
     # analysis (issue 4)
     "classify_regime": "analysis.regimes:classify_regime",
     "fourier_modes": "analysis.fourier:fourier_modes",

@@ -35,6 +35,7 @@ import scipy.sparse.linalg as spla
 
 from .curvature import fitted_curvature, laplace_beltrami_matrix, surface_gradient_matrices
 from .geometry import vertex_areas
+from .mesh_quality import guarded_curvature
 from .operators import rigid_modes
 
 
@@ -65,7 +66,7 @@ def membrane_operators(v: np.ndarray, f: np.ndarray, tension_operator: str = "ad
     if tension_operator not in ("adjoint", "pointwise"):
         raise ValueError(f"tension_operator must be 'adjoint' or 'pointwise', got {tension_operator!r}")
     N = len(v)
-    fit = fitted_curvature(v, f)
+    fit, _ = guarded_curvature(v, f)   # 1-ring fallback where the 2-ring fit folds over
     n, H = fit.normals, fit.H
     Gx, Gy, Gz = surface_gradient_matrices(v, f)
     G = [Gx.tocoo(), Gy.tocoo(), Gz.tocoo()]

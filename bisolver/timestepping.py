@@ -33,8 +33,9 @@ from typing import Any, Callable, Iterator
 import numpy as np
 
 from .curvature import topology
-from .geometry import enclosed_volume, face_vectors, total_area
+from .geometry import enclosed_volume, face_vectors, min_angle_deg, total_area
 from .helfrich import bending_force_density
+from .mesh_quality import SimulationError
 from .membrane import MembraneOperators, MembraneSolution, MembraneSolver, membrane_operators
 from .operators import QuadratureConfig, assemble_layers
 from .stresslet import stresslet_tensor
@@ -223,11 +224,19 @@ def take_step(state: StepperState, f: np.ndarray, grad_fn: Callable[[float], np.
         ev = shape_ops.evaluate(grad, settings.implicit_factor * dt if semi else 0.0, settings.deflate,
                                 settings.gmres_rtol, lagged)
         un = ev.normal_velocity
+        if not np.all(np.isfinite(un)):
+            raise SimulationError(state.t, dt, "non-finite velocity (the solve broke down)")
         if not settings.adaptive or state.un_prev is None:
             new_dt = state.dt if not settings.adaptive else min(settings.dt_max, state.dt * 1.25)
             break
         err = 0.5 * dt * dt * np.abs(un - state.un_prev).max() / state.dt_prev
-        if err > settings.tol and dt > settings.dt_min:
+        if err > settings.tol:
+            if dt <= settings.dt_min:
+                # the error control can no longer vouch for the step: stop instead of
+                # accepting it (the step collapse of an unresolved shape, docs/solver.md)
+                raise SimulationError(state.t, dt, f"local error {err:.3g} > tol {settings.tol:.3g} at dt_min "
+                                      f"(max |u_n| = {np.abs(un).max():.3g}, "
+                                      f"min angle {min_angle_deg(v, f):.3g} deg); the mesh does not resolve the shape")
             dt = max(settings.dt_min, dt * max(0.2, 0.9 * np.sqrt(settings.tol / err)))
             last = False
             state.rejected += 1

@@ -1,0 +1,57 @@
+"""Guards that keep a time step from producing garbage on an under-resolved mesh.
+
+* ``guarded_curvature``: the 2-ring quartic height fit (``curvature.fitted_curvature``)
+  assumes the surface is a single-valued graph over the 2-ring in the frame of the
+  area-weighted normal n0. Where the surface turns by ~90 degrees within the 2-ring (a tip
+  or dimple whose radius of curvature is below the 2-ring radius, ~2 h) the fit is
+  meaningless: its normal leaves n0 by 50-80 degrees, H jumps, and the normal motion along
+  that normal folds the mesh (the measured cause of the strong-LAOE breakdown, docs/solver.md).
+  At such vertices (and the 2-ring around them, whose Delta_s H used the bad H) the
+  1-ring quadratic fit is used instead: less accurate (O(h) instead of O(h^2)) but local.
+* ``SimulationError``: raised instead of returning a state the error control no longer
+  vouches for (a rejected step at dt_min, a non-finite velocity).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .curvature import FittedCurvature, fitted_curvature, k_ring
+from .geometry import vertex_normals
+
+#: fitted normal vs area-weighted normal (degrees) above which the 2-ring fit is rejected
+FIT_NORMAL_TOLERANCE_DEG = 25.0
+
+
+class SimulationError(RuntimeError):
+    """A run that cannot continue: time t, the step dt that failed and the reason."""
+
+    def __init__(self, t: float, dt: float, reason: str) -> None:
+        self.t, self.dt, self.reason = float(t), float(dt), reason
+        super().__init__(f"simulation stopped at t = {t:.6g} (dt = {dt:.3g}): {reason}")
+
+
+def fit_normal_deviation_deg(v: np.ndarray, f: np.ndarray, fit: FittedCurvature) -> np.ndarray:
+    """Angle (degrees, (N,)) between each fitted normal and the area-weighted vertex normal."""
+    c = np.einsum("ij,ij->i", fit.normals, vertex_normals(v, f))
+    return np.degrees(np.arccos(np.clip(c, -1.0, 1.0)))
+
+
+def guarded_curvature(v: np.ndarray, f: np.ndarray,
+                      tolerance_deg: float = FIT_NORMAL_TOLERANCE_DEG) -> tuple[FittedCurvature, int]:
+    """Curvature fits with the 1-ring quadratic fallback where the 2-ring fit is invalid.
+
+    Returns (fit, number of vertices where the 2-ring fit was rejected)."""
+    if not 0 < tolerance_deg <= 180:
+        raise ValueError(f"tolerance_deg must be in (0, 180], got {tolerance_deg}")
+    fit = fitted_curvature(v, f)
+    bad = fit_normal_deviation_deg(v, f, fit) > tolerance_deg
+    nbad = int(bad.sum())
+    if nbad == 0:
+        return fit, 0
+    idx, mask = k_ring(len(v), f, 2)
+    near = np.zeros(len(v), dtype=bool)
+    near[idx[bad][mask[bad]]] = True      # the bad vertices and their 2-rings
+    local = fitted_curvature(v, f, degree=2, rings=1)
+    H, K, n, lap = fit.H.copy(), fit.K.copy(), fit.normals.copy(), fit.laplacian_H.copy()
+    H[near], K[near], n[near], lap[near] = local.H[near], local.K[near], local.normals[near], local.laplacian_H[near]
+    return FittedCurvature(H=H, K=K, normals=n, laplacian_H=lap), nbad
