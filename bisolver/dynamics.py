@@ -33,7 +33,11 @@ class SolverSettings:
     tol: local error per step, max normal displacement error (units of a); adaptive only.
     dt_initial: first step (None: 1e-4 / (1 + Ca)); dt_min, dt_max bound the step.
     adaptive: error-controlled dt (False: every step is dt_initial).
-    mesh_motion: "normal" (vertices move with u.n n, plus relaxation) or "material" (u).
+    mesh_motion: "material" (vertices move with the membrane velocity u, default) or "normal"
+        (u.n n only). Both add the tangential relaxation. Measured (docs/solver.md): in strong
+        LAOE "normal" lets the tips' triangles degenerate and the run collapses after ~2
+        cycles; "material" keeps them (the membrane is locally inextensible, so material
+        triangles only shear, and the oscillating flow undoes most of the shear).
     relax_rate: tangential mesh relaxation rate (fraction per step relax_rate dt (1 + |E|)).
     deflate, gmres_rtol: Wielandt deflation and GMRES tolerance for lam != 1.
     n_duffy, near_levels, near_factor, mid_factor: quadrature (``operators.QuadratureConfig``).
@@ -50,7 +54,7 @@ class SolverSettings:
     dt_min: float = 1e-9
     dt_max: float = 0.05
     adaptive: bool = True
-    mesh_motion: str = "normal"
+    mesh_motion: str = "material"
     relax_rate: float = 2.0
     deflate: bool = True
     gmres_rtol: float = 1e-9

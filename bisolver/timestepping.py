@@ -7,8 +7,8 @@ One step from X^n (shape at t_n) with the flow gradient E(t_n):
 * semi-implicit: the same with f_b(X^n) + dt B u, B the linearised leading bending operator
   (``membrane``), i.e. bending at the new level (Veerapaneni et al. 2009): stable far beyond
   the explicit limit, so dt is set by accuracy.
-Then X^{n+1} = X^n + dt (u . n) n (``mesh_motion="normal"``, default) or X^n + dt u
-("material"), followed by a tangential mesh relaxation (umbrella operator projected on the
+Then X^{n+1} = X^n + dt u (``mesh_motion="material"``, default) or X^n + dt (u . n) n
+("normal"), followed by a tangential mesh relaxation (umbrella operator projected on the
 tangent plane, a fraction ``relax_rate * dt * (1 + |E|)`` per step, capped at 1/2) and a
 projection onto the initial area and volume (Newton on the two constraints along their
 gradients; it removes the O(dt^2) per-step error the linear constraint leaves).
