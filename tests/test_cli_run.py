@@ -45,3 +45,16 @@ def test_bad_parameters_exit_2(tmp_path, capsys, args, name):
 def test_resume_of_missing_file_is_an_error(tmp_path, capsys):
     rc = main(["run", "--out", str(tmp_path / "none.h5"), "--resume", "--no-progress"])
     assert rc == 2 and "--resume" in capsys.readouterr().err
+
+
+def test_run_that_cannot_continue_exits_3(tmp_path, capsys, monkeypatch):
+    """A SimulationError from the solver becomes exit code 3 with its time, dt and reason."""
+    import bisolver
+
+    def broken(*args, **kwargs):
+        raise bisolver.SimulationError(0.25, 1e-9, "local error too large at dt_min")
+
+    monkeypatch.setattr(bisolver, "simulate", broken)
+    rc = main(["run", "--nu", "0.95", "--level", "2", "--out", str(tmp_path / "x.h5"), "--no-progress"])
+    err = capsys.readouterr().err
+    assert rc == 3 and "t = 0.25" in err and "dt_min" in err

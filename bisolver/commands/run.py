@@ -1,6 +1,7 @@
 """``bisolver run``: simulate one vesicle in LAOE (or steady planar extension) and write HDF5.
 
 Example: bisolver run --nu 0.85 --ca 28.8 --de 6.4 --lam 1 --cycles 10 --level 3 --out run.h5
+Exit codes: 0 done, 2 bad parameters, 3 the run could not continue (``SimulationError``).
 """
 from __future__ import annotations
 
@@ -75,9 +76,15 @@ def run(args: argparse.Namespace) -> int:
         shape = "sphere" if nu == 1.0 else args.shape
         v = bisolver.make_vesicle(nu=nu, level=args.level, shape=shape, relax=nu < 1.0)
     t0 = time.perf_counter()
-    traj = bisolver.simulate(v, flow, lam=args.lam, t_end=t_end, dt=args.dt, scheme=args.scheme, tol=args.tol,
-                             output=args.out, snapshot_every=args.snapshot_every, progress=not args.no_progress,
-                             resume=args.resume)
+    try:
+        traj = bisolver.simulate(v, flow, lam=args.lam, t_end=t_end, dt=args.dt, scheme=args.scheme, tol=args.tol,
+                                 output=args.out, snapshot_every=args.snapshot_every, progress=not args.no_progress,
+                                 resume=args.resume)
+    except bisolver.SimulationError as exc:
+        import sys
+        print(f"bisolver run: {exc}; {args.out} holds the run up to its last checkpoint "
+              f"(try a finer --level or a smaller --tol)", file=sys.stderr)
+        return 3
     wall = time.perf_counter() - t0
     dA, dV = traj.drift()
     D = traj.D
