@@ -79,7 +79,7 @@ def test_oblate_and_prolate_starts_reach_the_same_limit_cycle():
     assert abs(obl.D[0]) < 0.02 < pro.D[0]          # the starts differ
     P = 1.0 / DE
     phase = np.linspace(0, P, 200, endpoint=False)
-    t_last = np.floor(pro.t[-1] / P - 1e-9) * P - P
+    t_last = np.floor(pro.t[-1] / P + 1e-9) * P - P      # start of the last whole cycle
     d_pro = np.interp(t_last + phase, pro.t, pro.D)
     d_obl = np.interp(t_last + phase, obl.t, obl.D)
     assert np.max(np.abs(d_pro - d_obl)) < 0.02, np.max(np.abs(d_pro - d_obl))

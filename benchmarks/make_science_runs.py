@@ -1,0 +1,53 @@
+"""Small LAOE runs behind notebooks/laoe_science.ipynb, written to data/runs/*.h5.
+
+nu = 0.8, lambda = 1, De = 1 at level 2 (step tolerance 1e-3), three flow cycles, one case per
+regime of the paper (pulsating Ca = 1 < 2 De, reorienting Ca = 2.6, symmetrical Ca = 6 >
+3.33 De) plus the symmetrical case from an oblate start. Shape snapshots every 0.05 time
+units (level-2 meshes, a few kB each). A finished file is kept; rerun with --force to redo.
+
+    python benchmarks/make_science_runs.py [--force] [--only NAME ...]
+"""
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import bisolver
+
+OUT = Path(__file__).resolve().parents[1] / "data" / "runs"
+CASES = {   # name: (Ca, shape); nu = 0.8, lambda = 1, De = 1
+    "pulsating": (1.0, "prolate"),
+    "reorienting": (2.6, "prolate"),
+    "symmetrical_oblate": (6.0, "oblate"),
+    "symmetrical": (6.0, "prolate"),
+}
+NU, LAM, DE, LEVEL, TOL, CYCLES = 0.8, 1.0, 1.0, 2, 1e-3, 3.0
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--force", action="store_true")
+    ap.add_argument("--only", nargs="*", choices=sorted(CASES))
+    args = ap.parse_args()
+    OUT.mkdir(parents=True, exist_ok=True)
+    print(f"{'case':20s} {'Ca':>5s} {'steps':>6s} {'wall_s':>7s} {'D_min':>7s} {'D_max':>7s}")
+    for name, (Ca, shape) in CASES.items():
+        if args.only and name not in args.only:
+            continue
+        path = OUT / f"{name}.h5"
+        if path.exists() and not args.force:
+            print(f"{name:20s} kept {path}")
+            continue
+        tmp = path.with_suffix(".part.h5")
+        v = bisolver.make_vesicle(nu=NU, level=LEVEL, shape=shape, relax=True)
+        t0 = time.perf_counter()
+        traj = bisolver.simulate(v, bisolver.LAOE(Ca=Ca, De=DE), lam=LAM, t_end=CYCLES / DE, tol=TOL,
+                                 output=tmp, snapshot_every=0.05)
+        tmp.replace(path)
+        print(f"{name:20s} {Ca:5.2f} {len(traj):6d} {time.perf_counter() - t0:7.1f} "
+              f"{traj.D.min():+7.3f} {traj.D.max():+7.3f}", flush=True)
+
+
+if __name__ == "__main__":
+    main()

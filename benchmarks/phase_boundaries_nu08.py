@@ -1,0 +1,95 @@
+"""Phase boundaries of the BI solver at nu = 0.8, lambda = 1 by bisection in Ca at fixed De.
+
+Compares the located Ca/De of the pulsating/reorienting and reorienting/symmetrical boundaries
+with the paper's BI lines (Ca = 2 De and Ca = 3.33 De) and with Eqs. CaDe1/CaDe2 evaluated with
+D0 (largest D_max) from the runs; writes docs/phase_diagram_nu08.md and .png.
+
+    python benchmarks/phase_boundaries_nu08.py [--de 1] [--level 2] [--cycles 3] [--tol 1e-3] [--rel-tol 0.15] [--bracket 1,6]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from bisolver.analysis.boundaries import RunConfig, locate_boundaries
+from bisolver.analysis.quasispherical import phase_boundaries
+
+DOCS = Path(__file__).resolve().parents[1] / "docs"
+PAPER = (2.0, 3.33)   # paper's BI boundaries at nu = 0.8: Ca/De
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--nu", type=float, default=0.8)
+    ap.add_argument("--lam", type=float, default=1.0)
+    ap.add_argument("--de", default="1", help="comma-separated De values")
+    ap.add_argument("--level", type=int, default=2)
+    ap.add_argument("--cycles", type=float, default=3.0)
+    ap.add_argument("--tol", type=float, default=1e-3)
+    ap.add_argument("--rel-tol", type=float, default=0.15)
+    ap.add_argument("--bracket", default="1,6", help="Ca/De of the start bracket (pulsating, symmetrical)")
+    ap.add_argument("--out", default=str(DOCS / "phase_diagram_nu08"))
+    args = ap.parse_args()
+    cfg = RunConfig(level=args.level, cycles=args.cycles, tol=args.tol)
+    results = []
+    t0 = time.perf_counter()
+    lo, hi = (float(x) for x in args.bracket.split(","))
+    for De in [float(x) for x in args.de.split(",")]:
+        results.append(locate_boundaries(args.nu, args.lam, De, lo * De, hi * De, args.rel_tol, cfg, log=print))
+    wall = time.perf_counter() - t0
+    D0 = max(r.D0 for r in results)
+    th1, th2 = phase_boundaries(float(np.clip(D0, 1e-3, 0.999)), args.lam)
+    lines = [f"# Phase boundaries of the BI solver, nu = {args.nu}, lambda = {args.lam}", "",
+             f"Bisection in Ca at fixed De (`bisolver.analysis.boundaries.locate_boundaries`), level {args.level}, "
+             f"{args.cycles:g} cycles per run, step tolerance {args.tol:g}, bracket ratio < 1 + {args.rel_tol:g}; "
+             f"{sum(len(r.evaluations) for r in results)} runs in {wall:.0f} s. Regenerate: "
+             f"`python benchmarks/phase_boundaries_nu08.py`.", "",
+             f"Eqs. CaDe1/CaDe2 with D0 = {D0:.3f} (largest D_max of the runs): Ca/De = {th1:.2f} and {th2:.2f}.", "",
+             "| De | boundary | Ca bracket | Ca/De | paper Ca/De | dev. from paper | Eq. Ca/De | dev. from Eq. |",
+             "|---|---|---|---|---|---|---|---|"]
+    for r in results:
+        for name, b, s, paper, th in (("pulsating/reorienting", r.pulsating_reorienting, r.slope1, PAPER[0], th1),
+                                      ("reorienting/symmetrical", r.reorienting_symmetrical, r.slope2, PAPER[1], th2)):
+            if b is None:
+                lines.append(f"| {r.De:g} | {name} | not bracketed | | {paper} | | {th:.2f} | |")
+                continue
+            lines.append(f"| {r.De:g} | {name} | {b[0]:.3g} - {b[1]:.3g} | {s:.3g} | {paper} | "
+                         f"{100 * (s / paper - 1):+.0f}% | {th:.2f} | {100 * (s / th - 1):+.0f}% |")
+    lines += ["", "Runs:", "", "| De | Ca | regime | D_min | D_max | limit cycle | wall s |", "|---|---|---|---|---|---|---|"]
+    for r in results:
+        for e in sorted(r.evaluations, key=lambda e: e["Ca"]):
+            lines.append(f"| {e['De']:g} | {e['Ca']:.3g} | {e['regime']} | {e['D_min']:+.3f} | {e['D_max']:+.3f} | "
+                         f"{e['converged']} | {e['wall_s']:.0f} |")
+    out = Path(args.out)
+    out.with_suffix(".md").write_text("\n".join(lines) + "\n")
+    (Path(__file__).resolve().parents[1] / "data" / "runs" / "phase_boundaries_nu08.json").write_text(json.dumps([r.evaluations for r in results], indent=1, default=str))
+
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(figsize=(5, 4))
+    style = {"symmetrical": ("o", "tab:blue"), "reorienting": ("s", "tab:orange"), "pulsating": ("^", "tab:green")}
+    for r in results:
+        for e in r.evaluations:
+            m, c = style[e["regime"]]
+            ax.scatter(e["De"], e["Ca"], marker=m, color=c if e["converged"] else "none", edgecolors=c)
+    de = np.linspace(0, max(r.De for r in results) * 1.3, 20)
+    ax.plot(de, PAPER[0] * de, "g:", label="paper BI: Ca = 2 De")
+    ax.plot(de, PAPER[1] * de, "b:", label="paper BI: Ca = 3.33 De")
+    ax.plot(de, th1 * de, "k--", lw=1, label=f"Eq. CaDe1 ({th1:.2f})")
+    ax.plot(de, th2 * de, "k-", lw=1, label=f"Eq. CaDe2 ({th2:.2f})")
+    for m, (mk, c) in style.items():
+        ax.scatter([], [], marker=mk, color=c, label=m)
+    ax.set_xlabel("De"); ax.set_ylabel("Ca"); ax.legend(fontsize=7)
+    ax.set_title(f"BI level {args.level}, nu = {args.nu}, lambda = {args.lam} (open: no limit cycle)", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out.with_suffix(".png"), dpi=110)
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()
