@@ -64,3 +64,29 @@ def test_strong_laoe_half_cycle_keeps_the_mesh(nu085_level2):
     assert tr.attrs["min_angle_deg"] > ANGLE_BOUND_DEG
     assert max(tr.drift()) < 1e-4
     assert tr.D.min() < -0.3   # it was squeezed strongly along x (compressional first half)
+
+
+@pytest.mark.slow
+def test_strong_laoe_ten_cycles_level2(nu085_level2):
+    """The run that used to collapse after ~1.8 cycles (nu = 0.85, Ca = 28.8, De = 6.4):
+    ten cycles complete at level 2, with area/volume kept and the angles bounded
+    (about 3000 steps, 2.5-4 min on 2 shared cores)."""
+    tr = simulate(nu085_level2, bisolver.LAOE(28.8, 6.4), t_end=10 / 6.4)
+    assert tr.t[-1] == pytest.approx(10 / 6.4)
+    assert max(tr.drift()) < 1e-4
+    assert tr.attrs["min_angle_deg"] > ANGLE_BOUND_DEG
+    assert tr.D.min() < -0.3 and tr.D.max() > 0.3      # the flips happened every half cycle
+    assert np.all(np.isfinite(tr.N1))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("Ca, lam, t_end", [(100.0, 1.0, 0.025), (300.0, 1.0, 0.025), (28.8, 0.1, 0.3125),
+                                             (28.8, 10.0, 0.3125)])
+def test_hard_cases_level2(nu085_level2, Ca, lam, t_end):
+    """Hard cases at level 2: Ca = 100 and 300 for a quarter cycle at De = 10, and two cycles
+    of the strong LAOE at lam = 0.1 and 10: they complete with conserved area and volume."""
+    De = 10.0 if Ca > 50 else 6.4
+    tr = simulate(nu085_level2, bisolver.LAOE(Ca, De), lam=lam, t_end=t_end)
+    assert tr.t[-1] == pytest.approx(t_end)
+    assert max(tr.drift()) < 1e-4
+    assert tr.attrs["min_angle_deg"] > ANGLE_BOUND_DEG
