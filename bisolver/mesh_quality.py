@@ -9,14 +9,16 @@
   At such vertices (and the 2-ring around them, whose Delta_s H used the bad H) the
   1-ring quadratic fit is used instead: less accurate (O(h) instead of O(h^2)) but local.
 * ``SimulationError``: raised instead of returning a state the error control no longer
-  vouches for (a rejected step at dt_min, a non-finite velocity).
+  vouches for (a rejected step at dt_min, a non-finite velocity) or whose new mesh is
+  invalid (``check_new_mesh``: a triangle flipped within one step, or area/volume that the
+  projection could not restore, i.e. a tangled surface).
 """
 from __future__ import annotations
 
 import numpy as np
 
 from .curvature import FittedCurvature, fitted_curvature, k_ring
-from .geometry import vertex_normals
+from .geometry import enclosed_volume, face_vectors, total_area, vertex_normals
 
 #: fitted normal vs area-weighted normal (degrees) above which the 2-ring fit is rejected
 FIT_NORMAL_TOLERANCE_DEG = 25.0
@@ -55,3 +57,20 @@ def guarded_curvature(v: np.ndarray, f: np.ndarray,
     H, K, n, lap = fit.H.copy(), fit.K.copy(), fit.normals.copy(), fit.laplacian_H.copy()
     H[near], K[near], n[near], lap[near] = local.H[near], local.K[near], local.normals[near], local.laplacian_H[near]
     return FittedCurvature(H=H, K=K, normals=n, laplacian_H=lap), nbad
+
+
+def check_new_mesh(v_old: np.ndarray, v_new: np.ndarray, f: np.ndarray, area0: float, volume0: float,
+                   t: float, dt: float, rel_tol: float = 1e-4) -> None:
+    """Raise ``SimulationError`` if the step v_old -> v_new tangled the mesh: a non-finite
+    vertex, a triangle whose normal reversed (n_old . n_new <= 0), or a relative area/volume
+    error above ``rel_tol`` after the projection (it restores them to ~1e-15 on a valid mesh;
+    the bound is loose because near nu = 1 the projection is only least squares)."""
+    if not np.all(np.isfinite(v_new)):
+        raise SimulationError(t, dt, "non-finite vertex positions")
+    flipped = int(np.sum(np.einsum("ij,ij->i", face_vectors(v_old, f), face_vectors(v_new, f)) <= 0.0))
+    if flipped:
+        raise SimulationError(t, dt, f"{flipped} triangle(s) flipped in one step (step too large or shape unresolved)")
+    dA = abs(total_area(v_new, f) / area0 - 1.0)
+    dV = abs(enclosed_volume(v_new, f) / volume0 - 1.0)
+    if dA > rel_tol or dV > rel_tol:
+        raise SimulationError(t, dt, f"area/volume not restorable (relative errors {dA:.2g}, {dV:.2g}): tangled mesh")

@@ -35,7 +35,7 @@ import numpy as np
 from .curvature import topology
 from .geometry import enclosed_volume, face_vectors, min_angle_deg, total_area
 from .helfrich import bending_force_density
-from .mesh_quality import SimulationError
+from .mesh_quality import SimulationError, check_new_mesh
 from .membrane import MembraneOperators, MembraneSolution, MembraneSolver, membrane_operators
 from .operators import QuadratureConfig, assemble_layers
 from .stresslet import stresslet_tensor
@@ -255,6 +255,7 @@ def take_step(state: StepperState, f: np.ndarray, grad_fn: Callable[[float], np.
         rate = np.abs(grad).max()
         x = relax_tangential(x, f, n, min(0.5, settings.relax_rate * dt * (1.0 + rate)))
     x = project_area_volume(x, f, state.area0, state.volume0)
+    check_new_mesh(v, x, f, state.area0, state.volume0, state.t, dt)
     t_new = t_stop if last else state.t + dt
     new = StepperState(t=t_new, vertices=x, dt=new_dt, area0=state.area0, volume0=state.volume0,
                        un_prev=un, dt_prev=dt, steps=state.steps + 1, rejected=state.rejected,

@@ -90,3 +90,24 @@ def test_hard_cases_level2(nu085_level2, Ca, lam, t_end):
     assert tr.t[-1] == pytest.approx(t_end)
     assert max(tr.drift()) < 1e-4
     assert tr.attrs["min_angle_deg"] > ANGLE_BOUND_DEG
+
+
+def test_fixed_step_that_tangles_the_mesh_raises():
+    """A fixed dt = 0.01 at Ca = 1000 tangles the level-2 mesh in one step (area and volume
+    no longer restorable): the run stops with SimulationError instead of returning it."""
+    ves = bisolver.make_vesicle(0.9, level=2)
+    with pytest.raises(SimulationError, match="tangled|flipped"):
+        simulate(ves, bisolver.LAOE(1000.0, 1.0), t_end=0.05, dt=0.01)
+
+
+def test_check_new_mesh_detects_a_flipped_triangle():
+    from bisolver.mesh_quality import check_new_mesh
+    from bisolver.geometry import enclosed_volume, total_area
+    v, f = bisolver.icosphere(2)
+    A, V = total_area(v, f), enclosed_volume(v, f)
+    check_new_mesh(v, v.copy(), f, A, V, 0.0, 1e-3)           # an unchanged mesh passes
+    w = v.copy()
+    i = f[0, 0]
+    w[i] = -0.5 * v[i]                                       # push a vertex through the centre
+    with pytest.raises(SimulationError, match="flipped"):
+        check_new_mesh(v, w, f, A, V, 0.1, 1e-3)

@@ -67,7 +67,10 @@ def _run(v, scheme, dt, steps=25):
     st = Stepper(v, 1.0, SolverSettings(scheme=scheme, adaptive=False, dt_initial=dt, relax_rate=0.0))
     W0 = bending_energy(st.state.vertices, st.faces)
     for _ in range(steps):
-        st.step(np.zeros((3, 3)), 1e9)
+        try:
+            st.step(np.zeros((3, 3)), 1e9)
+        except bisolver.SimulationError:   # the blow-up tangled the mesh and was caught
+            return False, W0, np.inf
         W = bending_energy(st.state.vertices, st.faces)
         if not np.isfinite(W) or W > 3 * W0:
             return False, W0, W
