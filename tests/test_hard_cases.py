@@ -17,7 +17,7 @@ import bisolver
 
 MIN_ANGLE_DEG = 10.0
 DRIFT = 1e-4
-TOL = 1e-2
+TOL = 1e-3      # 1e-2 lets a nu = 0.8, Ca = 6 run blow up (NaN -> LinAlgError) within 3 cycles
 
 
 def simulate(nu: float, Ca: float, De: float, lam: float, t_end: float, level: int = 2, tol: float = TOL):
@@ -51,15 +51,13 @@ def test_extreme_viscosity_ratio_short(lam):
     assert_healthy(traj, f"lam={lam}")
 
 
-@pytest.mark.xfail(strict=True, reason="solver bug (reported): an unstable fixed step returns a tangled "
-                   "mesh (area drift ~1e5, min angle < 1 deg) instead of raising")
 def test_a_run_that_cannot_continue_raises_clearly():
     """A fixed step far too large for Ca = 1000 cannot give a valid run: it must raise, not return garbage."""
     v = bisolver.make_vesicle(nu=0.9, level=2, shape="prolate", relax=True)
     try:
         traj = bisolver.simulate(v, bisolver.LAOE(Ca=1000.0, De=1.0), lam=1.0, t_end=0.05, dt=0.01)
-    except (RuntimeError, FloatingPointError, ArithmeticError) as exc:
-        assert str(exc), "the exception must say what went wrong"
+    except bisolver.SimulationError as exc:
+        assert len(str(exc)) > 20, "the exception must say what went wrong"
         return
     assert_healthy(traj, "dt = 0.01 at Ca = 1000")
 
