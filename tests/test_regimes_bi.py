@@ -21,8 +21,11 @@ from bisolver.analysis.regimes import RegimeResult, analyse_regime
 
 NU, LAM, DE = 0.8, 1.0, 1.0
 LEVEL, TOL, CYCLES = 2, 1e-3, 3.0
-# well inside each region at De = 1: 1.0 < 2 De, 2 De < 2.6 < 3.33 De, 6 > 3.33 De
-POINTS = {"pulsating": 1.0, "reorienting": 2.6, "symmetrical": 6.0}
+# At De = 1: pulsating 1.0 < 2 De and symmetrical 6 > 3.33 De are well inside the paper's regions.
+# Reorienting: the paper's 2 De < Ca < 3.33 De; the level-2 BI boundaries lie at 2.9 De and 4.05 De
+# (docs/phase_diagram_nu08.md: Ca = 2.6 ends pulsating by its third cycle), so the point is taken
+# where both agree.
+POINTS = {"pulsating": 1.0, "reorienting": 3.2, "symmetrical": 6.0}
 
 
 @lru_cache(maxsize=None)
