@@ -70,7 +70,7 @@ def test_strong_laoe_half_cycle_keeps_the_mesh(nu085_level2):
 def test_strong_laoe_ten_cycles_level2(nu085_level2):
     """The run that used to collapse after ~1.8 cycles (nu = 0.85, Ca = 28.8, De = 6.4):
     ten cycles complete at level 2, with area/volume kept and the angles bounded
-    (about 3000 steps, 2.5-4 min on 2 shared cores)."""
+    (3050 steps; 93 s on an idle machine, 230 s at load 5)."""
     tr = simulate(nu085_level2, bisolver.LAOE(28.8, 6.4), t_end=10 / 6.4)
     assert tr.t[-1] == pytest.approx(10 / 6.4)
     assert max(tr.drift()) < 1e-4
