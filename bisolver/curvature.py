@@ -314,17 +314,23 @@ class LocalFits:
         return np.sum(X * self.height, axis=1)
 
 
-def local_fits(v: np.ndarray, f: np.ndarray, degree: int = _FIT_DEGREE, rings: int = _FIT_RINGS) -> LocalFits:
-    """Height fits over the k-ring of every vertex in the frame of the area-weighted normal."""
+def _tangent_frames(v: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Orthonormal frames (n0, t1, t2) per vertex: the area-weighted normal and two tangents."""
     from .geometry import vertex_normals
 
-    n = len(v)
-    idx, mask = k_ring(n, f, rings)
     n0 = vertex_normals(v, f)
     helper = np.where(np.abs(n0[:, [0]]) < 0.9, np.array([[1.0, 0, 0]]), np.array([[0, 1.0, 0]]))
     t1 = np.cross(n0, helper)
     t1 /= np.linalg.norm(t1, axis=1)[:, None]
     t2 = np.cross(n0, t1)
+    return n0, t1, t2
+
+
+def local_fits(v: np.ndarray, f: np.ndarray, degree: int = _FIT_DEGREE, rings: int = _FIT_RINGS) -> LocalFits:
+    """Height fits over the k-ring of every vertex in the frame of the area-weighted normal."""
+    n = len(v)
+    idx, mask = k_ring(n, f, rings)
+    n0, t1, t2 = _tangent_frames(v, f)
     d = v[idx] - v[:, None, :]                              # (N, R, 3)
     u = np.einsum("nrk,nk->nr", d, t1)
     w = np.einsum("nrk,nk->nr", d, t2)
@@ -505,15 +511,9 @@ def _fit_kernel(v, idx, counts, n0, t1, t2, pe, qe, i10, i01, i20, i11, i02):
 
 def fitted_curvature_fast(v: np.ndarray, f: np.ndarray) -> FittedCurvature:
     """``fitted_curvature`` (degree 4, 2-rings) by a numba kernel; same results to rounding."""
-    from .geometry import vertex_normals
-
     n = len(v)
     idx, mask = k_ring(n, f, _FIT_RINGS)
-    n0 = vertex_normals(v, f)
-    helper = np.where(np.abs(n0[:, [0]]) < 0.9, np.array([[1.0, 0, 0]]), np.array([[0, 1.0, 0]]))
-    t1 = np.cross(n0, helper)
-    t1 /= np.linalg.norm(t1, axis=1)[:, None]
-    t2 = np.cross(n0, t1)
+    n0, t1, t2 = _tangent_frames(v, f)
     exps = [(p, d - p) for d in range(_FIT_DEGREE + 1) for p in range(d, -1, -1)]
     pe = np.array([e[0] for e in exps], dtype=np.int64)
     qe = np.array([e[1] for e in exps], dtype=np.int64)

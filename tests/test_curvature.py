@@ -9,17 +9,7 @@ from bisolver import shapes as S
 from bisolver.mesh import icosphere
 
 
-def spheroid_mesh(level: int, a: float, c: float, axis: int = 2):
-    """Icosphere vertices mapped affinely onto the spheroid (vertices lie exactly on it)."""
-    v, f = icosphere(level)
-    s = np.full(3, a)
-    s[axis] = c
-    return v * s, f
-
-
-def order(errors) -> np.ndarray:
-    e = np.asarray(errors)
-    return np.log2(e[:-1] / e[1:])   # each level halves h
+from spheroid_meshes import order, spheroid_mesh  # noqa: E402  (tests/ is on sys.path)
 
 
 @pytest.mark.parametrize("method", ["fit", "juelicher"])

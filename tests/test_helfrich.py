@@ -10,16 +10,7 @@ from bisolver import shapes as S
 from bisolver.mesh import icosphere
 
 
-def spheroid_mesh(level: int, a: float, c: float, axis: int = 2):
-    v, f = icosphere(level)
-    s = np.full(3, a)
-    s[axis] = c
-    return v * s, f
-
-
-def order(errors) -> np.ndarray:
-    e = np.asarray(errors)
-    return np.log2(e[:-1] / e[1:])
+from spheroid_meshes import order, spheroid_mesh  # noqa: E402  (tests/ is on sys.path)
 
 
 def test_gradient_matches_finite_differences_of_energy():
