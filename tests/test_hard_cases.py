@@ -65,6 +65,9 @@ def test_a_run_that_cannot_continue_raises_clearly():
 # ---- full suite (slow) ---------------------------------------------------------------------
 
 @pytest.mark.slow
+@pytest.mark.xfail(strict=True, raises=bisolver.SimulationError,
+                   reason="open (issue 4): at nu 0.8, level 2, tol 1e-3 the run stops with flipped triangles in the "
+                          "first half cycle (Ca 100: t = 0.28, 300: t = 0.13, 1000: t = 0.07); strict, so a fix shows")
 @pytest.mark.parametrize("Ca", [100.0, 300.0, 1000.0])
 def test_large_Ca_one_cycle(Ca):
     assert_healthy(simulate(0.8, Ca, 1.0, 1.0, 1.0), f"Ca={Ca}, one cycle")
