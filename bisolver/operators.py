@@ -99,10 +99,56 @@ def _point_block(out, row, j, x0, y, wj, normal, kind):
     out[row + 2, c] += wj * g[2]; out[row + 2, c + 1] += wj * g[4]; out[row + 2, c + 2] += wj * g[5]
 
 
+@nb.njit(cache=True, inline="always")
+def _set_block(out, row, col, g, w):
+    """out[row:row+3, col:col+3] = w * (the symmetric 3x3 block with components g)."""
+    out[row, col] = w * g[0]; out[row, col + 1] = w * g[1]; out[row, col + 2] = w * g[2]
+    out[row + 1, col] = w * g[1]; out[row + 1, col + 1] = w * g[3]; out[row + 1, col + 2] = w * g[4]
+    out[row + 2, col] = w * g[2]; out[row + 2, col + 1] = w * g[4]; out[row + 2, col + 2] = w * g[5]
+
+
+@nb.njit(cache=True, inline="always")
+def _vertex_rule_pair(V, vn, varea, s8, want_k, S, K, i, j):
+    """Vertex-rule blocks (i, j) and (j, i) of S (and K): G is even in x~, so one kernel
+    evaluation serves both; T . n is odd in x~ and takes the other vertex's normal."""
+    dx, dy, dz = V[j, 0] - V[i, 0], V[j, 1] - V[i, 1], V[j, 2] - V[i, 2]
+    g = stokeslet_nb(dx, dy, dz)
+    _set_block(S, 3 * i, 3 * j, g, varea[j] * s8)
+    _set_block(S, 3 * j, 3 * i, g, varea[i] * s8)
+    if want_k:
+        _set_block(K, 3 * i, 3 * j, stresslet_n_nb(dx, dy, dz, vn[j, 0], vn[j, 1], vn[j, 2]), varea[j] * s8)
+        _set_block(K, 3 * j, 3 * i, stresslet_n_nb(-dx, -dy, -dz, vn[i, 0], vn[i, 1], vn[i, 2]), varea[i] * s8)
+
+
+@nb.njit(cache=True, inline="always")
+def _vertex_rule_row(V, vn, varea, s8, want_k, S, K, i):
+    """Row block i's diagonal (zero) and its pairs with every j > i."""
+    zero = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    _set_block(S, 3 * i, 3 * i, zero, 0.0)
+    if want_k:
+        _set_block(K, 3 * i, 3 * i, zero, 0.0)
+    for j in range(i + 1, V.shape[0]):
+        _vertex_rule_pair(V, vn, varea, s8, want_k, S, K, i, j)
+
+
 @nb.njit(cache=True, parallel=True)
-def _assemble(V, F, fn, vn, area, varea, cen, h, want_k, rd, wd, rn, wn, rm, wm, near_f, mid_f, S, K):
-    """Vertex rule  int phi_j Kern dA ~ A_j Kern(x_j)  everywhere, corrected on the triangles
-    within mid_f * h of the target by an accurate rule minus that triangle's vertex rule."""
+def _vertex_rule(V, vn, varea, want_k, S, K):
+    """Every block of S (and K) by the vertex rule  int phi_j Kern dA ~ A_j Kern(x_j - x_i),
+    diagonal blocks zero; S and K need no initialisation (every entry is written). Pairs
+    i < j are visited once; rows k and N - 1 - k go to the same thread to balance the work."""
+    N = V.shape[0]
+    s8 = 1.0 / (8.0 * np.pi)
+    for k in nb.prange((N + 1) // 2):
+        _vertex_rule_row(V, vn, varea, s8, want_k, S, K, k)
+        if N - 1 - k != k:
+            _vertex_rule_row(V, vn, varea, s8, want_k, S, K, N - 1 - k)
+
+
+@nb.njit(cache=True, parallel=True)
+def _near_corrections(V, F, fn, vn, area, cen, h, want_k, rd, wd, rn, wn, rm, wm, near_f, mid_f, S, K):
+    """On the triangles within mid_f * h of each target, replace the vertex rule by an
+    accurate one (add the accurate rule, subtract that triangle's share of the vertex rule);
+    then K's diagonal block by singularity subtraction."""
     N = V.shape[0]
     M = F.shape[0]
     s8 = 1.0 / (8.0 * np.pi)
@@ -112,11 +158,6 @@ def _assemble(V, F, fn, vn, area, varea, cen, h, want_k, rd, wd, rn, wn, rm, wm,
         corners = np.empty((3, 3))
         cols = np.empty(3, np.int64)
         acc = np.empty((3, 6))
-        for j in range(N):
-            if j != i:
-                _point_block(S, row, j, x0, V[j], varea[j] * s8, vn[j], 0)
-                if want_k:
-                    _point_block(K, row, j, x0, V[j], varea[j] * s8, vn[j], 1)
         for t in range(M):
             a, b, c = F[t, 0], F[t, 1], F[t, 2]
             scale = area[t] * s8
@@ -191,10 +232,11 @@ def assemble_layers(v: np.ndarray, f: np.ndarray, double_layer: bool = True,
     varea = vertex_areas(v, f)
     (rd, wd), (rn, wn), (rm, wm) = quad.rules()
     n3 = 3 * len(v)
-    S = np.zeros((n3, n3))
-    K = np.zeros((n3, n3)) if double_layer else np.zeros((3, 3))
-    _assemble(v, f, fn, vn, area, varea, cen, h, bool(double_layer), rd, wd, rn, wn, rm, wm,
-              float(quad.near_factor), float(quad.mid_factor), S, K)
+    S = np.empty((n3, n3))   # every entry is written by _vertex_rule
+    K = np.empty((n3, n3)) if double_layer else np.zeros((3, 3))
+    _vertex_rule(v, vn, varea, bool(double_layer), S, K)
+    _near_corrections(v, f, fn, vn, area, cen, h, bool(double_layer), rd, wd, rn, wn, rm, wm,
+                      float(quad.near_factor), float(quad.mid_factor), S, K)
     return S, (K if double_layer else None)
 
 
