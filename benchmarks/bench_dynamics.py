@@ -19,7 +19,7 @@ from bisolver.dynamics import SolverSettings, Stepper, simulate
 from bisolver.helfrich import bending_energy, bending_force_density
 from bisolver.membrane import MembraneSolver, membrane_operators
 from bisolver.operators import assemble_layers
-from bisolver.timestepping import single_threaded_blas
+from bisolver.blas_threads import single_threaded_blas
 
 
 def _best(fn, repeat=3):

@@ -170,8 +170,11 @@ def cotangent_weights(v: np.ndarray, f: np.ndarray) -> sp.csr_matrix:
         rows += [i, j]
         cols += [j, i]
         vals += [0.5 * cot, 0.5 * cot]
-    C = sp.coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n)).tocsr()
-    return (C - sp.diags(np.asarray(C.sum(axis=1)).ravel())).tocsr()
+    rows, cols, vals = np.concatenate(rows), np.concatenate(cols), np.concatenate(vals)
+    diag = np.arange(n)
+    # the diagonal makes every row sum to 0 (assembled in the same pass: no sparse sum)
+    return sp.csr_matrix((np.concatenate([vals, -np.bincount(rows, vals, n)]),
+                          (np.concatenate([rows, diag]), np.concatenate([cols, diag]))), shape=(n, n))
 
 
 def laplace_beltrami_matrix(v: np.ndarray, f: np.ndarray) -> sp.csr_matrix:
@@ -180,7 +183,9 @@ def laplace_beltrami_matrix(v: np.ndarray, f: np.ndarray) -> sp.csr_matrix:
     L = diag(1/A_i) C with the cotangent matrix C and mixed Voronoi areas A_i; negative
     semi-definite in the A-weighted inner product, L @ const = 0. Units: 1/length^2.
     """
-    return (sp.diags(1.0 / voronoi_areas(v, f)) @ cotangent_weights(v, f)).tocsr()
+    C = cotangent_weights(v, f)
+    C.data *= np.repeat(1.0 / voronoi_areas(v, f), np.diff(C.indptr))   # row i scaled by 1/A_i
+    return C
 
 
 def face_gradient_basis(v: np.ndarray, f: np.ndarray) -> np.ndarray:

@@ -16,7 +16,8 @@ import numpy as np
 from .geometry import enclosed_volume, min_angle_deg, total_area
 from .operators import QuadratureConfig
 from .stresslet import stresslet_coefficient
-from .timestepping import ShapeOperators, StepperState, single_threaded_blas, take_step
+from .blas_threads import single_threaded_blas
+from .timestepping import ShapeOperators, StepperState, take_step
 
 SCHEMES = ("semi-implicit", "explicit", "sbdf2")
 
@@ -47,6 +48,10 @@ class SolverSettings:
     relax_rate: tangential mesh relaxation rate (fraction per step relax_rate dt (1 + |E|)).
     deflate, gmres_rtol: Wielandt deflation and GMRES tolerance for lam != 1.
     n_duffy, near_levels, near_factor, mid_factor: quadrature (``operators.QuadratureConfig``).
+        near_levels = 0 (Radon's 7 points on the near triangles too): measured at level 3 on
+        the relaxed and a strongly deformed nu = 0.85 shape against a 4**3-subdivided
+        reference, S and K applied to smooth densities are as accurate (the error, 2-9e-3,
+        is the mid zone's and the vertex rule's) for 15% less assembly time.
     checkpoint_every: steps between HDF5 checkpoints (resume points).
     refactor_every: most steps between LU factorisations of the reduced system (1: every
         step); in between the last LU preconditions GMRES (lam = 1), and a step whose lagged
@@ -68,7 +73,7 @@ class SolverSettings:
     deflate: bool = True
     gmres_rtol: float = 1e-9
     n_duffy: int = 6
-    near_levels: int = 1
+    near_levels: int = 0
     near_factor: float = 1.5
     mid_factor: float = 3.0
     checkpoint_every: int = 25

@@ -28,7 +28,7 @@ the response to c = 1 is a second GMRES solve.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numba as nb
 import numpy as np
@@ -86,14 +86,17 @@ def membrane_operators(v: np.ndarray, f: np.ndarray, tension_operator: str = "ad
     if tension_operator == "adjoint":
         # T = W^-1 div^T W: the exact discrete adjoint of div, so the tension does no work on
         # any velocity that satisfies the constraint (<T sigma, u>_W = <sigma, div u>_W)
-        T = (sp.diags(1.0 / np.repeat(w, 3)) @ div.T @ sp.diags(w)).tocsr()
+        T = div.T.tocsr()   # T[3j + d, k] = div[k, 3j + d] w_k / w_j
+        T.data *= w[T.indices] / np.repeat(np.repeat(w, 3), np.diff(T.indptr))
     else:
         T = (Nm @ sp.diags(2.0 * H) - grad).tocsr()
     Lap = laplace_beltrami_matrix(v, f).tocoo()
     # only the normal part of u moves the shape, so B acts on (u . n) n:
     # (n . Delta_s((u . n) n))_i = sum_j Lap_ij (n_i . n_j) (u_j . n_j)
     nn = np.einsum("kd,kd->k", n[Lap.row], n[Lap.col])
-    n_lap = (sp.csr_matrix((Lap.data * nn, (Lap.row, Lap.col)), shape=(N, N)) @ Nm.T).tocsr()
+    # n_lap[i, 3 j + d] = Lap_ij (n_i . n_j) n_j[d]
+    n_lap = sp.csr_matrix((((Lap.data * nn)[:, None] * n[Lap.col]).reshape(-1),
+                           (np.repeat(Lap.row, 3), (3 * Lap.col[:, None] + np.arange(3)).reshape(-1))), shape=(N, 3 * N))
     Lap = Lap.tocsr()
     V = (Lap @ n_lap).tocsr()
     gV = volume_gradient(v, f)
@@ -138,7 +141,11 @@ def dense_times_sparse(A: np.ndarray, C: sp.spmatrix) -> np.ndarray:
 
 
 LAGGED_MAXITER = 20
-LAGGED_RTOL = 1e-8    # relative residual of the lagged-LU preconditioned GMRES (velocity error ~1e-8 |u|)
+LAGGED_RTOL = 1e-6    # relative residual of the lagged-LU preconditioned GMRES (measured, strong LAOE
+                      # cycle: D within 4e-8 and N1 within 5e-7 of rtol 1e-8, 1.5 fewer iterations)    # relative residual of the lagged-LU preconditioned GMRES (velocity error ~1e-8 |u|)
+LAGGED_DT_RATIO = 2.5  # a factorisation preconditions solves whose implicit dt is within this factor
+                       # (measured, strong LAOE cycle: 1.5 -> 2.5 refactorises 29 -> 20 times in 138
+                       # solves for 7.8 -> 8.5 GMRES iterations)
 
 
 @dataclass
@@ -150,12 +157,32 @@ class Factorization:
     dt: float
     mu: float
     N: int
-    last_solution: np.ndarray | None = None   # the latest reduced solution: GMRES's first guess
+    history: list = field(default_factory=list)   # [(t, z)]: the latest reduced solutions, oldest first
 
     def compatible(self, N: int, mu: float, dt: float) -> bool:
         if N != self.N or mu != self.mu or (dt > 0) != (self.dt > 0):
             return False
-        return dt == 0 or 1 / 1.5 <= dt / self.dt <= 1.5
+        return dt == 0 or 1 / LAGGED_DT_RATIO <= dt / self.dt <= LAGGED_DT_RATIO
+
+    def remember(self, z: np.ndarray, t: float | None) -> None:
+        """Keep z, solved for time t, as a first guess; a retried (shorter) step replaces
+        the solutions of the attempts it supersedes (those at t or later)."""
+        if t is None:
+            self.history = [(None, z)]
+            return
+        self.history = [(s, y) for s, y in self.history if s is not None and s < t][-1:] + [(t, z)]
+
+    def first_guess(self, t: float | None, size: int) -> np.ndarray | None:
+        """Linear extrapolation in time of the last two solutions to t (the reduced unknowns
+        are smooth in time: the guess is O(dt^2) off instead of O(dt)); else the last one."""
+        h = [(s, y) for s, y in self.history if y.shape == (size,)]
+        if not h:
+            return None
+        s2, z2 = h[-1]
+        if t is None or len(h) < 2 or s2 is None or h[-2][0] is None or not h[-2][0] < s2 < t:
+            return z2
+        s1, z1 = h[-2]
+        return z2 + (t - s2) / (s2 - s1) * (z2 - z1)
 
 
 @dataclass
@@ -200,6 +227,8 @@ class MembraneSolver:
         N = ops.H.shape[0]
         self.N = N
         self.lagged_iterations = 0
+        self.t_eval: float | None = None
+        self._PR = None
         if lagged is not None and lagged.compatible(N, self.mu, self.dt):
             # reuse an earlier shape's factorisation as the preconditioner of GMRES on the
             # current (matrix-free) reduced system; see _solve_reduced
@@ -210,6 +239,12 @@ class MembraneSolver:
             self.factorization = self._factorise()
 
     def _factorise(self) -> "Factorization":
+        lu = sla.lu_factor(self._reduced_matrix(), check_finite=False, overwrite_a=True)
+        return Factorization(lu, self.dt, self.mu, self.N)
+
+    def _reduced_matrix(self) -> np.ndarray:
+        """The dense reduced matrix Q: [[mu I + dt V S Nm, V S T], [dt div S Nm, div S T]]
+        (semi-implicit, 2N x 2N) or div S T (explicit, N x N)."""
         ops, S, N = self.ops, self.S, self.N
         # S Nm: column j is S[:, 3j:3j+3] . n_j
         SN = np.einsum("rjd,jd->rj", S.reshape(3 * N, N, 3), ops.normals)   # (3N, N)
@@ -219,18 +254,20 @@ class MembraneSolver:
             VST = ops.lap @ (ops.n_lap @ ST)
             VSN = ops.lap @ (ops.n_lap @ SN)
             DSN = ops.div @ SN
-            Q = np.block([[self.mu * np.eye(N) + self.dt * VSN, VST], [self.dt * DSN, DST]])
-            return Factorization(sla.lu_factor(Q, check_finite=False), self.dt, self.mu, N)
-        return Factorization(sla.lu_factor(DST, check_finite=False), 0.0, self.mu, N)
+            return np.block([[self.mu * np.eye(N) + self.dt * VSN, VST], [self.dt * DSN, DST]])
+        return DST
 
     def _reduced_matvec(self, z: np.ndarray) -> np.ndarray:
         """The reduced operator applied matrix-free: (w, sigma) -> (mu w + V y, div y) with
         y = S (dt w n + T sigma) (semi-implicit), or sigma -> div S T sigma (explicit)."""
         ops, N = self.ops, self.N
         if self.dt > 0:
-            w, sigma = z[:N], z[N:]
-            y = self.S @ (self.dt * (ops.Nm @ w) + ops.T @ sigma)
-            return np.concatenate([self.mu * w + ops.V @ y, ops.div @ y])
+            if self._PR is None:   # one sparse product on each side of S: R = [dt Nm, T], P = [V; div]
+                self._PR = (sp.vstack([ops.V, ops.div]).tocsr(), sp.hstack([self.dt * ops.Nm, ops.T]).tocsr())
+            P, R = self._PR
+            out = P @ (self.S @ (R @ z))
+            out[:N] += self.mu * z[:N]
+            return out
         return ops.div @ (self.S @ (ops.T @ z))
 
     def _lu(self, x: np.ndarray) -> np.ndarray:
@@ -249,11 +286,11 @@ class MembraneSolver:
         if not self.lagged:
             z0 = self._lu(rhs)
             if border is None:
-                fac.last_solution = z0
+                fac.remember(z0, self.t_eval)
                 return z0
             zb = self._lu(b)
             c = (rhs_c - g @ z0) / (d - g @ zb)
-            fac.last_solution = np.concatenate([z0 - c * zb, [c]])
+            fac.remember(np.concatenate([z0 - c * zb, [c]]), self.t_eval)
             return z0 - c * zb, c
         n = rhs.shape[0]
         if border is None:
@@ -279,8 +316,8 @@ class MembraneSolver:
         def cb(_):
             counter[0] += 1
 
-        # the previous step's solution is a good first guess (the shape moved by one step)
-        x0 = fac.last_solution if fac.last_solution is not None and fac.last_solution.shape == (m,) else None
+        # the previous steps' solutions, extrapolated to this one, are a good first guess
+        x0 = fac.first_guess(self.t_eval, m)
         z, info = spla.gmres(op, full_rhs, x0=x0, M=prec, rtol=LAGGED_RTOL, atol=0.0, restart=LAGGED_MAXITER,
                              maxiter=LAGGED_MAXITER, callback=cb, callback_type="pr_norm")
         self.lagged_iterations += counter[0]
@@ -288,7 +325,7 @@ class MembraneSolver:
             self.lagged = False
             self.factorization = self._factorise()
             return self._solve_reduced(rhs, border)
-        fac.last_solution = z
+        fac.remember(z, self.t_eval)
         if border is None:
             return z
         return z[:n], z[n]
@@ -390,10 +427,14 @@ class MembraneSolver:
             self._flux_cache = sol
         return self._flux_cache
 
-    def solve(self, u_inf: np.ndarray, f_b: np.ndarray, div_target: np.ndarray | float = 0.0) -> MembraneSolution:
+    def solve(self, u_inf: np.ndarray, f_b: np.ndarray, div_target: np.ndarray | float = 0.0,
+              t_eval: float | None = None) -> MembraneSolution:
         """Velocity, tension and traction jump for the far field u_inf (N, 3) and the
-        bending traction f_b (N, 3); ``div_target`` the imposed div_s u (0: inextensible)."""
+        bending traction f_b (N, 3); ``div_target`` the imposed div_s u (0: inextensible).
+        t_eval: the time this solve belongs to (lets a lagged solve extrapolate its first
+        guess from the earlier solutions)."""
         N = self.N
+        self.t_eval = t_eval
         r1 = np.asarray(u_inf, dtype=float).reshape(-1) - self.S @ np.asarray(f_b, dtype=float).reshape(-1)
         r2 = np.broadcast_to(np.asarray(div_target, dtype=float), (N,)).astype(float)
         if self.volume_border and self.lam == 1.0:

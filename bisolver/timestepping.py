@@ -39,10 +39,8 @@ err > tol is recomputed with a smaller dt; the next dt is dt 0.9 sqrt(tol/err), 
 """
 from __future__ import annotations
 
-import contextlib
-import ctypes
 from dataclasses import dataclass
-from typing import Any, Callable, Iterator
+from typing import Any, Callable
 
 import numpy as np
 
@@ -53,60 +51,6 @@ from .mesh_quality import SimulationError, check_new_mesh
 from .membrane import MembraneOperators, MembraneSolution, MembraneSolver, membrane_operators
 from .operators import QuadratureConfig, assemble_layers
 from .stresslet import stresslet_tensor
-
-
-_BLAS_HANDLES: list[tuple[Any, Any]] = []
-
-
-def _openblas_handles() -> list[tuple[Any, Any]]:
-    """(set, get) thread-count functions of every OpenBLAS loaded in this process (found
-    once in /proc/self/maps, then cached: reading the map cost ~2 ms per step)."""
-    if not _BLAS_HANDLES:
-        _BLAS_HANDLES.extend(_find_openblas_handles())
-    return _BLAS_HANDLES
-
-
-def _find_openblas_handles() -> list[tuple[Any, Any]]:
-    out = []
-    try:
-        with open("/proc/self/maps") as fh:
-            paths = {line.split()[-1] for line in fh if "openblas" in line.lower() and "/" in line}
-    except OSError:
-        return out
-    for path in sorted(paths):
-        try:
-            lib = ctypes.CDLL(path)
-        except OSError:
-            continue
-        for suffix in ("64_", "", "_64_"):
-            setter = getattr(lib, f"scipy_openblas_set_num_threads{suffix}", None)
-            getter = getattr(lib, f"scipy_openblas_get_num_threads{suffix}", None)
-            if setter is None:
-                setter, getter = getattr(lib, "openblas_set_num_threads", None), getattr(lib, "openblas_get_num_threads", None)
-            if setter is not None and getter is not None:
-                out.append((setter, getter))
-                break
-    return out
-
-
-@contextlib.contextmanager
-def single_threaded_blas() -> Iterator[None]:
-    """Run the block with OpenBLAS on one thread (restored afterwards).
-
-    Measured (benchmarks/bench_dynamics.py): with numba's OpenMP threads active, threaded
-    OpenBLAS on 2 shared cores made a level-2 step 3-8x slower (threads spinning against
-    each other); the dense LU factorisations here are small enough for one thread.
-    """
-    handles = _openblas_handles()
-    old = []
-    for setter, getter in handles:
-        old.append(getter())
-        setter(1)
-    try:
-        yield
-    finally:
-        for (setter, _), n in zip(handles, old):
-            setter(n)
 
 
 @dataclass
@@ -151,13 +95,15 @@ class ShapeOperators:
         return self.last_solver
 
     def evaluate(self, grad: np.ndarray, dt_implicit: float = 0.0, deflate: bool = True,
-                 gmres_rtol: float = 1e-9, lagged: Any = None, fb_extra: np.ndarray | None = None) -> Evaluation:
+                 gmres_rtol: float = 1e-9, lagged: Any = None, fb_extra: np.ndarray | None = None,
+                 t_eval: float | None = None) -> Evaluation:
         """Velocity, tension and traction for u_inf = grad . x (``lagged``: a factorisation
         of an earlier shape to precondition with instead of refactorising; lam = 1 only;
-        ``fb_extra`` (N, 3): a known traction added to the bending traction)."""
+        ``fb_extra`` (N, 3): a known traction added to the bending traction; ``t_eval``: the
+        time of the solve, for the lagged solve's first guess)."""
         grad = np.asarray(grad, dtype=float)
         fb = self.fb if fb_extra is None else self.fb + fb_extra
-        sol = self.solver(dt_implicit, deflate, gmres_rtol, lagged).solve(self.v @ grad.T, fb)
+        sol = self.solver(dt_implicit, deflate, gmres_rtol, lagged).solve(self.v @ grad.T, fb, t_eval=t_eval)
         St = stresslet_tensor(self.v, self.ops.weights, sol.traction, sol.u, self.ops.normals, self.lam)
         return Evaluation(sol, self.ops, grad, St)
 
@@ -311,7 +257,7 @@ def take_step(state: StepperState, f: np.ndarray, grad_fn: Callable[[float], np.
     lagged = _reusable_factorization(state, int(settings.refactor_every))
     while True:
         ev = shape_ops.evaluate(grad, settings.alpha() * dt if semi else 0.0, settings.deflate,
-                                settings.gmres_rtol, lagged)
+                                settings.gmres_rtol, lagged, t_eval=state.t)
         un = ev.normal_velocity
         if not np.all(np.isfinite(un)):
             raise SimulationError(state.t, dt, "non-finite velocity (the solve broke down)")
@@ -345,7 +291,7 @@ def take_step(state: StepperState, f: np.ndarray, grad_fn: Callable[[float], np.
             last = shortened = False
             state.rejected += 1
             ev = shape_ops.evaluate(grad, settings.alpha() * dt if semi else 0.0, settings.deflate,
-                                    settings.gmres_rtol, lagged)
+                                    settings.gmres_rtol, lagged, t_eval=state.t)
             un = ev.normal_velocity
     angle = _checked_min_angle(x, f, state.t, dt, settings)
     t_new = t_stop if last else state.t + dt
@@ -406,7 +352,8 @@ def _take_bdf2_step(state: StepperState, f: np.ndarray, grad_fn: Callable[[float
         c_e = -w * (1.0 + w) / (1.0 + 2.0 * w)
         fb_extra = (alpha * c_e) * (ops.Nm @ (ops.V @ dX.reshape(-1))).reshape(-1, 3)
         grad = grad_fn(state.t + dt)
-        ev = shape_ops.evaluate(grad, alpha * dt / a0, settings.deflate, settings.gmres_rtol, lagged, fb_extra)
+        ev = shape_ops.evaluate(grad, alpha * dt / a0, settings.deflate, settings.gmres_rtol, lagged, fb_extra,
+                                t_eval=state.t + dt)
         un = ev.normal_velocity
         if not np.all(np.isfinite(un)):
             raise SimulationError(state.t, dt, "non-finite velocity (the solve broke down)")
