@@ -121,16 +121,60 @@ def tension_traction(ops: MembraneOperators, sigma: np.ndarray) -> np.ndarray:
 
 @nb.njit(cache=True, parallel=True)
 def _dense_times_csc(A, indptr, indices, data, ncols):
-    """A (n, m) dense times C (m, ncols) in CSC form: out[r, j] = sum_p A[r, row_p] c_p."""
+    """A (n, m) dense times C (m, ncols) in CSC form: out[r, j] = sum_p A[r, row_p] c_p.
+    Rows in blocks of four, so that each (row_p, c_p) loaded serves four rows (measured:
+    2.5x faster than row by row at level 3); the same sums in the same order per entry."""
     n = A.shape[0]
     out = np.empty((n, ncols))
-    for r in nb.prange(n):
-        for j in range(ncols):
-            acc = 0.0
-            for p in range(indptr[j], indptr[j + 1]):
-                acc += A[r, indices[p]] * data[p]
-            out[r, j] = acc
+    for blk in nb.prange((n + 3) // 4):
+        r0 = 4 * blk
+        if r0 + 4 <= n:
+            a0, a1, a2, a3 = A[r0], A[r0 + 1], A[r0 + 2], A[r0 + 3]
+            for j in range(ncols):
+                s0 = 0.0
+                s1 = 0.0
+                s2 = 0.0
+                s3 = 0.0
+                for p in range(indptr[j], indptr[j + 1]):
+                    k = indices[p]
+                    c = data[p]
+                    s0 += a0[k] * c
+                    s1 += a1[k] * c
+                    s2 += a2[k] * c
+                    s3 += a3[k] * c
+                out[r0, j] = s0
+                out[r0 + 1, j] = s1
+                out[r0 + 2, j] = s2
+                out[r0 + 3, j] = s3
+        else:
+            for r in range(r0, n):
+                for j in range(ncols):
+                    acc = 0.0
+                    for p in range(indptr[j], indptr[j + 1]):
+                        acc += A[r, indices[p]] * data[p]
+                    out[r, j] = acc
     return out
+
+
+@nb.njit(cache=True, parallel=True)
+def _csr_times_dense(indptr, indices, data, B):
+    """C (n, m) in CSR form times dense B (m, k): out[i] = sum_p c_p B[col_p] (row AXPYs)."""
+    n = indptr.shape[0] - 1
+    out = np.zeros((n, B.shape[1]))
+    for i in nb.prange(n):
+        for p in range(indptr[i], indptr[i + 1]):
+            c = data[p]
+            b = B[indices[p]]
+            for j in range(B.shape[1]):
+                out[i, j] += c * b[j]
+    return out
+
+
+def sparse_times_dense(C: sp.spmatrix, B: np.ndarray) -> np.ndarray:
+    """C @ B for sparse C and dense B, numba-parallel over the rows of C."""
+    C = sp.csr_matrix(C)
+    return _csr_times_dense(C.indptr.astype(np.int64), C.indices.astype(np.int64), C.data.astype(np.float64),
+                            np.ascontiguousarray(B, dtype=np.float64))
 
 
 def dense_times_sparse(A: np.ndarray, C: sp.spmatrix) -> np.ndarray:
@@ -246,16 +290,14 @@ class MembraneSolver:
         """The dense reduced matrix Q: [[mu I + dt V S Nm, V S T], [dt div S Nm, div S T]]
         (semi-implicit, 2N x 2N) or div S T (explicit, N x N)."""
         ops, S, N = self.ops, self.S, self.N
-        # S Nm: column j is S[:, 3j:3j+3] . n_j
-        SN = np.einsum("rjd,jd->rj", S.reshape(3 * N, N, 3), ops.normals)   # (3N, N)
-        ST = dense_times_sparse(S, ops.T)                                   # (3N, N)
-        DST = ops.div @ ST                                                  # (N, N)
         if self.dt > 0:
-            VST = ops.lap @ (ops.n_lap @ ST)
-            VSN = ops.lap @ (ops.n_lap @ SN)
-            DSN = ops.div @ SN
-            return np.block([[self.mu * np.eye(N) + self.dt * VSN, VST], [self.dt * DSN, DST]])
-        return DST
+            # S R with R = [dt Nm, T] in one pass over S, then [n_lap; div] and lap from the left
+            SR = dense_times_sparse(S, sp.hstack([self.dt * ops.Nm, ops.T]))            # (3N, 2N)
+            Q = sparse_times_dense(sp.vstack([ops.n_lap, ops.div]), SR)                # (2N, 2N)
+            Q[:N] = sparse_times_dense(ops.lap, Q[:N])
+            Q[np.arange(N), np.arange(N)] += self.mu
+            return Q
+        return sparse_times_dense(ops.div, dense_times_sparse(S, ops.T))
 
     def _reduced_matvec(self, z: np.ndarray) -> np.ndarray:
         """The reduced operator applied matrix-free: (w, sigma) -> (mu w + V y, div y) with

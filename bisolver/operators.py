@@ -147,7 +147,8 @@ def _vertex_rule(V, vn, varea, want_k, S, K):
 @nb.njit(cache=True, parallel=True)
 def _near_corrections(V, F, fn, vn, area, cen, h, want_k, rd, wd, rn, wn, rm, wm, near_f, mid_f, S, K):
     """On the triangles within mid_f * h of each target, replace the vertex rule by an
-    accurate one (add the accurate rule, subtract that triangle's share of the vertex rule);
+    accurate one: add the accurate rule and subtract the triangles' shares of the vertex
+    rule (area/3 per corner, summed per vertex first, so one kernel evaluation per vertex);
     then K's diagonal block by singularity subtraction."""
     N = V.shape[0]
     M = F.shape[0]
@@ -158,10 +159,12 @@ def _near_corrections(V, F, fn, vn, area, cen, h, want_k, rd, wd, rn, wn, rm, wm
         corners = np.empty((3, 3))
         cols = np.empty(3, np.int64)
         acc = np.empty((3, 6))
+        share = np.zeros(N)              # vertex-rule weight to remove, per vertex
+        touched = np.empty(N, np.int64)
+        n_touched = 0
         for t in range(M):
             a, b, c = F[t, 0], F[t, 1], F[t, 2]
             scale = area[t] * s8
-            third = scale / 3.0
             if a == i or b == i or c == i:
                 # rotate so that local vertex 0 is the target (Duffy collapses there)
                 if a == i:
@@ -173,31 +176,35 @@ def _near_corrections(V, F, fn, vn, area, cen, h, want_k, rd, wd, rn, wn, rm, wm
                 for k in range(3):
                     for m in range(3):
                         corners[k, m] = V[cols[k], m]
+                # (K: a flat element through the target has T.n = 0 exactly: no accurate part)
                 _accumulate(S, row, cols, corners, x0, rd, wd, scale, fn[t], 0, acc)
-                for k in range(1, 3):
-                    _point_block(S, row, cols[k], x0, V[cols[k]], -third, vn[cols[k]], 0)
-                    if want_k:
-                        # flat element through the target: T.n = 0 exactly
-                        _point_block(K, row, cols[k], x0, V[cols[k]], -third, vn[cols[k]], 1)
-                continue
-            d = np.sqrt((cen[t, 0] - x0[0]) ** 2 + (cen[t, 1] - x0[1]) ** 2 + (cen[t, 2] - x0[2]) ** 2)
-            if d >= mid_f * h[t]:
-                continue
-            cols[0], cols[1], cols[2] = a, b, c
-            for k in range(3):
-                for m in range(3):
-                    corners[k, m] = V[cols[k], m]
-            if d < near_f * h[t]:
-                bq, wq = rn, wn
             else:
-                bq, wq = rm, wm
-            _accumulate(S, row, cols, corners, x0, bq, wq, scale, fn[t], 0, acc)
-            for k in range(3):
-                _point_block(S, row, cols[k], x0, V[cols[k]], -third, vn[cols[k]], 0)
-            if want_k:
-                _accumulate(K, row, cols, corners, x0, bq, wq, scale, fn[t], 1, acc)
+                d = np.sqrt((cen[t, 0] - x0[0]) ** 2 + (cen[t, 1] - x0[1]) ** 2 + (cen[t, 2] - x0[2]) ** 2)
+                if d >= mid_f * h[t]:
+                    continue
+                cols[0], cols[1], cols[2] = a, b, c
                 for k in range(3):
-                    _point_block(K, row, cols[k], x0, V[cols[k]], -third, vn[cols[k]], 1)
+                    for m in range(3):
+                        corners[k, m] = V[cols[k], m]
+                if d < near_f * h[t]:
+                    bq, wq = rn, wn
+                else:
+                    bq, wq = rm, wm
+                _accumulate(S, row, cols, corners, x0, bq, wq, scale, fn[t], 0, acc)
+                if want_k:
+                    _accumulate(K, row, cols, corners, x0, bq, wq, scale, fn[t], 1, acc)
+            for k in range(3):
+                j = cols[k]
+                if j != i:   # the target's own block holds no vertex-rule term
+                    if share[j] == 0.0:
+                        touched[n_touched] = j
+                        n_touched += 1
+                    share[j] += scale / 3.0
+        for q in range(n_touched):
+            j = touched[q]
+            _point_block(S, row, j, x0, V[j], -share[j], vn[j], 0)
+            if want_k:
+                _point_block(K, row, j, x0, V[j], -share[j], vn[j], 1)
         if want_k:
             # singularity subtraction: K_ii = -sum_j K_ij - I/2
             for p in range(3):
