@@ -59,6 +59,8 @@ def main() -> None:
             if b is None:
                 lines.append(f"| {r.De:g} | {name} | not bracketed | | {paper_s:g} | | {th:.2f} | |")
                 continue
+            if r.failed and b[1] / b[0] - 1 > args.rel_tol:
+                name += f" (bisection stopped: runs at Ca = {', '.join(f'{c:.3g}' for c in r.failed)} failed)"
             dev = f"{100 * (s / paper_s - 1):+.0f}%" if np.isfinite(paper_s) else "(no paper line)"
             lines.append(f"| {r.De:g} | {name} | {b[0]:.3g} - {b[1]:.3g} | {s:.3g} | {paper_s:g} | "
                          f"{dev} | {th:.2f} | {100 * (s / th - 1):+.0f}% |")
@@ -80,11 +82,15 @@ def main() -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     fig, ax = plt.subplots(figsize=(5, 4))
-    style = {"symmetrical": ("o", "tab:blue"), "reorienting": ("s", "tab:orange"), "pulsating": ("^", "tab:green")}
+    style = {"symmetrical": ("o", "tab:blue"), "reorienting": ("s", "tab:orange"), "pulsating": ("^", "tab:green"),
+             "failed": ("x", "tab:red")}
     for r in results:
         for e in r.evaluations:
             m, c = style[e["regime"]]
-            ax.scatter(e["De"], e["Ca"], marker=m, color=c if e["converged"] else "none", edgecolors=c)
+            if e["regime"] == "failed":   # an unfilled "x" would be invisible
+                ax.scatter(e["De"], e["Ca"], marker=m, color=c)
+            else:
+                ax.scatter(e["De"], e["Ca"], marker=m, color=c if e["converged"] else "none", edgecolors=c)
     de = np.linspace(0, max(r.De for r in results) * 1.3, 20)
     if np.isfinite(paper[0]):
         ax.plot(de, paper[0] * de, "g:", label="paper BI: Ca = 2 De")

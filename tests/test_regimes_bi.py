@@ -113,3 +113,37 @@ def test_bisection_brackets_both_boundaries():
     assert res.pulsating_reorienting is None and res.reorienting_symmetrical[0] < 6.66
     with pytest.raises(ValueError, match="ca_lo"):
         locate_boundaries(NU, LAM, 2.0, 5.0, 1.0)
+
+
+def test_bisection_survives_failed_runs():
+    """A run that stops with SimulationError is recorded as failed and the bisection goes on
+    around it (the lambda = 10 bisection of 2026-12-14 aborted on one such run)."""
+    from bisolver import SimulationError
+    good = _fake(4.0, 6.66)
+
+    def flaky(Ca: float) -> RegimeResult:
+        if 5.0 < Ca < 6.0:
+            raise SimulationError(1.0, 1e-9, "mesh degenerated")
+        return good(Ca)
+
+    res = locate_boundaries(NU, LAM, 2.0, 0.5, 40.0, rel_tol=0.02, evaluate=flaky)
+    assert res.failed and all(5.0 < c < 6.0 for c in res.failed)
+    assert [e["regime"] for e in res.evaluations].count("failed") == len(res.failed)
+    assert "mesh degenerated" in next(e["error"] for e in res.evaluations if e["regime"] == "failed")
+    lo, hi = res.pulsating_reorienting
+    assert lo < 4.0 <= hi and hi / lo - 1 <= 0.02
+    lo, hi = res.reorienting_symmetrical
+    assert lo < 6.66 <= hi and hi / lo - 1 <= 0.02
+    # a failed end of the interval brackets nothing, and says so
+    res = locate_boundaries(NU, LAM, 2.0, 0.5, 5.5, rel_tol=0.02, evaluate=flaky)
+    assert res.pulsating_reorienting is None and res.reorienting_symmetrical is None and res.failed == [5.5]
+    # a whole failing region leaves the boundary's bracket where the failures began
+
+    def broken(Ca: float) -> RegimeResult:
+        if 1.0 < Ca < 39.0:
+            raise SimulationError(0.0, 1e-9, "unresolved")
+        return good(Ca)
+
+    res = locate_boundaries(NU, LAM, 2.0, 0.5, 40.0, rel_tol=0.02, evaluate=broken)
+    lo, hi = res.pulsating_reorienting
+    assert (lo, hi) == (0.5, 40.0) and len(res.failed) == 3

@@ -6,6 +6,10 @@ The regimes are ordered in Ca at fixed De: pulsating (small Ca/De), reorienting,
 regime and the bracket halved (geometrically) until its ratio is below ``rel_tol``. Every
 evaluation is one ``bisolver.simulate`` run classified with ``analyse_regime`` on its last
 cycle; solver units (Ca, De non-dimensional, time by mu_out a^3 / kappa).
+A run that cannot continue (``SimulationError``: unresolved mesh; GMRES breakdown) is
+recorded as a "failed" evaluation and the bisection tries the points a third of the way
+either side of the failed midpoint instead; if those fail too, that boundary keeps its
+current bracket and ``BoundaryResult.failed`` names the failed Ca values.
 """
 from __future__ import annotations
 
@@ -57,6 +61,11 @@ class BoundaryResult:
         return self._mid(self.reorienting_symmetrical) / self.De
 
     @property
+    def failed(self) -> list[float]:
+        """Ca of the evaluations that stopped with an error (their regime is unknown)."""
+        return [e["Ca"] for e in self.evaluations if e["regime"] == "failed"]
+
+    @property
     def D0(self) -> float:
         """Largest D_max over the evaluations (the paper's D_o for Eqs. CaDe1/CaDe2)."""
         vals = [e["D_max"] for e in self.evaluations if np.isfinite(e.get("D_max", np.nan))]
@@ -93,23 +102,47 @@ def locate_boundaries(nu: float, lam: float, De: float, ca_lo: float, ca_hi: flo
     cache: dict[float, RegimeResult] = {}
     evals: list[dict[str, Any]] = []
 
-    def regime(Ca: float) -> int:
+    def regime(Ca: float) -> int | None:
+        """0, 1, 2 by _ORDER; None if the run stopped with an error."""
         if Ca not in cache:
             t0 = time.perf_counter()
-            r = ev(Ca)
+            try:
+                r = ev(Ca)
+            except RuntimeError as exc:   # SimulationError, GMRES breakdown: the point is unknown
+                cache[Ca] = None
+                evals.append({"Ca": Ca, "De": De, "regime": "failed", "D_max": np.nan, "D_min": np.nan,
+                              "asymmetry": np.nan, "converged": False, "wall_s": time.perf_counter() - t0,
+                              "error": f"{type(exc).__name__}: {exc}"[:300]})
+                if log:
+                    log(f"De={De:g} Ca={Ca:.4g}: failed ({evals[-1]['error']})")
+                return None
             cache[Ca] = r
             evals.append({"Ca": Ca, "De": De, "regime": r.regime, "D_max": r.D_max, "D_min": r.D_min,
                           "asymmetry": r.asymmetry, "converged": r.converged, "wall_s": time.perf_counter() - t0})
             if log:
                 log(f"De={De:g} Ca={Ca:.4g}: {r.regime} (D {r.D_min:+.3f}..{r.D_max:+.3f}, "
                     f"converged={r.converged}, {evals[-1]['wall_s']:.0f} s)")
-        return _ORDER[cache[Ca].regime]
+        r = cache[Ca]
+        return None if r is None else _ORDER[r.regime]
+
+    def split(lo: float, hi: float) -> tuple[float, int] | None:
+        """A classified point inside (lo, hi): the geometric midpoint, else the points a third
+        of the way from either end; None if all three runs failed."""
+        for a in (0.5, 2.0 / 3.0, 1.0 / 3.0):
+            mid = float(lo ** (1.0 - a) * hi ** a)
+            rm = regime(mid)
+            if rm is not None:
+                return mid, rm
+        return None
 
     def bisect(lo: float, hi: float, level: int) -> tuple[float, float]:
         """Shrink [lo, hi] with regime(lo) < level <= regime(hi)."""
         while hi / lo - 1 > rel_tol:
-            mid = float(np.sqrt(lo * hi))
-            if regime(mid) >= level:
+            got = split(lo, hi)
+            if got is None:
+                break
+            mid, rm = got
+            if rm >= level:
                 hi = mid
             else:
                 lo = mid
@@ -117,12 +150,18 @@ def locate_boundaries(nu: float, lam: float, De: float, ca_lo: float, ca_hi: flo
 
     r_lo, r_hi = regime(ca_lo), regime(ca_hi)
     b1 = b2 = None
+    if r_lo is None or r_hi is None:   # an end of the interval failed: nothing is bracketed
+        return BoundaryResult(nu, lam, De, None, None, evals)
     if r_lo < 1 <= r_hi:
         # one midpoint may already separate both boundaries
         lo, hi = ca_lo, ca_hi
         while hi / lo - 1 > rel_tol:
-            mid = float(np.sqrt(lo * hi))
-            rm = regime(mid)
+            got = split(lo, hi)
+            if got is None:
+                b1 = (lo, hi)
+                b2 = (lo, hi) if r_hi == 2 else None
+                break
+            mid, rm = got
             if rm == 1:
                 b1 = bisect(lo, mid, 1)
                 if r_hi == 2:
