@@ -8,6 +8,11 @@
   that normal folds the mesh (the measured cause of the strong-LAOE breakdown, docs/solver.md).
   At such vertices (and the 2-ring around them, whose Delta_s H used the bad H) the
   1-ring quadratic fit is used instead: less accurate (O(h) instead of O(h^2)) but local.
+  The switch is a blend, continuous in the deviation (weight 0 below FIT_BLEND_START times
+  the tolerance, 1 above it): a hard switch made the bending force jump whenever a vertex
+  crossed the tolerance, and the error control then cut dt to ~4e-4 (measured: a relaxed
+  nu = 0.8 vesicle at level 2, no flow, its fallback set toggling between 4 and 8 vertices
+  with |u_n| jumping by 0.67 between steps).
 * ``SimulationError``: raised instead of returning a state the error control no longer
   vouches for (a rejected step at dt_min, a non-finite velocity) or whose new mesh is
   invalid (``check_new_mesh``: a triangle flipped within one step, or area/volume that the
@@ -22,6 +27,8 @@ from .geometry import enclosed_volume, face_vectors, total_area, vertex_normals
 
 #: fitted normal vs area-weighted normal (degrees) above which the 2-ring fit is rejected
 FIT_NORMAL_TOLERANCE_DEG = 25.0
+#: deviation (as a fraction of the tolerance) from which the 1-ring fit is blended in
+FIT_BLEND_START = 0.6
 
 
 class SimulationError(RuntimeError):
@@ -42,21 +49,32 @@ def guarded_curvature(v: np.ndarray, f: np.ndarray,
                       tolerance_deg: float = FIT_NORMAL_TOLERANCE_DEG) -> tuple[FittedCurvature, int]:
     """Curvature fits with the 1-ring quadratic fallback where the 2-ring fit is invalid.
 
-    Returns (fit, number of vertices where the 2-ring fit was rejected)."""
+    Per vertex the fallback weight is b = clip((dev - a tol) / ((1 - a) tol), 0, 1) of the
+    fit-normal deviation dev (a = FIT_BLEND_START); a vertex takes the largest b in its
+    2-ring (its Delta_s H used those fits) and gets (1 - b) * 2-ring fit + b * 1-ring fit.
+    Returns (fit, number of vertices whose 2-ring fit deviates by more than tolerance_deg)."""
     if not 0 < tolerance_deg <= 180:
         raise ValueError(f"tolerance_deg must be in (0, 180], got {tolerance_deg}")
     fit = fitted_curvature(v, f)
-    bad = fit_normal_deviation_deg(v, f, fit) > tolerance_deg
-    nbad = int(bad.sum())
-    if nbad == 0:
+    dev = fit_normal_deviation_deg(v, f, fit)
+    start = FIT_BLEND_START * tolerance_deg
+    nbad = int((dev > tolerance_deg).sum())
+    if not np.any(dev > start):
         return fit, 0
+    b = np.clip((dev - start) / (tolerance_deg - start), 0.0, 1.0)
     idx, mask = k_ring(len(v), f, 2)
-    near = np.zeros(len(v), dtype=bool)
-    near[idx[bad][mask[bad]]] = True      # the bad vertices and their 2-rings
+    w = np.where(mask, b[idx], 0.0).max(axis=1)    # the 2-ring is symmetric: i sees every j that sees i
+    near = w > 0
     local = fitted_curvature(v, f, degree=2, rings=1)
     H, K, n, lap = fit.H.copy(), fit.K.copy(), fit.normals.copy(), fit.laplacian_H.copy()
-    H[near], K[near], n[near], lap[near] = local.H[near], local.K[near], local.normals[near], local.laplacian_H[near]
+    wn = w[near]
+    H[near] = (1 - wn) * H[near] + wn * local.H[near]
+    K[near] = (1 - wn) * K[near] + wn * local.K[near]
+    lap[near] = (1 - wn) * lap[near] + wn * local.laplacian_H[near]
+    nb = (1 - wn)[:, None] * n[near] + wn[:, None] * local.normals[near]
+    n[near] = nb / np.linalg.norm(nb, axis=1)[:, None]
     return FittedCurvature(H=H, K=K, normals=n, laplacian_H=lap), nbad
+
 
 
 def check_new_mesh(v_old: np.ndarray, v_new: np.ndarray, f: np.ndarray, area0: float, volume0: float,

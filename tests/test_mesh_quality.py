@@ -40,6 +40,20 @@ def test_guard_replaces_folded_fits_at_a_sharp_tip():
         guarded_curvature(v, f, tolerance_deg=0.0)
 
 
+def test_blended_guard_lets_a_coarse_relaxed_vesicle_take_long_steps():
+    """A relaxed nu = 0.8 vesicle at level 2 has tip vertices near the fit tolerance. With a
+    hard switch their fallback toggled from step to step, the bending force jumped and the
+    error control held dt near 4e-4 (measured: 1802 steps for 0.5 time units at Ca = 1);
+    with the blend the run takes ~40 steps and the step reaches dt_max."""
+    v = bisolver.make_vesicle(nu=0.8, level=2, shape="prolate", relax=True)
+    tr = simulate(v, bisolver.LAOE(Ca=1.0, De=1.0), t_end=0.5)
+    assert tr.attrs["steps"] < 150, tr.attrs["steps"]
+    assert np.max(np.diff(tr.t)) > 0.02
+    dA, dV = tr.drift()
+    assert abs(dA) < 1e-6 and abs(dV) < 1e-6
+    assert 0.3 < tr.D.min() and tr.D.max() < 0.6      # a mild flow: it pulsates near its rest shape
+
+
 def test_uncontrollable_step_raises_simulation_error():
     """A step the error control rejects at dt_min stops the run with the time, dt and reason
     (before, it was accepted silently)."""
