@@ -36,7 +36,7 @@ import scipy.sparse.linalg as spla
 
 from . import geometry as geo
 from .curvature import cotangent_weights, topology, vertex_area_weights
-from .helfrich import bending_energy, energy_and_gradient
+from .helfrich import energy_and_gradient
 from .vesicle import Vesicle
 
 

@@ -36,7 +36,7 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from .curvature import fitted_curvature, laplace_beltrami_matrix, surface_gradient_matrices
+from .curvature import laplace_beltrami_matrix, surface_gradient_matrices
 from .geometry import vertex_areas
 from .mesh_quality import guarded_curvature
 from .operators import rigid_modes
@@ -186,7 +186,7 @@ def dense_times_sparse(A: np.ndarray, C: sp.spmatrix) -> np.ndarray:
 
 LAGGED_MAXITER = 20
 LAGGED_RTOL = 1e-6    # relative residual of the lagged-LU preconditioned GMRES (measured, strong LAOE
-                      # cycle: D within 4e-8 and N1 within 5e-7 of rtol 1e-8, 1.5 fewer iterations)    # relative residual of the lagged-LU preconditioned GMRES (velocity error ~1e-8 |u|)
+                      # cycle: D within 4e-8 and N1 within 5e-7 of rtol 1e-8, 1.5 fewer iterations)
 LAGGED_DT_RATIO = 2.5  # a factorisation preconditions solves whose implicit dt is within this factor
                        # (measured, strong LAOE cycle: 1.5 -> 2.5 refactorises 29 -> 20 times in 138
                        # solves for 7.8 -> 8.5 GMRES iterations)
@@ -272,7 +272,6 @@ class MembraneSolver:
         self.N = N
         self.lagged_iterations = 0
         self.t_eval: float | None = None
-        self._PR = None
         if lagged is not None and lagged.compatible(N, self.mu, self.dt):
             # reuse an earlier shape's factorisation as the preconditioner of GMRES on the
             # current (matrix-free) reduced system; see _solve_reduced
@@ -304,12 +303,9 @@ class MembraneSolver:
         y = S (dt w n + T sigma) (semi-implicit), or sigma -> div S T sigma (explicit)."""
         ops, N = self.ops, self.N
         if self.dt > 0:
-            if self._PR is None:   # one sparse product on each side of S: R = [dt Nm, T], P = [V; div]
-                self._PR = (sp.vstack([ops.V, ops.div]).tocsr(), sp.hstack([self.dt * ops.Nm, ops.T]).tocsr())
-            P, R = self._PR
-            out = P @ (self.S @ (R @ z))
-            out[:N] += self.mu * z[:N]
-            return out
+            w, sigma = z[:N], z[N:]
+            y = self.S @ (self.dt * (ops.Nm @ w) + ops.T @ sigma)
+            return np.concatenate([self.mu * w + ops.V @ y, ops.div @ y])
         return ops.div @ (self.S @ (ops.T @ z))
 
     def _lu(self, x: np.ndarray) -> np.ndarray:

@@ -159,3 +159,18 @@ def test_bad_parameters(sphere3):
         MembraneSolver(S, None, 2.0, ops, v)
     with pytest.raises(ValueError, match="dt_implicit"):
         MembraneSolver(S, None, 1.0, ops, v, dt_implicit=-1.0)
+
+
+def test_first_guess_extrapolates_the_last_two_solves_and_forgets_superseded_attempts():
+    from bisolver.membrane import Factorization
+    fac = Factorization(lu=(None, None), dt=1e-3, mu=1.0, N=1)
+    assert fac.first_guess(0.1, 2) is None
+    fac.remember(np.array([1.0, 2.0]), 0.1)
+    assert np.array_equal(fac.first_guess(0.2, 2), [1.0, 2.0])        # one solve: reuse it
+    fac.remember(np.array([2.0, 4.0]), 0.2)
+    assert np.allclose(fac.first_guess(0.3, 2), [3.0, 6.0])           # linear in t
+    fac.remember(np.array([9.0, 9.0]), 0.35)                          # an attempt that is rejected ...
+    fac.remember(np.array([2.5, 5.0]), 0.25)                          # ... and retried shorter
+    assert [t for t, _ in fac.history] == [0.2, 0.25]
+    assert np.allclose(fac.first_guess(0.3, 2), [3.0, 6.0])
+    assert fac.first_guess(0.3, 3) is None                            # other size: no guess
