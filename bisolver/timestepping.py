@@ -103,7 +103,15 @@ class ShapeOperators:
         time of the solve, for the lagged solve's first guess)."""
         grad = np.asarray(grad, dtype=float)
         fb = self.fb if fb_extra is None else self.fb + fb_extra
-        sol = self.solver(dt_implicit, deflate, gmres_rtol, lagged).solve(self.v @ grad.T, fb, t_eval=t_eval)
+        # The far field is taken about the vesicle's area centroid c: u_inf = grad . (x - c).
+        # The uniform remainder grad . c would only translate the (force-free) vesicle, without
+        # changing its shape or stress; the stagnation point is where the Stokes trap holds it.
+        # Left in, round-off offsets of c grow as exp(Ca / (pi De)) within a half cycle (e^95 at
+        # Ca = 300, De = 1: measured, the vesicle 2e5 radii out at t = 0.24 and the step set
+        # by the translation's velocity ~6e7, dt ~1e-6).
+        w = self.ops.weights[:, None]
+        centre = (w * self.v).sum(axis=0) / w.sum()
+        sol = self.solver(dt_implicit, deflate, gmres_rtol, lagged).solve((self.v - centre) @ grad.T, fb, t_eval=t_eval)
         St = stresslet_tensor(self.v, self.ops.weights, sol.traction, sol.u, self.ops.normals, self.lam)
         return Evaluation(sol, self.ops, grad, St)
 
