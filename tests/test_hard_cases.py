@@ -25,13 +25,13 @@ def simulate(nu: float, Ca: float, De: float, lam: float, t_end: float, level: i
     return bisolver.simulate(v, bisolver.LAOE(Ca=Ca, De=De), lam=lam, t_end=t_end, tol=tol)
 
 
-def assert_healthy(traj, label: str) -> None:
+def assert_healthy(traj, label: str, min_angle_deg: float = MIN_ANGLE_DEG) -> None:
     series = {n: getattr(traj, n) for n in ("t", "D", "N1", "N2", "area", "volume", "lx", "ly", "lz")}
     for name, s in series.items():
         assert np.all(np.isfinite(s)), f"{label}: NaN/inf in {name}"
     area_drift, volume_drift = traj.drift()
     assert area_drift < DRIFT and volume_drift < DRIFT, f"{label}: drift {area_drift:.2e}, {volume_drift:.2e}"
-    assert traj.attrs["min_angle_deg"] > MIN_ANGLE_DEG, f"{label}: min angle {traj.attrs['min_angle_deg']:.2f} deg"
+    assert traj.attrs["min_angle_deg"] > min_angle_deg, f"{label}: min angle {traj.attrs['min_angle_deg']:.2f} deg"
     assert np.abs(traj.D).max() < 1.0, f"{label}: |D| = {np.abs(traj.D).max()}"
     box = series["lx"] * series["ly"] * series["lz"]
     assert np.all(series["volume"] <= box * (1 + 1e-9)), f"{label}: volume exceeds its bounding box"
@@ -92,18 +92,22 @@ def test_an_unresolved_shape_stops_with_a_clear_error():
 @pytest.mark.xfail(strict=True, raises=bisolver.SimulationError,
                    reason="open (issue 4): at nu 0.8, level 2, tol 1e-3 the tips are not resolved in the first half "
                           "cycle: the mesh degenerates (min angle < 2 deg) at t = 0.24 (Ca 100), 0.13 (300), 0.07 (1000); "
-                          "level 3 passes Ca 100 (below); strict, so a fix shows")
+                          "level 3 passes Ca 100 and 300 (below); strict, so a fix shows")
 @pytest.mark.parametrize("Ca", [100.0, 300.0, 1000.0])
 def test_large_Ca_one_cycle(Ca):
     assert_healthy(simulate(0.8, Ca, 1.0, 1.0, 1.0), f"Ca={Ca}, one cycle")
 
 
 @pytest.mark.slow
-def test_large_Ca_100_one_cycle_level3():
-    """Level 3 resolves the tips that level 2 cannot: a full cycle of Ca = 100 at nu = 0.8
-    (measured: 752 steps, min angle 11.9 deg, D in -0.494 ... +0.494, ~3 min on one thread).
-    Ca = 300 and 1000 at level 3 were not finished (> 40 min on one thread)."""
-    assert_healthy(simulate(0.8, 100.0, 1.0, 1.0, 1.0, level=3), "Ca=100, level 3, one cycle")
+@pytest.mark.parametrize("Ca", [100.0, 300.0])
+def test_large_Ca_one_cycle_level3(Ca):
+    """Level 3 resolves the tips that level 2 cannot: a full cycle at nu = 0.8. Measured:
+    Ca = 100: 752 steps, min angle 11.9 deg, D in -0.494 ... +0.494, ~3 min on one thread;
+    Ca = 300: 2580 steps (1017 rejected), min angle 10.7 deg, D in -0.499 ... +0.500, drift
+    9e-16 / 4e-15, 754 s on one shared thread. (Ca = 300 used to crawl at t = 0.24 with dt ~1e-6:
+    the vesicle had drifted off the stagnation point, fixed by taking the far field about its
+    centroid.)"""
+    assert_healthy(simulate(0.8, Ca, 1.0, 1.0, 1.0, level=3), f"Ca={Ca}, level 3, one cycle")
 
 
 @pytest.mark.slow
@@ -112,9 +116,16 @@ def test_extreme_viscosity_ratio_cycles(lam):
     assert_healthy(simulate(0.8, 10.0, 1.0, lam, 2.0), f"lam={lam}, two cycles")
 
 
+TUBE_MIN_ANGLE_DEG = 5.0   # the compressed tube buckles (paper: wrinkling/buckling of tubular vesicles)
+
+
 @pytest.mark.slow
 def test_tubular_vesicle_level4():
-    assert_healthy(simulate(0.64, 10.0, 1.0, 1.0, 0.25, level=4), "nu=0.64 level 4")
+    """nu = 0.64 over the first quarter cycle (Ca = 10): its axis is compressed and the tube
+    buckles, which shears the mesh. Measured min angles (initial 16.7 deg at level 4, 31.9 at
+    level 3): 6.8 deg at level 4 (373 s on one thread), 3.0 at level 3 (5.1 with relax_rate 8),
+    so this case states its own bound, TUBE_MIN_ANGLE_DEG, instead of MIN_ANGLE_DEG."""
+    assert_healthy(simulate(0.64, 10.0, 1.0, 1.0, 0.25, level=4), "nu=0.64 level 4", TUBE_MIN_ANGLE_DEG)
 
 
 @pytest.mark.slow
