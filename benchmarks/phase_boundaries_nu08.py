@@ -41,7 +41,8 @@ def main() -> None:
     t0 = time.perf_counter()
     lo, hi = (float(x) for x in args.bracket.split(","))
     for De in [float(x) for x in args.de.split(",")]:
-        results.append(locate_boundaries(args.nu, args.lam, De, lo * De, hi * De, args.rel_tol, cfg, log=print))
+        results.append(locate_boundaries(args.nu, args.lam, De, lo * De, hi * De, args.rel_tol, cfg,
+                                          log=lambda s: print(s, flush=True)))   # visible when redirected
     wall = time.perf_counter() - t0
     D0 = max(r.D0 for r in results)
     th1, th2 = phase_boundaries(float(np.clip(D0, 1e-3, 0.999)), args.lam)
