@@ -3,7 +3,9 @@
 ``LAOE`` is the paper's Eq. grad_U_LAOE_non_dim: grad_u = Ca diag(-sin 2 pi De t, sin 2 pi De t, 0),
 so x is compressional in the first half cycle. ``Ca`` is the nominal amplitude used to
 normalise the stresslet (S = S~ / (Ca V)); ``Ca_x(t)`` is the instantaneous x strain rate
-(the paper's Eq. cax for LAOE).
+(the paper's Eq. cax for LAOE). The solver applies the flow about the vesicle's centroid c,
+u_inf = grad_u . (x - c): the vesicle sits at the stagnation point, as the Stokes trap holds it
+(the uniform part grad_u . c would only translate it; docs/solver.md, "Frame").
 """
 from __future__ import annotations
 
