@@ -128,6 +128,19 @@ def test_bisection_survives_failed_runs():
 
     res = locate_boundaries(NU, LAM, 2.0, 0.5, 40.0, rel_tol=0.02, evaluate=flaky)
     assert res.failed and all(5.0 < c < 6.0 for c in res.failed)
+    # the lambda = 10 sequence of 2026-12-16 (failures between Ca 3.8 and 6.2, bracket 1-15)
+    # reached 15^(2/3) twice by different roundings and ran it twice: no point is run twice
+
+    def lam10_like(Ca: float) -> RegimeResult:
+        if 3.8 < Ca < 6.2:
+            raise SimulationError(4.5, 1e-9, "mesh degenerated")
+        return _fake(7.0, 50.0)(Ca)
+
+    res10 = locate_boundaries(NU, 10.0, 1.0, 1.0, 15.0, rel_tol=0.1, evaluate=lam10_like)
+    cas = sorted(e["Ca"] for e in res10.evaluations)
+    assert all(b > a * (1 + 1e-6) for a, b in zip(cas, cas[1:])), cas
+    lo, hi = res10.pulsating_reorienting
+    assert lo < 7.0 <= hi and hi / lo - 1 <= 0.1
     assert [e["regime"] for e in res.evaluations].count("failed") == len(res.failed)
     assert "mesh degenerated" in next(e["error"] for e in res.evaluations if e["regime"] == "failed")
     lo, hi = res.pulsating_reorienting

@@ -104,6 +104,9 @@ def locate_boundaries(nu: float, lam: float, De: float, ca_lo: float, ca_hi: flo
 
     def regime(Ca: float) -> int | None:
         """0, 1, 2 by _ORDER; None if the run stopped with an error."""
+        # the same point reached by another route differs in the last bits (15^(1/3) * 15
+        # vs 15^(2/3)): match it instead of running it again
+        Ca = next((c for c in cache if abs(c - Ca) <= 1e-9 * Ca), Ca)
         if Ca not in cache:
             t0 = time.perf_counter()
             try:
