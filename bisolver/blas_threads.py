@@ -1,4 +1,4 @@
-"""OpenBLAS thread count, set per block of code (numba's and OpenBLAS's threads share the cores)."""
+"""OpenBLAS on one thread for a block of code (numba's and OpenBLAS's threads share the cores)."""
 from __future__ import annotations
 
 import contextlib
@@ -40,27 +40,20 @@ def _find_openblas_handles() -> list[tuple[Any, Any]]:
 
 
 @contextlib.contextmanager
-def blas_threads(n: int) -> Iterator[None]:
-    """Run the block with OpenBLAS on n threads (restored afterwards)."""
-    handles = _openblas_handles()
-    old = []
-    for setter, getter in handles:
-        old.append(getter())
-        setter(int(n))
-    try:
-        yield
-    finally:
-        for (setter, _), n in zip(handles, old):
-            setter(n)
-
-
-
-
-def single_threaded_blas():
-    """OpenBLAS on one thread for the block: the stepper's default.
+def single_threaded_blas() -> Iterator[None]:
+    """Run the block with OpenBLAS on one thread (restored afterwards): the stepper's setting.
 
     Measured (benchmarks/bench_dynamics.py): with numba's OpenMP threads active, threaded
     OpenBLAS on 2 shared cores made a level-2 step 3-8x slower (threads spinning against
     each other) and the GMRES's matrix-vector products gain nothing from a second thread.
     """
-    return blas_threads(1)
+    handles = _openblas_handles()
+    old = []
+    for setter, getter in handles:
+        old.append(getter())
+        setter(1)
+    try:
+        yield
+    finally:
+        for (setter, _), n in zip(handles, old):
+            setter(n)

@@ -76,7 +76,6 @@ def guarded_curvature(v: np.ndarray, f: np.ndarray,
     return FittedCurvature(H=H, K=K, normals=n, laplacian_H=lap), nbad
 
 
-
 def check_new_mesh(v_old: np.ndarray, v_new: np.ndarray, f: np.ndarray, area0: float, volume0: float,
                    t: float, dt: float, rel_tol: float = 1e-4) -> None:
     """Raise ``SimulationError`` if the step v_old -> v_new tangled the mesh: a non-finite

@@ -97,8 +97,9 @@ class ShapeOperators:
     def evaluate(self, grad: np.ndarray, dt_implicit: float = 0.0, deflate: bool = True,
                  gmres_rtol: float = 1e-9, lagged: Any = None, fb_extra: np.ndarray | None = None,
                  t_eval: float | None = None) -> Evaluation:
-        """Velocity, tension and traction for u_inf = grad . x (``lagged``: a factorisation
-        of an earlier shape to precondition with instead of refactorising; lam = 1 only;
+        """Velocity, tension and traction for u_inf = grad . (x - c), c the area centroid
+        (``lagged``: a factorisation of an earlier shape to precondition with instead of
+        refactorising; lam = 1 only;
         ``fb_extra`` (N, 3): a known traction added to the bending traction; ``t_eval``: the
         time of the solve, for the lagged solve's first guess)."""
         grad = np.asarray(grad, dtype=float)
