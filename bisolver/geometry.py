@@ -65,15 +65,11 @@ def equivalent_radius(area: float) -> float:
 
 
 def lengths(v: np.ndarray) -> tuple[float, float, float]:
-    """Extents (lx, ly, lz) of the shape along x, y, z: max minus min of the coordinates."""
+    """Extents (lx, ly, lz) of the vertices along x, y, z: max minus min of the coordinates.
+
+    They undershoot the surface's extents by O(h^2); ``extents.surface_lengths`` corrects that."""
     ext = v.max(axis=0) - v.min(axis=0)
     return float(ext[0]), float(ext[1]), float(ext[2])
-
-
-def deformation(v: np.ndarray) -> float:
-    """Deformation parameter D = (lx - ly) / (lx + ly)."""
-    lx, ly, _ = lengths(v)
-    return (lx - ly) / (lx + ly)
 
 
 def triangle_angles(v: np.ndarray, f: np.ndarray) -> np.ndarray:

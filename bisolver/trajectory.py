@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from . import geometry
+from .extents import surface_lengths
 
 SERIES = ("t", "D", "lx", "ly", "lz", "area", "volume", "Ca_x", "N1", "N2")
 
@@ -23,7 +24,7 @@ SERIES = ("t", "D", "lx", "ly", "lz", "area", "volume", "Ca_x", "N1", "N2")
 def _row(t: float, vertices: np.ndarray, faces: np.ndarray, S: np.ndarray, Ca_x: float) -> dict[str, Any]:
     """One row of the time series from a shape and its stresslet coefficient S (3, 3)."""
     S = np.asarray(S, dtype=float).reshape(3, 3)
-    lx, ly, lz = geometry.lengths(vertices)
+    lx, ly, lz = surface_lengths(vertices, faces)
     return {
         "t": float(t), "D": (lx - ly) / (lx + ly), "lx": lx, "ly": ly, "lz": lz,
         "area": geometry.total_area(vertices, faces), "volume": geometry.enclosed_volume(vertices, faces),

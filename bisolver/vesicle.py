@@ -11,6 +11,7 @@ import numpy as np
 from scipy.optimize import brentq
 
 from . import geometry as geo
+from .extents import surface_lengths
 from .mesh import MAX_LEVEL, icosphere
 from .shapes import aspect_for_reduced_volume
 
@@ -48,12 +49,13 @@ class Vesicle:
         return geo.reduced_volume(self.area, self.volume)
 
     def lengths(self) -> tuple[float, float, float]:
-        """(lx, ly, lz): extents of the vertices along x, y, z."""
-        return geo.lengths(self.vertices)
+        """(lx, ly, lz): extents of the surface along x, y, z (``extents.surface_lengths``)."""
+        return surface_lengths(self.vertices, self.faces)
 
     def deformation(self) -> float:
-        """D = (lx - ly) / (lx + ly)."""
-        return geo.deformation(self.vertices)
+        """D = (lx - ly) / (lx + ly) with the surface extents."""
+        lx, ly, _ = self.lengths()
+        return (lx - ly) / (lx + ly)
 
     def bending_energy(self) -> float:
         """W = int (kappa/2)(2H)^2 dA in units of kappa (8 pi for a sphere); discrete Juelicher energy."""

@@ -20,7 +20,7 @@ def test_cube_exact():
     assert np.isclose(G.total_area(v, f), 6.0) and np.isclose(G.enclosed_volume(v, f), 1.0)
     assert np.isclose(G.enclosed_volume(v + 3.0, f), 1.0)          # translation invariant
     assert np.isclose(G.vertex_areas(v, f).sum(), 6.0)
-    assert G.lengths(v) == (1.0, 1.0, 1.0) and G.deformation(v) == 0.0
+    assert G.lengths(v) == (1.0, 1.0, 1.0)
     assert np.isclose(G.min_angle_deg(v, f), 45.0)
     np.testing.assert_allclose(G.triangle_angles(v, f).sum(axis=1), np.pi)
 
