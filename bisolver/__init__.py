@@ -15,6 +15,7 @@ _EXPORTS = {
     "Vesicle": "vesicle:Vesicle",
     "make_vesicle": "vesicle:make_vesicle",
     "icosphere": "mesh:icosphere",
+    "refine_vesicle": "refine:refine_vesicle",
     # dynamics (issue 3)
     "LAOE": "flows:LAOE",
     "PlanarExtension": "flows:PlanarExtension",

@@ -1,0 +1,67 @@
+"""Does a level-3 limit cycle survive on a finer mesh? Level 3 to its limit cycle, then level 4.
+
+Runs nu = 0.8, lambda = 1 in LAOE(Ca, De) for ``--cycles3`` periods at level 3, refines the
+final shape with ``bisolver.refine_vesicle`` (new vertices on the fitted surface) and runs
+``--cycles4`` more periods at level 4, and the same periods at level 3 from the same shape
+for comparison. Prints per cycle the signed asymmetry |D_max| - |D_min| (the paper's
+reorienting/symmetrical rule compares its magnitude with 0.01) and the wall times. Starting
+level 4 on the level-3 limit cycle skips the transient cycles that dominate a cold start.
+
+    python benchmarks/limit_cycle_refined.py --ca 3.7 [--de 1] [--cycles3 10] [--cycles4 5] [--tol 2e-4]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+import numpy as np
+
+import bisolver
+from bisolver import geometry as geo
+
+
+def signed_asymmetry(traj, De: float, n: int) -> list[float]:
+    """|D_max| - |D_min| of each whole period of ``traj``."""
+    t, D = np.asarray(traj.t), np.asarray(traj.D)
+    T = 1.0 / De
+    out = []
+    for c in range(n):
+        m = (t >= c * T - 1e-12) & (t <= (c + 1) * T + 1e-12)
+        out.append(round(abs(float(D[m].max())) - abs(float(D[m].min())), 4))
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--ca", type=float, required=True)
+    ap.add_argument("--de", type=float, default=1.0)
+    ap.add_argument("--nu", type=float, default=0.8)
+    ap.add_argument("--cycles3", type=int, default=10)
+    ap.add_argument("--cycles4", type=int, default=5)
+    ap.add_argument("--tol", type=float, default=2e-4)
+    ap.add_argument("--progress", action="store_true")
+    a = ap.parse_args()
+    flow = bisolver.LAOE(Ca=a.ca, De=a.de)
+
+    def run(ves, cycles):
+        t0 = time.perf_counter()
+        traj = bisolver.simulate(ves, flow, lam=1.0, t_end=cycles / a.de, tol=a.tol, progress=a.progress)
+        return traj, time.perf_counter() - t0
+
+    coarse = bisolver.make_vesicle(nu=a.nu, level=3, relax=True)
+    tr3, w3 = run(coarse, a.cycles3)
+    print(json.dumps({"stage": "level 3 from rest", "wall_s": round(w3), "steps": len(tr3.t),
+                      "asymmetry": signed_asymmetry(tr3, a.de, a.cycles3)}), flush=True)
+    settled = bisolver.Vesicle(tr3.final_vertices, coarse.faces)
+    fine = bisolver.refine_vesicle(settled)
+    print(json.dumps({"stage": "refined", "vertices": len(fine.vertices), "min_angle_deg": round(fine.min_angle_deg(), 1),
+                      "nu": round(geo.reduced_volume(fine.area, fine.volume), 5)}), flush=True)
+    for name, ves in (("level 3 continued", settled), ("level 4 continued", fine)):
+        tr, w = run(ves, a.cycles4)
+        print(json.dumps({"stage": name, "wall_s": round(w), "steps": len(tr.t), "min_angle_deg": round(tr.attrs["min_angle_deg"], 1),
+                          "asymmetry": signed_asymmetry(tr, a.de, a.cycles4)}), flush=True)
+
+
+if __name__ == "__main__":
+    main()
