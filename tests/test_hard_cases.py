@@ -106,7 +106,8 @@ def test_large_Ca_one_cycle_level3(Ca):
     Ca = 300: 2580 steps (1017 rejected), min angle 10.7 deg, D in -0.499 ... +0.500, drift
     9e-16 / 4e-15, 754 s on one shared thread. (Ca = 300 used to crawl at t = 0.24 with dt ~1e-6:
     the vesicle had drifted off the stagnation point, fixed by taking the far field about its
-    centroid.)"""
+    centroid.) Ca = 1000 at level 3 stops with SimulationError at t = 0.293 (3810 steps, min
+    angle 1.84 deg, D = -0.597): not in this list."""
     assert_healthy(simulate(0.8, Ca, 1.0, 1.0, 1.0, level=3), f"Ca={Ca}, level 3, one cycle")
 
 
