@@ -12,9 +12,9 @@ maximum, -1 at the minimum), has its maximum at p* = -Hq^{-1} g, and the end of 
 s x_a,i + q(p*). Measured on randomly rotated ellipsoids (20 orientations, semi-axes 1.6, 0.9,
 0.7; tests/test_extents.py): the largest error of D = (lx - ly)/(lx + ly) falls from 1.5e-3
 (vertices) to 7.4e-5 (fits) at level 3 and from 2.8e-4 to 3.6e-6 at level 4 (observed
-orders 2.4 and 4.4); a vertex on the tip of a sphere keeps its exact value. Where the fit is not a strict maximum (a flat or rim-shaped
-extreme: Hq not negative definite) or p* leaves the stencil, the vertex value is kept.
-Lengths in the units of the vertices.
+orders 2.4 and 4.4); a vertex on the tip of a sphere keeps its exact value. Where the fit is
+not a strict maximum (a flat or rim-shaped extreme: Hq not negative definite) or p* leaves
+the stencil, the vertex value is kept. Lengths in the units of the vertices.
 """
 from __future__ import annotations
 
@@ -51,8 +51,3 @@ def surface_lengths(v: np.ndarray, f: np.ndarray) -> tuple[float, float, float]:
     lx, ly, lz = (_end(v, idx, mask, a, 1.0) + _end(v, idx, mask, a, -1.0) for a in range(3))
     return lx, ly, lz
 
-
-def surface_deformation(v: np.ndarray, f: np.ndarray) -> float:
-    """D = (lx - ly) / (lx + ly) with the surface extents."""
-    lx, ly, _ = surface_lengths(v, f)
-    return (lx - ly) / (lx + ly)

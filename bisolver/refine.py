@@ -19,12 +19,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from .curvature import _monomials, local_fits
-from .mesh import _subdivide
+from .curvature import LocalFits, _monomials, local_fits
+from .mesh import _subdivide, edges_of
 from .vesicle import Vesicle
 
 
-def _lifted(v: np.ndarray, fits, k: np.ndarray, target: np.ndarray) -> np.ndarray:
+def _lifted(v: np.ndarray, fits: LocalFits, k: np.ndarray, target: np.ndarray) -> np.ndarray:
     """target points (E, 3) moved onto the height fits of vertices k (E,)."""
     d = target - v[k]
     u = np.einsum("ij,ij->i", d, fits.t1[k])
@@ -38,7 +38,7 @@ def refine_vesicle(vesicle: Vesicle) -> Vesicle:
     """The vesicle on a mesh with 4x the triangles, new vertices on the fitted surface."""
     v, f = vesicle.vertices, vesicle.faces
     fine_v, fine_f = _subdivide(v, f)          # new vertices: the edges in np.unique order
-    edges = np.unique(np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1), axis=0)
+    edges = edges_of(f)
     mid = 0.5 * (v[edges[:, 0]] + v[edges[:, 1]])
     if not np.allclose(fine_v[len(v):], mid / np.linalg.norm(mid, axis=1)[:, None]):   # it projects them
         raise RuntimeError("mesh._subdivide no longer orders its new vertices by np.unique of the edges")
