@@ -13,8 +13,11 @@ s x_a,i + q(p*). Measured on randomly rotated ellipsoids (20 orientations, semi-
 0.7; tests/test_extents.py): the largest error of D = (lx - ly)/(lx + ly) falls from 1.5e-3
 (vertices) to 7.4e-5 (fits) at level 3 and from 2.8e-4 to 3.6e-6 at level 4 (observed
 orders 2.4 and 4.4); a vertex on the tip of a sphere keeps its exact value. Where the fit is
-not a strict maximum (a flat or rim-shaped extreme: Hq not negative definite) or p* leaves
-the stencil, the vertex value is kept. Lengths in the units of the vertices.
+not a strict maximum (a flat or rim-shaped extreme: Hq not negative definite), where p*
+leaves the stencil, or where the quadratic misses a stencil point by more than
+FIT_RESIDUAL_MAX times the stencil radius (an unresolved, conical tip: on a level-2 run at
+Ca = 6 one such fit added 0.2 to lx, 0.07 to D), the vertex value is kept. Lengths in the
+units of the vertices.
 """
 from __future__ import annotations
 
@@ -23,6 +26,7 @@ import numpy as np
 from .curvature import k_ring
 
 FIT_RINGS = 2
+FIT_RESIDUAL_MAX = 0.03   # 0.01-0.02 also reject fits at level-2 ellipsoid tips; 0.05 keeps 0.02 D errors
 
 
 def _end(v: np.ndarray, idx: np.ndarray, mask: np.ndarray, axis: int, sign: float) -> float:
@@ -38,8 +42,9 @@ def _end(v: np.ndarray, idx: np.ndarray, mask: np.ndarray, axis: int, sign: floa
     tip = sign * v[i, axis]
     if not (Hq[0, 0] < 0 and np.linalg.det(Hq) > 0):
         return tip
+    radius2 = np.max(y * y + z * z)
     ps = -np.linalg.solve(Hq, g)
-    if ps @ ps > np.max(y * y + z * z):
+    if ps @ ps > radius2 or np.abs(X @ coef - sign * p[:, axis]).max() > FIT_RESIDUAL_MAX * np.sqrt(radius2):
         return tip
     return tip + max(0.0, float(g @ ps + 0.5 * ps @ Hq @ ps))
 

@@ -47,3 +47,16 @@ def test_vesicle_lengths_use_the_surface(shape):
     lv, lf = np.array(geo.lengths(ves.vertices)), np.array(ves.lengths())
     assert np.all(lf >= lv) and np.all(lf - lv < 0.05)
     assert ves.deformation() == pytest.approx((lf[0] - lf[1]) / (lf[0] + lf[1]), abs=1e-15)
+
+
+def test_unresolved_tip_keeps_the_vertex_extent():
+    """A level-2 shape from an LAOE run (nu 0.8, Ca 6, De 1, t = 0.755) whose x-tips are
+    conical: a quadratic fit there misses its stencil by 0.14 and would add 0.2 to lx (D off
+    by 0.07); the residual test keeps the vertex values."""
+    from pathlib import Path
+
+    v = np.load(Path(__file__).parent / "data" / "level2_unresolved_tip.npy")
+    f = icosphere(2)[1]
+    lv, lf = np.array(geo.lengths(v)), np.array(surface_lengths(v, f))
+    assert lf[0] == lv[0]                      # both x-ends fall back
+    assert np.all(lf - lv < 0.02)
