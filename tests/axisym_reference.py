@@ -137,7 +137,13 @@ def _solve(nu: float, shape: str, p0: np.ndarray) -> tuple[np.ndarray, bool]:
 
 @lru_cache(maxsize=None)
 def _branch_point(nu: float, shape: str, n_modes: int) -> tuple[tuple[float, ...], bool]:
-    """Continuation in nu from 0.97 down (steps of at most 0.05): robust on the oblate branch."""
+    """Continuation in nu from 0.97 down (steps of at most 0.05): robust on the oblate branch.
+    More than N_MODES modes start from the N_MODES solution (padded with zeros): SLSQP from the
+    plain start diverged for 20 modes (nu 0.9 oblate, energy ~1e4) on one machine."""
+    if n_modes > N_MODES:
+        base = np.array(_branch_point(nu, shape, N_MODES)[0])
+        p, ok = _solve(nu, shape, np.r_[base, np.zeros(n_modes - N_MODES)])
+        return tuple(p), ok
     if nu >= 0.97:
         a0 = np.zeros(n_modes)
         a0[0] = 0.05 * (1 if shape == "prolate" else -1)
