@@ -77,7 +77,10 @@ def main() -> None:
         old = md.read_text()
         kept = "\n" + old[old.index(NOTES_MARKER):]
     md.write_text("\n".join(lines) + "\n" + kept)
-    (Path(__file__).resolve().parents[1] / "data" / "runs" / f"{out.name.replace('phase_diagram', 'phase_boundaries')}.json").write_text(json.dumps([r.evaluations for r in results], indent=1, default=str))
+    # runs of the docs' diagrams are kept in data/runs/; any other --out gets its JSON beside it
+    runs_dir = Path(__file__).resolve().parents[1] / "data" / "runs" if out.resolve().parent == DOCS else out.parent
+    (runs_dir / f"{out.name.replace('phase_diagram', 'phase_boundaries')}.json").write_text(
+        json.dumps([r.evaluations for r in results], indent=1, default=str))
 
     import matplotlib
     matplotlib.use("Agg")
