@@ -41,12 +41,12 @@ def _end(v: np.ndarray, idx: np.ndarray, mask: np.ndarray, axis: int, sign: floa
     Hq = np.array([[coef[2], coef[3]], [coef[3], coef[4]]])
     tip = sign * v[i, axis]
     if not (Hq[0, 0] < 0 and np.linalg.det(Hq) > 0):
-        return tip
+        return float(tip)
     radius2 = np.max(y * y + z * z)
     ps = -np.linalg.solve(Hq, g)
     if ps @ ps > radius2 or np.abs(X @ coef - sign * p[:, axis]).max() > FIT_RESIDUAL_MAX * np.sqrt(radius2):
-        return tip
-    return tip + max(0.0, float(g @ ps + 0.5 * ps @ Hq @ ps))
+        return float(tip)
+    return float(tip + max(0.0, float(g @ ps + 0.5 * ps @ Hq @ ps)))
 
 
 def surface_lengths(v: np.ndarray, f: np.ndarray) -> tuple[float, float, float]:

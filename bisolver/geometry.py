@@ -64,6 +64,12 @@ def equivalent_radius(area: float) -> float:
     return float(np.sqrt(area / (4.0 * np.pi)))
 
 
+def area_centroid(v: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    """Area centroid (3,) sum_i w_i x_i / sum_i w_i of vertices with area weights w (N,)."""
+    w = np.asarray(weights, dtype=float)[:, None]
+    return (w * v).sum(axis=0) / w.sum()
+
+
 def lengths(v: np.ndarray) -> tuple[float, float, float]:
     """Extents (lx, ly, lz) of the vertices along x, y, z: max minus min of the coordinates.
 

@@ -12,12 +12,14 @@ from __future__ import annotations
 
 import numpy as np
 
+from .geometry import area_centroid
+
 
 def stresslet_tensor(vertices: np.ndarray, weights: np.ndarray, traction: np.ndarray, velocity: np.ndarray,
                      normals: np.ndarray, lam: float) -> np.ndarray:
     """S~ (3, 3) from vertex values and the vertex quadrature weights (areas)."""
     w = np.asarray(weights, dtype=float)[:, None]
-    x = vertices - (w * vertices).sum(0) / w.sum()
+    x = vertices - area_centroid(vertices, weights)
     ft = (w * traction).T @ x
     un = (w * velocity).T @ normals
     return 0.5 * (ft + ft.T) - (1.0 - lam) * (un + un.T)

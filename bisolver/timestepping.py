@@ -45,7 +45,7 @@ from typing import Any, Callable
 import numpy as np
 
 from .curvature import topology
-from .geometry import enclosed_volume, face_vectors, min_angle_deg, total_area
+from .geometry import area_centroid, enclosed_volume, face_vectors, min_angle_deg, total_area
 from .helfrich import bending_force_density
 from .mesh_quality import SimulationError, check_new_mesh
 from .membrane import MembraneOperators, MembraneSolution, MembraneSolver, membrane_operators
@@ -110,8 +110,7 @@ class ShapeOperators:
         # Left in, round-off offsets of c grow as exp(Ca / (pi De)) within a half cycle (e^95 at
         # Ca = 300, De = 1: measured, the vesicle 2e5 radii out at t = 0.24 and the step set
         # by the translation's velocity ~6e7, dt ~1e-6).
-        w = self.ops.weights[:, None]
-        centre = (w * self.v).sum(axis=0) / w.sum()
+        centre = area_centroid(self.v, self.ops.weights)
         sol = self.solver(dt_implicit, deflate, gmres_rtol, lagged).solve((self.v - centre) @ grad.T, fb, t_eval=t_eval)
         St = stresslet_tensor(self.v, self.ops.weights, sol.traction, sol.u, self.ops.normals, self.lam)
         return Evaluation(sol, self.ops, grad, St)
