@@ -8,6 +8,11 @@ reorienting/symmetrical rule compares its magnitude with 0.01) and the wall time
 level 4 on the level-3 limit cycle skips the transient cycles that dominate a cold start.
 
     python benchmarks/limit_cycle_refined.py --ca 3.7 [--de 1] [--cycles3 10] [--cycles4 5] [--tol 2e-4]
+        [--start level3_vertices.npy] [--scheme semi-implicit --ridge 1e-3]
+
+--start skips the level-3 run from rest (vertices of a level-3 shape on the limit cycle, at a
+whole period); --scheme/--ridge set the scheme and curvature-fit ridge of both continued runs
+(the default sbdf2 with plain fits collapses at level 4 near a flow reversal: docs/solver.md).
 """
 from __future__ import annotations
 
@@ -19,6 +24,7 @@ import numpy as np
 
 import bisolver
 from bisolver import geometry as geo
+from bisolver.dynamics import SolverSettings
 
 
 def signed_asymmetry(traj, De: float, n: int) -> list[float]:
@@ -41,24 +47,32 @@ def main() -> None:
     ap.add_argument("--cycles4", type=int, default=5)
     ap.add_argument("--tol", type=float, default=2e-4)
     ap.add_argument("--progress", action="store_true")
+    ap.add_argument("--start", help="level-3 vertices (.npy) on the limit cycle: skip the run from rest")
+    ap.add_argument("--scheme", default="sbdf2", choices=["sbdf2", "semi-implicit"], help="of the continued runs")
+    ap.add_argument("--ridge", type=float, default=0.0, help="fit_ridge of the continued runs")
     a = ap.parse_args()
     flow = bisolver.LAOE(Ca=a.ca, De=a.de)
 
-    def run(ves, cycles):
+    def run(ves, cycles, settings=None):
         t0 = time.perf_counter()
-        traj = bisolver.simulate(ves, flow, lam=1.0, t_end=cycles / a.de, tol=a.tol, progress=a.progress)
+        traj = bisolver.simulate(ves, flow, lam=1.0, t_end=cycles / a.de, tol=a.tol, progress=a.progress,
+                                 settings=settings)
         return traj, time.perf_counter() - t0
 
     coarse = bisolver.make_vesicle(nu=a.nu, level=3, relax=True)
-    tr3, w3 = run(coarse, a.cycles3)
-    print(json.dumps({"stage": "level 3 from rest", "wall_s": round(w3), "steps": len(tr3.t),
-                      "asymmetry": signed_asymmetry(tr3, a.de, a.cycles3)}), flush=True)
-    settled = bisolver.Vesicle(tr3.final_vertices, coarse.faces)
+    if a.start:
+        settled = bisolver.Vesicle(np.load(a.start), coarse.faces)
+    else:
+        tr3, w3 = run(coarse, a.cycles3)
+        print(json.dumps({"stage": "level 3 from rest", "wall_s": round(w3), "steps": len(tr3.t),
+                          "asymmetry": signed_asymmetry(tr3, a.de, a.cycles3)}), flush=True)
+        settled = bisolver.Vesicle(tr3.final_vertices, coarse.faces)
     fine = bisolver.refine_vesicle(settled)
     print(json.dumps({"stage": "refined", "vertices": len(fine.vertices), "min_angle_deg": round(fine.min_angle_deg(), 1),
                       "nu": round(geo.reduced_volume(fine.area, fine.volume), 5)}), flush=True)
+    settings = SolverSettings(scheme=a.scheme, fit_ridge=a.ridge)
     for name, ves in (("level 3 continued", settled), ("level 4 continued", fine)):
-        tr, w = run(ves, a.cycles4)
+        tr, w = run(ves, a.cycles4, settings)
         print(json.dumps({"stage": name, "wall_s": round(w), "steps": len(tr.t), "min_angle_deg": round(tr.attrs["min_angle_deg"], 1),
                           "asymmetry": signed_asymmetry(tr, a.de, a.cycles4)}), flush=True)
 

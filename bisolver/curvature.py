@@ -308,10 +308,17 @@ class LocalFits:
     Minv: np.ndarray        # (N, P, P)
     exps: list
     height: np.ndarray      # (N, P) coefficients of the height fit (scaled coordinates)
+    Minv_smooth: np.ndarray | None = None   # (N, P, P) with the ridge on the degree-4 block
 
     def solve(self, values: np.ndarray) -> np.ndarray:
         """Coefficients (N, P) of the fit of stencil values (N, R)."""
         return (self.Minv @ (self.Xt @ values[..., None]))[..., 0]
+
+    def solve_smooth(self, values: np.ndarray) -> np.ndarray:
+        """As ``solve``, with the fits' ridge on the top-degree coefficients (the fit of
+        derived fields such as H, whose second derivatives are wanted)."""
+        Minv = self.Minv if self.Minv_smooth is None else self.Minv_smooth
+        return (Minv @ (self.Xt @ values[..., None]))[..., 0]
 
     def evaluate_height(self, u: np.ndarray, w: np.ndarray) -> np.ndarray:
         """h_i(u_i, w_i) for one tangential offset per vertex (unscaled coordinates)."""
@@ -331,8 +338,10 @@ def _tangent_frames(v: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, np.ndarra
     return n0, t1, t2
 
 
-def local_fits(v: np.ndarray, f: np.ndarray, degree: int = _FIT_DEGREE, rings: int = _FIT_RINGS) -> LocalFits:
-    """Height fits over the k-ring of every vertex in the frame of the area-weighted normal."""
+def local_fits(v: np.ndarray, f: np.ndarray, degree: int = _FIT_DEGREE, rings: int = _FIT_RINGS,
+               ridge: float = 0.0) -> LocalFits:
+    """Height fits over the k-ring of every vertex in the frame of the area-weighted normal
+    (``ridge``: see ``fitted_curvature``; it enters ``solve_smooth`` only)."""
     n = len(v)
     idx, mask = k_ring(n, f, rings)
     n0, t1, t2 = _tangent_frames(v, f)
@@ -346,33 +355,58 @@ def local_fits(v: np.ndarray, f: np.ndarray, degree: int = _FIT_DEGREE, rings: i
     wt = np.where(mask, np.exp(-0.125 * (us * us + ws * ws)), 0.0)
     wt[:, 0] = 10.0                                         # anchor the fit at the vertex itself
     Xt = (X * wt[..., None]).transpose(0, 2, 1)             # X^T W, (N, P, R)
-    Minv = np.linalg.inv(Xt @ X)                            # weighted normal equations, (N, P, P)
-    fits = LocalFits(t1, t2, n0, hs, idx, Xt, Minv, exps, np.zeros((n, len(exps))))
-    return LocalFits(t1, t2, n0, hs, idx, Xt, Minv, exps, fits.solve(z))
+    M = Xt @ X                                              # weighted normal equations, (N, P, P)
+    Minv = np.linalg.inv(M)
+    # the ridge is meant for the top-degree terms of a quartic (or cubic) fit, never the quadratic ones
+    ridge_diagonal = _ridge_diagonal(exps, degree, ridge)
+    Minv_smooth = np.linalg.inv(M + np.diag(ridge_diagonal)) if ridge > 0 and degree >= 3 else Minv
+    fits = LocalFits(t1, t2, n0, hs, idx, Xt, Minv, exps, np.zeros((n, len(exps))), Minv_smooth)
+    return LocalFits(t1, t2, n0, hs, idx, Xt, Minv, exps, fits.solve(z), Minv_smooth)
 
 
-def fitted_curvature(v: np.ndarray, f: np.ndarray, degree: int = _FIT_DEGREE, rings: int = _FIT_RINGS) -> FittedCurvature:
+def _ridge_diagonal(exps: list, degree: int, ridge: float) -> np.ndarray:
+    """Diagonal (P,) of the ridge: ``ridge`` on the coefficients of total degree ``degree``.
+
+    The ridge is added to the normal matrix of the second fit (of the H values, in
+    stencil-scaled coordinates); 0 (default) gives the plain fits. The plain quartic over a
+    2-ring (19 points, 15 coefficients) nearly interpolates; on the anisotropic tip triangles
+    of a stretched level-4 vesicle the force's Jacobian then has modes that do negative work
+    (symmetric part of W df_n/dz down to -147, +16 at the least on regular parts; measured)
+    and the semi-discrete dynamics grew there at ~220 per unit time. A ridge of 1e-3 makes it
+    positive (+49) and 3.5x less stiff, at a cost in accuracy on strongly curved rims (oblate
+    nu = 0.8 spheroid, level 4: max force error 0.015 -> 0.058; prolate unchanged;
+    docs/solver.md). The bias on Delta_s H is O(ridge h^2).
+    """
+    if not (np.isfinite(ridge) and 0.0 <= ridge <= 1.0):
+        raise ValueError(f"fit ridge must be in [0, 1], got {ridge}")
+    return np.array([ridge if p + q == degree else 0.0 for p, q in exps])
+
+
+def fitted_curvature(v: np.ndarray, f: np.ndarray, degree: int = _FIT_DEGREE, rings: int = _FIT_RINGS,
+                     ridge: float = 0.0) -> FittedCurvature:
     """H, K, n and Delta_s H at every vertex by weighted least-squares polynomial fits.
 
     Height fit z = h(u, w) in the frame (t1, t2, n0) of the area-weighted vertex normal n0;
     H = -div(grad h / sqrt(1 + |grad h|^2)) / 2 and K = det(Hess h) / (1 + |grad h|^2)^2 at
     the vertex (H = +1 on the unit sphere, outward normals). Delta_s H: the same fit of the
-    H values; at the origin of a height-function chart with grad h = 0 the metric is flat to
+    H values (``ridge`` > 0: a ridge on its degree-4 coefficients, a stabilisation for
+    anisotropic stencils; ``_ridge_diagonal``); at the origin of a height-function chart with
+    grad h = 0 the metric is flat to
     first order, so Delta_s F = F_uu + F_ww (the small tilt of n0 is corrected for below).
     The default degree/rings run in a numba kernel (``fitted_curvature_fast``, ~4 ms at
     level 3); other settings use the vectorised numpy path, the reference of the tests.
     """
     n_coef = (degree + 1) * (degree + 2) // 2
     if k_ring(len(v), f, rings)[1].sum(axis=1).min() <= n_coef:
-        degree, rings = 2, 1   # tiny meshes (level 0): the 2-ring wraps the surface; quadratic on 1-rings
+        degree, rings, ridge = 2, 1, 0.0   # tiny meshes (level 0): the 2-ring wraps the surface; quadratic on 1-rings
     elif degree == _FIT_DEGREE and rings == _FIT_RINGS and not _FORCE_NUMPY:
-        return fitted_curvature_fast(v, f)
-    fits = local_fits(v, f, degree, rings)
+        return fitted_curvature_fast(v, f, ridge)
+    fits = local_fits(v, f, degree, rings, ridge)
     idx, hs, t1, t2, n0 = fits.idx, fits.scale, fits.t1, fits.t2, fits.n0
     col = {e: k for k, e in enumerate(fits.exps)}
 
     def derivs(values: np.ndarray | None) -> tuple[np.ndarray, ...]:
-        c = fits.height if values is None else fits.solve(values)
+        c = fits.height if values is None else fits.solve_smooth(values)
         s1, s2 = 1.0 / hs, 1.0 / hs ** 2
         return (c[:, col[(1, 0)]] * s1, c[:, col[(0, 1)]] * s1,
                 2.0 * c[:, col[(2, 0)]] * s2, c[:, col[(1, 1)]] * s2, 2.0 * c[:, col[(0, 2)]] * s2)
@@ -417,7 +451,27 @@ def _chol_solve(L, b):
 
 
 @_nb.njit(cache=True)
-def _fit_kernel(v, idx, counts, n0, t1, t2, pe, qe, i10, i01, i20, i11, i02):
+def _cholesky(M):
+    """Lower Cholesky factor of a small symmetric positive-definite matrix."""
+    P = M.shape[0]
+    L = np.zeros((P, P))
+    for k in range(P):
+        for l in range(k + 1):
+            s = M[k, l]
+            for q in range(l):
+                s -= L[k, q] * L[l, q]
+            if k == l:
+                L[k, k] = np.sqrt(s)
+            else:
+                L[k, l] = s / L[l, l]
+    return L
+
+
+@_nb.njit(cache=True)
+def _fit_kernel(v, idx, counts, n0, t1, t2, pe, qe, i10, i01, i20, i11, i02, ridge):
+    """H, K, n and Delta_s H per vertex; ``ridge`` (P,) is added to the diagonal of the
+    normal matrix of the second (H-value) fit."""
+
     n = v.shape[0]
     R = idx.shape[1]
     P = pe.shape[0]
@@ -460,17 +514,13 @@ def _fit_kernel(v, idx, counts, n0, t1, t2, pe, qe, i10, i01, i20, i11, i02):
                 b[k] += xk * z[r]
                 for l in range(k + 1):
                     M[k, l] += xk * X[l]
-        L = np.zeros((P, P))
         for k in range(P):
-            for l in range(k + 1):
-                s = M[k, l]
-                for q in range(l):
-                    s -= L[k, q] * L[l, q]
-                if k == l:
-                    L[k, k] = np.sqrt(s)
-                else:
-                    L[k, l] = s / L[l, l]
-        Ls[i] = L
+            for l in range(k):
+                M[l, k] = M[k, l]
+        L = _cholesky(M)
+        for k in range(P):
+            M[k, k] += ridge[k]
+        Ls[i] = _cholesky(M)
         c = _chol_solve(L, b)
         hu = c[i10] / hs
         hw = c[i01] / hs
@@ -514,7 +564,7 @@ def _fit_kernel(v, idx, counts, n0, t1, t2, pe, qe, i10, i01, i20, i11, i02):
     return H, K, nrm, lap
 
 
-def fitted_curvature_fast(v: np.ndarray, f: np.ndarray) -> FittedCurvature:
+def fitted_curvature_fast(v: np.ndarray, f: np.ndarray, ridge: float = 0.0) -> FittedCurvature:
     """``fitted_curvature`` (degree 4, 2-rings) by a numba kernel; same results to rounding."""
     n = len(v)
     idx, mask = k_ring(n, f, _FIT_RINGS)
@@ -524,5 +574,6 @@ def fitted_curvature_fast(v: np.ndarray, f: np.ndarray) -> FittedCurvature:
     qe = np.array([e[1] for e in exps], dtype=np.int64)
     col = {e: k for k, e in enumerate(exps)}
     H, K, nrm, lap = _fit_kernel(np.ascontiguousarray(v, dtype=np.float64), idx, mask.sum(axis=1).astype(np.int64),
-                                 n0, t1, t2, pe, qe, col[(1, 0)], col[(0, 1)], col[(2, 0)], col[(1, 1)], col[(0, 2)])
+                                 n0, t1, t2, pe, qe, col[(1, 0)], col[(0, 1)], col[(2, 0)], col[(1, 1)], col[(0, 2)],
+                                 _ridge_diagonal(exps, _FIT_DEGREE, ridge))
     return FittedCurvature(H=H, K=K, normals=nrm, laplacian_H=lap)

@@ -35,6 +35,10 @@ class SolverSettings:
         0.32 at alpha = 1 to 5.3 at alpha = 2).
     bending_force: "fit" (pointwise-convergent curvature fits) or "variational" (exact
         gradient of the discrete Helfrich energy per vertex area; ``helfrich``).
+    fit_ridge: ridge on the degree-4 coefficients of the fit of H that gives Delta_s H
+        (``curvature.fitted_curvature``; 0 = plain fits, the default). 1e-3 stabilises the
+        anisotropic tips of level-4 vesicles through a flow reversal (with scheme
+        "semi-implicit"; measured in docs/solver.md) at some accuracy on curved rims.
     tol: local error per step, max normal displacement error (units of a); adaptive only.
     min_angle_stop_deg: a run whose mesh has a triangle angle below this stops with
         SimulationError (the quadrature is not trusted there; 0 disables the check).
@@ -62,6 +66,7 @@ class SolverSettings:
     scheme: str = "sbdf2"
     implicit_factor: float | None = None
     bending_force: str = "fit"
+    fit_ridge: float = 0.0
     tol: float = 2e-4
     dt_initial: float | None = None
     dt_min: float = 1e-9
@@ -92,6 +97,8 @@ class SolverSettings:
             raise ValueError(f"need 0 < dt_min <= dt_max, got {self.dt_min}, {self.dt_max}")
         if self.bending_force not in ("fit", "variational"):
             raise ValueError(f"bending_force must be 'fit' or 'variational', got {self.bending_force!r}")
+        if not (np.isfinite(self.fit_ridge) and 0.0 <= self.fit_ridge <= 1.0):
+            raise ValueError(f"fit_ridge must be in [0, 1], got {self.fit_ridge}")
         if self.implicit_factor is not None and not (np.isfinite(self.implicit_factor) and self.implicit_factor >= 1.0):
             raise ValueError(f"implicit_factor must be >= 1, got {self.implicit_factor}")
         if not (np.isfinite(self.min_angle_stop_deg) and 0 <= self.min_angle_stop_deg < 60):
@@ -187,7 +194,7 @@ class Stepper:
         t = self.state.t if t is None else t
         with single_threaded_blas():
             ev = ShapeOperators(self.state.vertices, self.faces, self.lam, self.settings.quadrature(),
-                               self.settings.bending_force).evaluate(
+                               self.settings.bending_force, self.settings.fit_ridge).evaluate(
                 _as_grad_fn(grad_u)(t), 0.0, self.settings.deflate, self.settings.gmres_rtol)
         self.last_evaluation = ev
         return ev

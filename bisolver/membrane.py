@@ -60,16 +60,18 @@ class MembraneOperators:
     n_lap: sp.csr_matrix     # (N, 3N): u -> n . Delta_s ((u . n) n)   (V = lap @ n_lap)
 
 
-def membrane_operators(v: np.ndarray, f: np.ndarray, tension_operator: str = "adjoint") -> MembraneOperators:
+def membrane_operators(v: np.ndarray, f: np.ndarray, tension_operator: str = "adjoint",
+                       fit_ridge: float = 0.0) -> MembraneOperators:
     """Build the tension/bending operators at the shape (v, f).
 
     tension_operator: "adjoint" (default, T = W^-1 div^T W, energy-consistent) or "pointwise"
-    (T sigma = 2 H sigma n - grad_s sigma with fitted H and n).
+    (T sigma = 2 H sigma n - grad_s sigma with fitted H and n). fit_ridge: stabilisation of
+    the curvature fits (``curvature.fitted_curvature``; 0 = plain fits).
     """
     if tension_operator not in ("adjoint", "pointwise"):
         raise ValueError(f"tension_operator must be 'adjoint' or 'pointwise', got {tension_operator!r}")
     N = len(v)
-    fit, _ = guarded_curvature(v, f)   # 1-ring fallback where the 2-ring fit folds over
+    fit, _ = guarded_curvature(v, f, ridge=fit_ridge)   # 1-ring fallback where the 2-ring fit folds over
     n, H = fit.normals, fit.H
     Gx, Gy, Gz = surface_gradient_matrices(v, f)
     G = [Gx.tocoo(), Gy.tocoo(), Gz.tocoo()]

@@ -45,17 +45,18 @@ def fit_normal_deviation_deg(v: np.ndarray, f: np.ndarray, fit: FittedCurvature)
     return np.degrees(np.arccos(np.clip(c, -1.0, 1.0)))
 
 
-def guarded_curvature(v: np.ndarray, f: np.ndarray,
-                      tolerance_deg: float = FIT_NORMAL_TOLERANCE_DEG) -> tuple[FittedCurvature, int]:
+def guarded_curvature(v: np.ndarray, f: np.ndarray, tolerance_deg: float = FIT_NORMAL_TOLERANCE_DEG,
+                      ridge: float = 0.0) -> tuple[FittedCurvature, int]:
     """Curvature fits with the 1-ring quadratic fallback where the 2-ring fit is invalid.
 
     Per vertex the fallback weight is b = clip((dev - a tol) / ((1 - a) tol), 0, 1) of the
     fit-normal deviation dev (a = FIT_BLEND_START); a vertex takes the largest b in its
     2-ring (its Delta_s H used those fits) and gets (1 - b) * 2-ring fit + b * 1-ring fit.
+    ``ridge``: the 2-ring fit's stabilisation (``curvature.fitted_curvature``).
     Returns (fit, number of vertices whose 2-ring fit deviates by more than tolerance_deg)."""
     if not 0 < tolerance_deg <= 180:
         raise ValueError(f"tolerance_deg must be in (0, 180], got {tolerance_deg}")
-    fit = fitted_curvature(v, f)
+    fit = fitted_curvature(v, f, ridge=ridge)
     dev = fit_normal_deviation_deg(v, f, fit)
     start = FIT_BLEND_START * tolerance_deg
     nbad = int((dev > tolerance_deg).sum())

@@ -1,11 +1,14 @@
 """Discrete curvature and surface operators against analytic spheres and spheroids."""
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
 from bisolver import curvature as C
 from bisolver import shapes as S
+from bisolver.geometry import vertex_areas, vertex_normals
 from bisolver.mesh import icosphere
 
 
@@ -165,12 +168,13 @@ def test_topology_rejects_open_mesh():
         C.topology(len(v), f[:-1])
 
 
-def test_numba_kernel_matches_numpy_fit(monkeypatch):
+@pytest.mark.parametrize("ridge", [0.0, 1e-3])
+def test_numba_kernel_matches_numpy_fit(monkeypatch, ridge):
     a, c = S.spheroid_semi_axes(0.8, "prolate")
     v, f = spheroid_mesh(3, a, c)
-    fast = C.fitted_curvature(v, f)
+    fast = C.fitted_curvature(v, f, ridge=ridge)
     monkeypatch.setattr(C, "_FORCE_NUMPY", True)
-    ref = C.fitted_curvature(v, f)
+    ref = C.fitted_curvature(v, f, ridge=ridge)
     for x, y in ((fast.H, ref.H), (fast.K, ref.K), (fast.normals, ref.normals), (fast.laplacian_H, ref.laplacian_H)):
         assert np.abs(x - y).max() < 1e-9 * max(1.0, np.abs(y).max())
 
@@ -181,3 +185,45 @@ def test_fit_is_finite_on_the_coarsest_meshes():
         fc = C.fitted_curvature(v, f)
         assert np.all(np.isfinite(fc.H)) and np.all(np.isfinite(fc.laplacian_H))
         assert np.abs(fc.H - 1).max() < tol
+
+
+def test_ridge_only_changes_the_laplacian_and_is_validated():
+    v, f = spheroid_mesh(3, *S.spheroid_semi_axes(0.8, "oblate"))
+    plain, smooth = C.fitted_curvature(v, f), C.fitted_curvature(v, f, ridge=1e-3)
+    assert np.array_equal(plain.H, smooth.H) and np.array_equal(plain.normals, smooth.normals)
+    assert 0 < np.abs(plain.laplacian_H - smooth.laplacian_H).max() < 0.5 * np.abs(plain.laplacian_H).max()
+    for bad in (-1e-3, 2.0, np.nan):
+        with pytest.raises(ValueError, match="ridge must be in"):
+            C.fitted_curvature(v, f, ridge=bad)
+
+
+def _tip_jacobian_min_eig(ridge: float) -> float:
+    """Smallest eigenvalue of the symmetric part of W d f_n / d z (f_n the fitted bending
+    force's normal component, z normal vertex displacements) over the 0.25-ball at the tip of
+    a stretched level-4 vesicle (nu 0.8, LAOE Ca 3.55 De 1 at t = 1.47, just before the
+    flow reverses). Positive: every normal perturbation there is resisted by the force."""
+    v = np.load(Path(__file__).parent / "data" / "level4_tip_before_reversal.npy")
+    f = icosphere(4)[1]
+    n0 = vertex_normals(v, f)
+
+    def fn(x):
+        fc = C.fitted_curvature(x, f, ridge=ridge)
+        return 4 * fc.K * fc.H - 4 * fc.H ** 3 - 2 * fc.laplacian_H
+
+    sel = np.flatnonzero(np.linalg.norm(v - v[np.argmin(v[:, 1])], axis=1) < 0.25)
+    f0, eps = fn(v)[sel], 1e-6
+    A = np.empty((len(sel), len(sel)))
+    for c, j in enumerate(sel):
+        x = v.copy()
+        x[j] += eps * n0[j]
+        A[:, c] = (fn(x)[sel] - f0) / eps
+    M = vertex_areas(v, f)[sel][:, None] * A
+    return float(np.linalg.eigvalsh(0.5 * (M + M.T)).min())
+
+
+def test_ridge_makes_the_fitted_force_restoring_at_an_anisotropic_tip():
+    """The mechanism of the level-4 tip instability (docs/solver.md): the plain fit does
+    negative work on some normal perturbation at the tip (measured -147), the ridge 1e-3
+    does not (+49)."""
+    assert _tip_jacobian_min_eig(0.0) < -50.0
+    assert _tip_jacobian_min_eig(1e-3) > 10.0

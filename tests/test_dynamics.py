@@ -142,6 +142,9 @@ def test_bad_parameters():
         simulate(v, flow, t_end=0.1, resume=True)
     with pytest.raises(ValueError, match="t1 > t0"):
         Stepper(v).advance(np.zeros((3, 3)), 1.0, 0.5)
+    for bad in (-1e-3, 5.0):
+        with pytest.raises(ValueError, match=r"fit_ridge must be in \[0, 1\]"):
+            SolverSettings(fit_ridge=bad)
 
 
 @pytest.mark.slow

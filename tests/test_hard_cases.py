@@ -145,3 +145,31 @@ def test_extreme_De(De, Ca, t_end):
 @pytest.mark.slow
 def test_twenty_cycles():
     assert_healthy(simulate(0.9, 10.0, 5.0, 1.0, 4.0), "20 cycles at De = 5")
+
+
+@pytest.mark.slow
+def test_level4_tip_through_the_flow_reversal():
+    """A level-4 vesicle stretched along y (nu 0.8, LAOE Ca 3.55 De 1, state at t = 1.47 from
+    a level-3 limit cycle refined to level 4; its tip triangles are anisotropic, edges 0.04
+    against 0.13) through the reversal at t = 1.5. With the plain fits the run collapses there
+    (|u_n| at the tips 0.7 -> 57 in 0.01, dt ~5e-5; docs/solver.md). Semi-implicit Euler with
+    fit_ridge = 1e-3 passes with dt ~4e-3 and |u_n| <= 2.3 (measured up to t = 1.6)."""
+    from pathlib import Path
+
+    from bisolver.dynamics import SolverSettings, Stepper
+
+    v = np.load(Path(__file__).parent / "data" / "level4_tip_before_reversal.npy")
+    f = bisolver.icosphere(4)[1]
+    flow = bisolver.LAOE(Ca=3.55, De=1.0)
+    st = Stepper(bisolver.Vesicle(v, f), 1.0, SolverSettings(scheme="semi-implicit", fit_ridge=1e-3))
+    st.state.t = 1.47
+    un_max, area0, volume0 = 0.0, st.state.area0, st.state.volume0
+    while st.state.t < 1.53:
+        res = st.step(flow.grad, 1.53)
+        un_max = max(un_max, float(np.abs(res.evaluation.normal_velocity).max()))
+    x = st.state.vertices
+    assert un_max < 4.0, f"|u_n| reached {un_max:.3g}"
+    assert st.state.steps < 40 and st.state.rejected <= 3, f"{st.state.steps} steps, {st.state.rejected} rejected"
+    assert st.state.min_angle_deg > MIN_ANGLE_DEG
+    assert abs(bisolver.geometry.total_area(x, f) / area0 - 1) < DRIFT
+    assert abs(bisolver.geometry.enclosed_volume(x, f) / volume0 - 1) < DRIFT
