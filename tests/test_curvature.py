@@ -58,7 +58,6 @@ def test_vertex_areas_sum_to_area():
 
 
 def _poles_equator(v, axis):
-    r = np.linalg.norm(np.delete(v, axis, axis=1), axis=1)
     pole = np.argmax(v[:, axis])
     eq = np.flatnonzero(np.abs(v[:, axis]) < 1e-12)
     return pole, eq
