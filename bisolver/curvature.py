@@ -467,10 +467,11 @@ def _cholesky(M):
     return L
 
 
-@_nb.njit(cache=True)
+@_nb.njit(cache=True, parallel=True)
 def _fit_kernel(v, idx, counts, n0, t1, t2, pe, qe, i10, i01, i20, i11, i02, ridge):
     """H, K, n and Delta_s H per vertex; ``ridge`` (P,) is added to the diagonal of the
-    normal matrix of the second (H-value) fit."""
+    normal matrix of the second (H-value) fit. Two parallel passes over the vertices (the
+    second needs every H of the first); each vertex's arithmetic is that of a serial loop."""
 
     n = v.shape[0]
     R = idx.shape[1]
@@ -482,7 +483,7 @@ def _fit_kernel(v, idx, counts, n0, t1, t2, pe, qe, i10, i01, i20, i11, i02, rid
     K = np.empty(n)
     nrm = np.empty((n, 3))
     der = np.empty((n, 5))            # hu, hw, huu, huw, hww
-    for i in range(n):
+    for i in _nb.prange(n):
         m = counts[i]
         u = np.empty(m)
         w = np.empty(m)
@@ -539,7 +540,7 @@ def _fit_kernel(v, idx, counts, n0, t1, t2, pe, qe, i10, i01, i20, i11, i02, rid
         for d in range(3):
             nrm[i, d] = (-hu * t1[i, d] - hw * t2[i, d] + n0[i, d]) / sg
     lap = np.empty(n)
-    for i in range(n):
+    for i in _nb.prange(n):
         m = counts[i]
         b = np.zeros(P)
         for r in range(m):
