@@ -50,6 +50,7 @@ def main() -> None:
     ap.add_argument("--start", help="level-3 vertices (.npy) on the limit cycle: skip the run from rest")
     ap.add_argument("--scheme", default="sbdf2", choices=["sbdf2", "semi-implicit"], help="of the continued runs")
     ap.add_argument("--ridge", type=float, default=0.0, help="fit_ridge of the continued runs")
+    ap.add_argument("--fine-only", action="store_true", help="skip the level-3 continued run")
     a = ap.parse_args()
     flow = bisolver.LAOE(Ca=a.ca, De=a.de)
 
@@ -71,7 +72,8 @@ def main() -> None:
     print(json.dumps({"stage": "refined", "vertices": len(fine.vertices), "min_angle_deg": round(fine.min_angle_deg(), 1),
                       "nu": round(geo.reduced_volume(fine.area, fine.volume), 5)}), flush=True)
     settings = SolverSettings(scheme=a.scheme, fit_ridge=a.ridge)
-    for name, ves in (("level 3 continued", settled), ("level 4 continued", fine)):
+    continued = [("level 4 continued", fine)] if a.fine_only else [("level 3 continued", settled), ("level 4 continued", fine)]
+    for name, ves in continued:
         tr, w = run(ves, a.cycles4, settings)
         print(json.dumps({"stage": name, "wall_s": round(w), "steps": len(tr.t), "min_angle_deg": round(tr.attrs["min_angle_deg"], 1),
                           "asymmetry": signed_asymmetry(tr, a.de, a.cycles4)}), flush=True)

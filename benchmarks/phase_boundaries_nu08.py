@@ -71,7 +71,9 @@ def main() -> None:
             lines.append(f"| {e['De']:g} | {e['Ca']:.3g} | {e['regime']} | {e['D_min']:+.3f} | {e['D_max']:+.3f} | "
                          f"{e['converged']} | {e['wall_s']:.0f} |")
     out = Path(args.out)
-    md = out.with_suffix(".md")
+    if out.suffix in (".md", ".png", ".json"):
+        out = out.with_suffix("")
+    md = out.parent / f"{out.name}.md"   # (not with_suffix: "--out pd_tol2.5e-5" would lose ".5e-5")
     kept = ""
     if md.exists() and NOTES_MARKER in md.read_text():   # hand-written notes survive a rerun
         old = md.read_text()
@@ -106,7 +108,7 @@ def main() -> None:
     ax.set_xlabel("De"); ax.set_ylabel("Ca"); ax.legend(fontsize=7)
     ax.set_title(f"BI level {args.level}, nu = {args.nu}, lambda = {args.lam} (open: no limit cycle)", fontsize=8)
     fig.tight_layout()
-    fig.savefig(out.with_suffix(".png"), dpi=110)
+    fig.savefig(out.parent / f"{out.name}.png", dpi=110)
     print("\n".join(lines))
 
 
