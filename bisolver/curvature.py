@@ -391,8 +391,8 @@ def fitted_curvature(v: np.ndarray, f: np.ndarray, degree: int = _FIT_DEGREE, ri
     the vertex (H = +1 on the unit sphere, outward normals). Delta_s H: the same fit of the
     H values (``ridge`` > 0: a ridge on its degree-4 coefficients, a stabilisation for
     anisotropic stencils; ``_ridge_diagonal``); at the origin of a height-function chart with
-    grad h = 0 the metric is flat to
-    first order, so Delta_s F = F_uu + F_ww (the small tilt of n0 is corrected for below).
+    grad h = 0 the metric is flat to first order, so Delta_s F = F_uu + F_ww (the small tilt
+    of n0 is corrected for below).
     The default degree/rings run in a numba kernel (``fitted_curvature_fast``, ~4 ms at
     level 3); other settings use the vectorised numpy path, the reference of the tests.
     """
@@ -566,7 +566,8 @@ def _fit_kernel(v, idx, counts, n0, t1, t2, pe, qe, i10, i01, i20, i11, i02, rid
 
 
 def fitted_curvature_fast(v: np.ndarray, f: np.ndarray, ridge: float = 0.0) -> FittedCurvature:
-    """``fitted_curvature`` (degree 4, 2-rings) by a numba kernel; same results to rounding."""
+    """``fitted_curvature`` (degree 4, 2-rings, ``ridge`` on the H fit) by a numba kernel;
+    same results to rounding."""
     n = len(v)
     idx, mask = k_ring(n, f, _FIT_RINGS)
     n0, t1, t2 = _tangent_frames(v, f)
