@@ -32,10 +32,19 @@ def test_run_writes_contract_layout_and_summary(tmp_path, capsys):
         assert len(h["t"]) == n
 
 
+def test_fit_ridge_reaches_the_solver(tmp_path, capsys):
+    out = tmp_path / "ridge.h5"
+    rc = main(["run", "--nu", "0.9", "--ca", "2", "--cycles", "0.005", "--level", "2", "--scheme", "semi-implicit",
+               "--fit-ridge", "1e-3", "--out", str(out), "--no-progress"])
+    assert rc == 0
+    with h5py.File(out, "r") as h:
+        assert h.attrs["solver_fit_ridge"] == pytest.approx(1e-3) and h.attrs["solver_scheme"] == "semi-implicit"
+
+
 @pytest.mark.parametrize("args, name", [
     (["--nu", "1.2"], "--nu"), (["--ca", "-1"], "--ca"), (["--de", "0"], "--de"),
     (["--lam", "-2"], "--lam"), (["--level", "7"], "--level"), (["--cycles", "0"], "--cycles"),
-    (["--dt=-1e-3"], "--dt"), (["--tol", "0"], "--tol")])
+    (["--dt=-1e-3"], "--dt"), (["--tol", "0"], "--tol"), (["--fit-ridge", "2"], "--fit-ridge")])
 def test_bad_parameters_exit_2(tmp_path, capsys, args, name):
     rc = main(["run", "--out", str(tmp_path / "x.h5"), "--no-progress"] + args)
     assert rc == 2

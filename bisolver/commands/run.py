@@ -27,6 +27,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--tol", type=float, default=None, help="local error tolerance per step (default 2e-4)")
     p.add_argument("--scheme", choices=("sbdf2", "semi-implicit", "explicit"), default="sbdf2",
                    help="sbdf2 (second order, default), semi-implicit (Euler) or explicit (reference)")
+    p.add_argument("--fit-ridge", type=float, default=0.0,
+                   help="ridge 0..1 on the curvature fits (default 0; 1e-3 with --scheme semi-implicit gets "
+                        "level-4 vesicles through LAOE flow reversals, docs/solver.md)")
     p.add_argument("--snapshot-every", type=float, default=None, help="time between shape snapshots")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
@@ -51,6 +54,8 @@ def _check(args: argparse.Namespace) -> None:
         bad("dt", "> 0", args.dt)
     if args.tol is not None and not (math.isfinite(args.tol) and args.tol > 0):
         bad("tol", "> 0", args.tol)
+    if not (math.isfinite(args.fit_ridge) and 0.0 <= args.fit_ridge <= 1.0):
+        bad("fit-ridge", "in [0, 1]", args.fit_ridge)
     if args.snapshot_every is not None and not (math.isfinite(args.snapshot_every) and args.snapshot_every > 0):
         bad("snapshot-every", "> 0", args.snapshot_every)
     if args.resume and not args.out.exists():
@@ -62,6 +67,7 @@ def run(args: argparse.Namespace) -> int:
     import numpy as np
 
     import bisolver
+    from bisolver.dynamics import SolverSettings
     from bisolver.trajectory import read_checkpoint
 
     flow = bisolver.LAOE(Ca=args.ca, De=args.de) if args.flow == "laoe" else bisolver.PlanarExtension(Ca=args.ca)
@@ -80,7 +86,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         traj = bisolver.simulate(v, flow, lam=args.lam, t_end=t_end, dt=args.dt, scheme=args.scheme, tol=args.tol,
                                  output=args.out, snapshot_every=args.snapshot_every, progress=not args.no_progress,
-                                 resume=args.resume)
+                                 resume=args.resume, settings=SolverSettings(fit_ridge=args.fit_ridge))
     except bisolver.SimulationError as exc:
         import sys
         print(f"bisolver run: {exc}; {args.out} holds the run up to its last checkpoint "
