@@ -320,10 +320,12 @@ class LocalFits:
         Minv = self.Minv if self.Minv_smooth is None else self.Minv_smooth
         return (Minv @ (self.Xt @ values[..., None]))[..., 0]
 
-    def evaluate_height(self, u: np.ndarray, w: np.ndarray) -> np.ndarray:
-        """h_i(u_i, w_i) for one tangential offset per vertex (unscaled coordinates)."""
-        X, _ = _monomials(u / self.scale, w / self.scale, len(self.exps) and max(p + q for p, q in self.exps))
-        return np.sum(X * self.height, axis=1)
+    def evaluate_height(self, u: np.ndarray, w: np.ndarray, at: np.ndarray | None = None) -> np.ndarray:
+        """h_k(u, w) for tangential offsets (unscaled coordinates) in the fits of vertices
+        ``at`` (one offset each; default: one per vertex, k = 0 ... N - 1)."""
+        scale, height = (self.scale, self.height) if at is None else (self.scale[at], self.height[at])
+        X, _ = _monomials(u / scale, w / scale, len(self.exps) and max(p + q for p, q in self.exps))
+        return np.sum(X * height, axis=1)
 
 
 def _tangent_frames(v: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -476,6 +478,7 @@ def _fit_kernel(v, idx, counts, n0, t1, t2, pe, qe, i10, i01, i20, i11, i02, rid
     n = v.shape[0]
     R = idx.shape[1]
     P = pe.shape[0]
+    has_ridge = np.any(ridge > 0.0)
     Ls = np.zeros((n, P, P))
     Xw = np.zeros((n, R, P))          # weighted design rows, W X
     hs_all = np.empty(n)
@@ -519,9 +522,12 @@ def _fit_kernel(v, idx, counts, n0, t1, t2, pe, qe, i10, i01, i20, i11, i02, rid
             for l in range(k):
                 M[l, k] = M[k, l]
         L = _cholesky(M)
-        for k in range(P):
-            M[k, k] += ridge[k]
-        Ls[i] = _cholesky(M)
+        if has_ridge:
+            for k in range(P):
+                M[k, k] += ridge[k]
+            Ls[i] = _cholesky(M)
+        else:
+            Ls[i] = L
         c = _chol_solve(L, b)
         hu = c[i10] / hs
         hw = c[i01] / hs

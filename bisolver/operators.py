@@ -28,7 +28,7 @@ import numba as nb
 import numpy as np
 import scipy.sparse.linalg as spla
 
-from .geometry import face_vectors, vertex_areas, vertex_normals
+from .geometry import area_centroid, face_vectors, vertex_areas, vertex_normals
 from .kernels import stokeslet_nb, stresslet_n_nb
 from .quadrature import duffy_rule, subdivided_rule, triangle_rule
 
@@ -260,7 +260,7 @@ def double_layer_matrix(v: np.ndarray, f: np.ndarray, quad: QuadratureConfig | N
 def rigid_modes(v: np.ndarray, weights: np.ndarray) -> np.ndarray:
     """Six rigid-body motions (3 translations, 3 rotations about the area centroid) as
     columns (3N, 6), orthonormal in <a, b> = sum_i w_i a_i . b_i."""
-    x = v - (weights[:, None] * v).sum(0) / weights.sum()
+    x = v - area_centroid(v, weights)
     cols = []
     for k in range(3):
         e = np.zeros(3)

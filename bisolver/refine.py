@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .curvature import LocalFits, _monomials, local_fits
+from .curvature import LocalFits, local_fits
 from .mesh import _subdivide, edges_of
 from .vesicle import Vesicle
 
@@ -29,8 +29,7 @@ def _lifted(v: np.ndarray, fits: LocalFits, k: np.ndarray, target: np.ndarray) -
     d = target - v[k]
     u = np.einsum("ij,ij->i", d, fits.t1[k])
     w = np.einsum("ij,ij->i", d, fits.t2[k])
-    X, _ = _monomials(u / fits.scale[k], w / fits.scale[k], max(p + q for p, q in fits.exps))
-    h = np.sum(X * fits.height[k], axis=1)
+    h = fits.evaluate_height(u, w, at=k)
     return v[k] + u[:, None] * fits.t1[k] + w[:, None] * fits.t2[k] + h[:, None] * fits.n0[k]
 
 
