@@ -5,6 +5,7 @@ with the paper's BI lines (Ca = 2 De and Ca = 3.33 De) and with Eqs. CaDe1/CaDe2
 D0 (largest D_max) from the runs; writes docs/phase_diagram_nu08.md and .png.
 
     python benchmarks/phase_boundaries_nu08.py [--de 1] [--level 2] [--cycles 3] [--tol 1e-3] [--rel-tol 0.15] [--bracket 1,6]
+        [--settle-blocks 4 --settle-cycles 5]
 """
 from __future__ import annotations
 
@@ -32,11 +33,15 @@ def main() -> None:
     ap.add_argument("--cycles", type=float, default=3.0)
     ap.add_argument("--tol", type=float, default=1e-3)
     ap.add_argument("--rel-tol", type=float, default=0.15)
+    ap.add_argument("--settle-blocks", type=int, default=0,
+                    help="after --cycles, up to this many blocks with the slow mode extrapolated (analysis.settle)")
+    ap.add_argument("--settle-cycles", type=int, default=5, help="flow periods per settle block")
     ap.add_argument("--bracket", default="1,6", help="Ca/De of the start bracket (pulsating, symmetrical)")
     ap.add_argument("--out", default=str(DOCS / "phase_diagram_nu08"))
     args = ap.parse_args()
     paper = PAPER if (abs(args.nu - 0.8) < 1e-9 and args.lam == 1.0) else (float("nan"), float("nan"))
-    cfg = RunConfig(level=args.level, cycles=args.cycles, tol=args.tol)
+    cfg = RunConfig(level=args.level, cycles=args.cycles, tol=args.tol, settle_blocks=args.settle_blocks,
+                    settle_cycles=args.settle_cycles)
     results = []
     t0 = time.perf_counter()
     lo, hi = (float(x) for x in args.bracket.split(","))
@@ -48,7 +53,10 @@ def main() -> None:
     th1, th2 = phase_boundaries(float(np.clip(D0, 1e-3, 0.999)), args.lam)
     lines = [f"# Phase boundaries of the BI solver, nu = {args.nu}, lambda = {args.lam}", "",
              f"Bisection in Ca at fixed De (`bisolver.analysis.boundaries.locate_boundaries`), level {args.level}, "
-             f"{args.cycles:g} cycles per run, step tolerance {args.tol:g}, bracket ratio < 1 + {args.rel_tol:g}; "
+             f"{args.cycles:g} cycles per run"
+             + (f" then up to {args.settle_blocks} blocks of {args.settle_cycles} with the slow mode extrapolated "
+                f"(`analysis.settle`)" if args.settle_blocks else "")
+             + f", step tolerance {args.tol:g}, bracket ratio < 1 + {args.rel_tol:g}; "
              f"{sum(len(r.evaluations) for r in results)} runs in {wall:.0f} s. Regenerate: "
              f"`python benchmarks/phase_boundaries_nu08.py`.", "",
              f"Eqs. CaDe1/CaDe2 with D0 = {D0:.3f} (largest D_max of the runs): Ca/De = {th1:.2f} and {th2:.2f}.", "",

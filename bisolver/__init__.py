@@ -31,6 +31,7 @@ _EXPORTS = {
     "QuasiSphericalVesicle": "analysis.quasispherical:QuasiSphericalVesicle",
     "paper_D": "analysis.quasispherical:paper_D",
     "phase_boundaries": "analysis.quasispherical:phase_boundaries",
+    "settle_limit_cycle": "analysis.settle:settle_limit_cycle",
 }
 
 __getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

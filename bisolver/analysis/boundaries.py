@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import time
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Callable
 
 import numpy as np
@@ -27,12 +27,25 @@ _ORDER = {"pulsating": 0, "reorienting": 1, "symmetrical": 2}
 
 @dataclass(frozen=True)
 class RunConfig:
-    """Numerics of one boundary evaluation: mesh level, cycles simulated, step tolerance."""
+    """Numerics of one boundary evaluation: mesh level, cycles simulated, step tolerance.
+
+    settle_blocks > 0: after ``cycles`` from rest, up to that many further blocks of
+    ``settle_cycles`` periods with the slowest mode extrapolated away (``settle``); the
+    regime is then read on the last block, and ``converged`` says whether it had settled.
+    """
 
     level: int = 2
     cycles: float = 3.0
     tol: float = 1e-2
     shape: str = "prolate"
+    settle_blocks: int = 0
+    settle_cycles: int = 5
+
+    def __post_init__(self) -> None:
+        if int(self.settle_blocks) < 0:
+            raise ValueError(f"settle_blocks must be >= 0, got {self.settle_blocks}")
+        if self.settle_blocks and int(self.settle_cycles) < 3:
+            raise ValueError(f"settle_cycles must be >= 3, got {self.settle_cycles}")
 
 
 @dataclass
@@ -77,10 +90,19 @@ def bi_regime(nu: float, lam: float, Ca: float, De: float, cfg: RunConfig = RunC
     import bisolver
 
     v = bisolver.make_vesicle(nu=nu, level=cfg.level, shape=cfg.shape, relax=True)
-    traj = bisolver.simulate(v, bisolver.LAOE(Ca=Ca, De=De), lam=lam, t_end=cfg.cycles / De, tol=cfg.tol)
+    flow = bisolver.LAOE(Ca=Ca, De=De)
+    traj = bisolver.simulate(v, flow, lam=lam, t_end=cfg.cycles / De, tol=cfg.tol)
+    settled = None
+    if cfg.settle_blocks > 0:
+        from .settle import settle_limit_cycle
+
+        rep = settle_limit_cycle(bisolver.Vesicle(traj.final_vertices, v.faces), flow, lam, cfg.settle_cycles,
+                                 cfg.settle_blocks, tol=cfg.tol)
+        traj, settled = rep.last_block, rep.settled
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        return analyse_regime(traj)
+        res = analyse_regime(traj)
+    return res if settled is None else replace(res, converged=res.converged and settled)
 
 
 def locate_boundaries(nu: float, lam: float, De: float, ca_lo: float, ca_hi: float, rel_tol: float = 0.1,
