@@ -85,8 +85,10 @@ class BoundaryResult:
         return float(max(vals)) if vals else float("nan")
 
 
-def bi_regime(nu: float, lam: float, Ca: float, De: float, cfg: RunConfig = RunConfig()) -> RegimeResult:
-    """Regime of one BI run (relaxed ``cfg.shape`` vesicle, ``cfg.cycles`` flow periods)."""
+def bi_regime(nu: float, lam: float, Ca: float, De: float, cfg: RunConfig = RunConfig(),
+              log: Callable[[str], None] | None = None) -> RegimeResult:
+    """Regime of one BI run (relaxed ``cfg.shape`` vesicle, ``cfg.cycles`` flow periods, then
+    ``cfg.settle_blocks`` settle blocks if set; ``log`` receives their progress)."""
     import bisolver
 
     v = bisolver.make_vesicle(nu=nu, level=cfg.level, shape=cfg.shape, relax=True)
@@ -97,7 +99,8 @@ def bi_regime(nu: float, lam: float, Ca: float, De: float, cfg: RunConfig = RunC
         from .settle import settle_limit_cycle
 
         rep = settle_limit_cycle(bisolver.Vesicle(traj.final_vertices, v.faces), flow, lam, cfg.settle_cycles,
-                                 cfg.settle_blocks, tol=cfg.tol)
+                                 cfg.settle_blocks, tol=cfg.tol,
+                                 log=(lambda m: log(f"De={De:g} Ca={Ca:.4g}: {m}")) if log else None)
         traj, settled = rep.last_block, rep.settled
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -120,7 +123,7 @@ def locate_boundaries(nu: float, lam: float, De: float, ca_lo: float, ca_hi: flo
         raise ValueError(f"rel_tol must be > 0, got {rel_tol}")
     if not De > 0:
         raise ValueError(f"De must be > 0, got {De}")
-    ev = evaluate or (lambda Ca: bi_regime(nu, lam, Ca, De, cfg))
+    ev = evaluate or (lambda Ca: bi_regime(nu, lam, Ca, De, cfg, log))
     cache: dict[float, RegimeResult] = {}
     evals: list[dict[str, Any]] = []
 
