@@ -4,6 +4,7 @@ All quantities are in the solver's units (lengths by a = sqrt(A/4 pi)).
 """
 from __future__ import annotations
 
+import numba as nb
 import numpy as np
 
 
@@ -90,6 +91,59 @@ def triangle_angles(v: np.ndarray, f: np.ndarray) -> np.ndarray:
     return out
 
 
+@nb.njit(cache=True)
+def _area_volume_and_gradients(v: np.ndarray, f: np.ndarray) -> tuple[float, float, np.ndarray, np.ndarray]:
+    """Area A = sum |c_q| / 2 and volume V = sum x0 . (x1 x x2) / 6 of the mesh with their exact
+    nodal gradients: dA/dx_k = n_q x (x_{k+2} - x_{k+1}) / 2, dV/dx_k = x_{k+1} x x_{k+2} / 6
+    (c_q = (x1 - x0) x (x2 - x0), n_q = c_q / |c_q|; indices k mod 3 within each face)."""
+    gA = np.zeros_like(v)
+    gV = np.zeros_like(v)
+    area = 0.0
+    vol = 0.0
+    for q in range(f.shape[0]):
+        i0, i1, i2 = f[q, 0], f[q, 1], f[q, 2]
+        e1x, e1y, e1z = v[i1, 0] - v[i0, 0], v[i1, 1] - v[i0, 1], v[i1, 2] - v[i0, 2]
+        e2x, e2y, e2z = v[i2, 0] - v[i0, 0], v[i2, 1] - v[i0, 1], v[i2, 2] - v[i0, 2]
+        cx, cy, cz = e1y * e2z - e1z * e2y, e1z * e2x - e1x * e2z, e1x * e2y - e1y * e2x
+        norm = np.sqrt(cx * cx + cy * cy + cz * cz)
+        area += 0.5 * norm
+        vol += (v[i0, 0] * (v[i1, 1] * v[i2, 2] - v[i1, 2] * v[i2, 1])
+                + v[i0, 1] * (v[i1, 2] * v[i2, 0] - v[i1, 0] * v[i2, 2])
+                + v[i0, 2] * (v[i1, 0] * v[i2, 1] - v[i1, 1] * v[i2, 0])) / 6.0
+        nx, ny, nz = cx / norm, cy / norm, cz / norm
+        for k in range(3):
+            i, a, b = f[q, k], f[q, (k + 1) % 3], f[q, (k + 2) % 3]
+            dx, dy, dz = v[b, 0] - v[a, 0], v[b, 1] - v[a, 1], v[b, 2] - v[a, 2]
+            gA[i, 0] += 0.5 * (ny * dz - nz * dy)
+            gA[i, 1] += 0.5 * (nz * dx - nx * dz)
+            gA[i, 2] += 0.5 * (nx * dy - ny * dx)
+            gV[i, 0] += (v[a, 1] * v[b, 2] - v[a, 2] * v[b, 1]) / 6.0
+            gV[i, 1] += (v[a, 2] * v[b, 0] - v[a, 0] * v[b, 2]) / 6.0
+            gV[i, 2] += (v[a, 0] * v[b, 1] - v[a, 1] * v[b, 0]) / 6.0
+    return area, vol, gA, gV
+
+
+def area_volume_and_gradients(v: np.ndarray, f: np.ndarray) -> tuple[float, float, np.ndarray, np.ndarray]:
+    """(area, volume, d area/dx (N, 3), d volume/dx (N, 3)) of the mesh in one pass."""
+    return _area_volume_and_gradients(np.ascontiguousarray(v, dtype=np.float64), np.ascontiguousarray(f, dtype=np.int64))
+
+
+@nb.njit(cache=True)
+def _max_corner_cosine(v: np.ndarray, f: np.ndarray) -> float:
+    """Largest cosine of any interior triangle angle (the smallest angle's)."""
+    best = -1.0
+    for q in range(f.shape[0]):
+        for k in range(3):
+            p, a, b = f[q, k], f[q, (k + 1) % 3], f[q, (k + 2) % 3]
+            ax, ay, az = v[a, 0] - v[p, 0], v[a, 1] - v[p, 1], v[a, 2] - v[p, 2]
+            bx, by, bz = v[b, 0] - v[p, 0], v[b, 1] - v[p, 1], v[b, 2] - v[p, 2]
+            c = (ax * bx + ay * by + az * bz) / (np.sqrt(ax * ax + ay * ay + az * az) * np.sqrt(bx * bx + by * by + bz * bz))
+            if c > best:
+                best = c
+    return best
+
+
 def min_angle_deg(v: np.ndarray, f: np.ndarray) -> float:
     """Smallest interior angle of the mesh in degrees (a mesh-quality monitor)."""
-    return float(np.degrees(triangle_angles(v, f).min()))
+    c = _max_corner_cosine(np.ascontiguousarray(v, dtype=np.float64), np.ascontiguousarray(f, dtype=np.int64))
+    return float(np.degrees(np.arccos(min(1.0, max(-1.0, c)))))

@@ -23,7 +23,7 @@ from __future__ import annotations
 import numpy as np
 
 from .curvature import FittedCurvature, fitted_curvature, k_ring
-from .geometry import enclosed_volume, face_vectors, total_area, vertex_normals
+from .geometry import area_volume_and_gradients, face_vectors, vertex_normals
 
 #: fitted normal vs area-weighted normal (degrees) above which the 2-ring fit is rejected
 FIT_NORMAL_TOLERANCE_DEG = 25.0
@@ -88,7 +88,8 @@ def check_new_mesh(v_old: np.ndarray, v_new: np.ndarray, f: np.ndarray, area0: f
     flipped = int(np.sum(np.einsum("ij,ij->i", face_vectors(v_old, f), face_vectors(v_new, f)) <= 0.0))
     if flipped:
         raise SimulationError(t, dt, f"{flipped} triangle(s) flipped in one step (step too large or shape unresolved)")
-    dA = abs(total_area(v_new, f) / area0 - 1.0)
-    dV = abs(enclosed_volume(v_new, f) / volume0 - 1.0)
+    area, volume, _, _ = area_volume_and_gradients(v_new, f)
+    dA = abs(area / area0 - 1.0)
+    dV = abs(volume / volume0 - 1.0)
     if dA > rel_tol or dV > rel_tol:
         raise SimulationError(t, dt, f"area/volume not restorable (relative errors {dA:.2g}, {dV:.2g}): tangled mesh")

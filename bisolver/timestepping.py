@@ -45,7 +45,7 @@ from typing import Any, Callable
 import numpy as np
 
 from .curvature import topology
-from .geometry import area_centroid, enclosed_volume, face_vectors, min_angle_deg, total_area
+from .geometry import area_centroid, area_volume_and_gradients, min_angle_deg
 from .helfrich import bending_force_density
 from .mesh_quality import SimulationError, check_new_mesh
 from .membrane import MembraneOperators, MembraneSolution, MembraneSolver, membrane_operators
@@ -118,29 +118,19 @@ class ShapeOperators:
 
 def area_volume_gradients(v: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Exact nodal gradients (N, 3) of the mesh area and enclosed volume."""
-    fv = face_vectors(v, f)
-    n = fv / np.linalg.norm(fv, axis=1)[:, None]
-    gA = np.zeros_like(v)
-    gV = np.zeros_like(v)
-    for k in range(3):
-        a, b = v[f[:, (k + 1) % 3]], v[f[:, (k + 2) % 3]]
-        cA = 0.5 * np.cross(n, b - a)            # d(area)/dx_k = n x (x_{k+2} - x_{k+1}) / 2
-        cV = np.cross(a, b) / 6.0
-        for d in range(3):
-            gA[:, d] += np.bincount(f[:, k], cA[:, d], len(v))
-            gV[:, d] += np.bincount(f[:, k], cV[:, d], len(v))
+    _, _, gA, gV = area_volume_and_gradients(v, f)
     return gA, gV
 
 
 def project_area_volume(v: np.ndarray, f: np.ndarray, area0: float, volume0: float, iters: int = 3) -> np.ndarray:
     """Smallest displacement along the constraint gradients restoring area and volume (Newton)."""
-    x = v.copy()
+    x = np.array(v, dtype=float)
     for _ in range(iters):
-        dA = area0 - total_area(x, f)
-        dV = volume0 - enclosed_volume(x, f)
+        area, vol, gA, gV = area_volume_and_gradients(x, f)   # one pass for all four
+        dA = area0 - area
+        dV = volume0 - vol
         if abs(dA) < 1e-15 * area0 and abs(dV) < 1e-15 * volume0:
             break
-        gA, gV = area_volume_gradients(x, f)
         M = np.array([[np.sum(gA * gA), np.sum(gA * gV)], [np.sum(gV * gA), np.sum(gV * gV)]])
         # least squares: near a sphere the two gradients are almost parallel (nu -> 1)
         a, b = np.linalg.lstsq(M, np.array([dA, dV]), rcond=1e-10)[0]

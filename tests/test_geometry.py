@@ -48,3 +48,20 @@ def test_normals_unit_outward():
     assert np.allclose(np.linalg.norm(n, axis=1), 1) and np.all(np.einsum("ij,ij->i", n, v) > 0.99)
     fn = G.face_normals(v, f)
     assert np.allclose(np.linalg.norm(fn, axis=1), 1)
+
+
+def test_one_pass_area_volume_and_min_angle_match_the_numpy_forms():
+    """The numba kernels of the time step (area, volume, their gradients, smallest angle)
+    against the plain numpy definitions on a randomly perturbed icosphere."""
+    v, f = icosphere(3)
+    rng = np.random.default_rng(3)
+    v = v * (1.0 + 0.1 * rng.normal(size=(len(v), 1))) + 0.02 * rng.normal(size=v.shape)
+    area, volume, gA, gV = G.area_volume_and_gradients(v, f)
+    assert abs(area - G.total_area(v, f)) < 1e-13 and abs(volume - G.enclosed_volume(v, f)) < 1e-13
+    # directional derivatives against central differences
+    d = rng.normal(size=v.shape)
+    h = 1e-6
+    dA = (G.total_area(v + h * d, f) - G.total_area(v - h * d, f)) / (2 * h)
+    dV = (G.enclosed_volume(v + h * d, f) - G.enclosed_volume(v - h * d, f)) / (2 * h)
+    assert abs(np.sum(gA * d) - dA) < 1e-6 * abs(dA) and abs(np.sum(gV * d) - dV) < 1e-6 * abs(dV)
+    assert abs(G.min_angle_deg(v, f) - np.degrees(G.triangle_angles(v, f).min())) < 1e-10
