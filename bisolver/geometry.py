@@ -30,18 +30,14 @@ def vertex_areas(v: np.ndarray, f: np.ndarray) -> np.ndarray:
     They sum exactly to the total area.
     """
     a = face_areas(v, f) / 3.0
-    out = np.zeros(len(v))
-    for k in range(3):
-        np.add.at(out, f[:, k], a)
-    return out
+    return np.bincount(np.asarray(f).reshape(-1), np.repeat(a, 3), len(v))
 
 
 def vertex_normals(v: np.ndarray, f: np.ndarray) -> np.ndarray:
     """Unit vertex normals, area-weighted average of the incident face normals, (N, 3)."""
     c = face_vectors(v, f)
-    out = np.zeros_like(v)
-    for k in range(3):
-        np.add.at(out, f[:, k], c)
+    idx = np.asarray(f).reshape(-1)
+    out = np.stack([np.bincount(idx, np.repeat(c[:, d], 3), len(v)) for d in range(3)], axis=1)
     return out / np.linalg.norm(out, axis=1)[:, None]
 
 

@@ -36,9 +36,9 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from .curvature import laplace_beltrami_matrix, surface_gradient_matrices
-from .geometry import vertex_areas
+from .geometry import area_volume_and_gradients
 from .mesh_quality import guarded_curvature
+from .operator_patterns import div_grad_adjoint, gradient_and_laplacian, surface_pattern
 from .operators import rigid_modes
 
 
@@ -71,37 +71,27 @@ def membrane_operators(v: np.ndarray, f: np.ndarray, tension_operator: str = "ad
     if tension_operator not in ("adjoint", "pointwise"):
         raise ValueError(f"tension_operator must be 'adjoint' or 'pointwise', got {tension_operator!r}")
     N = len(v)
+    f = np.ascontiguousarray(f, dtype=np.int64)
     fit, _ = guarded_curvature(v, f, ridge=fit_ridge)   # 1-ring fallback where the 2-ring fit folds over
     n, H = fit.normals, fit.H
-    Gx, Gy, Gz = surface_gradient_matrices(v, f)
-    G = [Gx.tocoo(), Gy.tocoo(), Gz.tocoo()]
-    # div: (N, 3N), column 3 j + d from G_d
-    div = sp.csr_matrix((np.concatenate([g.data for g in G]),
-                         (np.concatenate([g.row for g in G]), np.concatenate([3 * g.col + d for d, g in enumerate(G)]))),
-                        shape=(N, 3 * N))
-    idx = np.arange(N)
-    Nm = sp.csr_matrix((n.reshape(-1), (np.arange(3 * N), np.repeat(idx, 3))), shape=(3 * N, N))
-    grad = sp.csr_matrix((np.concatenate([g.data for g in G]),
-                          (np.concatenate([3 * g.row + d for d, g in enumerate(G)]), np.concatenate([g.col for g in G]))),
-                         shape=(3 * N, N))
-    w = vertex_areas(v, f)  # barycentric: sum_i w_i (div u)_i is then exactly the area rate
-    if tension_operator == "adjoint":
-        # T = W^-1 div^T W: the exact discrete adjoint of div, so the tension does no work on
-        # any velocity that satisfies the constraint (<T sigma, u>_W = <sigma, div u>_W)
-        T = div.T.tocsr()   # T[3j + d, k] = div[k, 3j + d] w_k / w_j
-        T.data *= w[T.indices] / np.repeat(np.repeat(w, 3), np.diff(T.indptr))
-    else:
+    pat = surface_pattern(N, f)   # the sparsity patterns of this triangulation, found once per mesh
+    Gx, Gy, Gz, Lap, w = gradient_and_laplacian(v, f, pat)
+    # w: barycentric vertex areas, so that sum_i w_i (div u)_i is exactly the area rate
+    # div (N, 3N): column 3 j + d from G_d; grad (3N, N): row 3 i + d from G_d;
+    # T = W^-1 div^T W, the exact discrete adjoint of div, so the tension does no work on
+    # any velocity that satisfies the constraint (<T sigma, u>_W = <sigma, div u>_W)
+    div, grad, T = div_grad_adjoint((Gx, Gy, Gz), w, pat)
+    Nm = sp.csr_matrix((n.reshape(-1), np.repeat(np.arange(N), 3), np.arange(3 * N + 1)), shape=(3 * N, N))
+    if tension_operator == "pointwise":
         T = (Nm @ sp.diags(2.0 * H) - grad).tocsr()
-    Lap = laplace_beltrami_matrix(v, f).tocoo()
     # only the normal part of u moves the shape, so B acts on (u . n) n:
-    # (n . Delta_s((u . n) n))_i = sum_j Lap_ij (n_i . n_j) (u_j . n_j)
-    nn = np.einsum("kd,kd->k", n[Lap.row], n[Lap.col])
-    # n_lap[i, 3 j + d] = Lap_ij (n_i . n_j) n_j[d]
-    n_lap = sp.csr_matrix((((Lap.data * nn)[:, None] * n[Lap.col]).reshape(-1),
-                           (np.repeat(Lap.row, 3), (3 * Lap.col[:, None] + np.arange(3)).reshape(-1))), shape=(N, 3 * N))
-    Lap = Lap.tocsr()
+    # (n . Delta_s((u . n) n))_i = sum_j Lap_ij (n_i . n_j) (u_j . n_j), n_lap[i, 3 j + d] = Lap_ij (n_i . n_j) n_j[d]
+    cols = Lap.indices
+    nn = np.einsum("kd,kd->k", n[pat.c_rows], n[cols])
+    n_lap = sp.csr_matrix((((Lap.data * nn)[:, None] * n[cols]).reshape(-1), (3 * cols[:, None] + np.arange(3)).reshape(-1),
+                           3 * Lap.indptr), shape=(N, 3 * N))
     V = (Lap @ n_lap).tocsr()
-    gV = volume_gradient(v, f)
+    _, _, _, gV = area_volume_and_gradients(v, f)
     flux = (np.einsum("ij,ij->i", gV, n)[:, None] * n).reshape(-1)
     return MembraneOperators(n, H, w, div, T, Nm, V, grad, flux, fit, Lap, n_lap)
 
