@@ -161,7 +161,7 @@ def test_bad_parameters(sphere3):
         MembraneSolver(S, None, 1.0, ops, v, dt_implicit=-1.0)
 
 
-def test_first_guess_extrapolates_the_last_two_solves_and_forgets_superseded_attempts():
+def test_first_guess_extrapolates_the_last_solves_and_forgets_superseded_attempts():
     from bisolver.membrane import Factorization
     fac = Factorization(lu=(None, None), dt=1e-3, mu=1.0, N=1)
     assert fac.first_guess(0.1, 2) is None
@@ -171,6 +171,10 @@ def test_first_guess_extrapolates_the_last_two_solves_and_forgets_superseded_att
     assert np.allclose(fac.first_guess(0.3, 2), [3.0, 6.0])           # linear in t
     fac.remember(np.array([9.0, 9.0]), 0.35)                          # an attempt that is rejected ...
     fac.remember(np.array([2.5, 5.0]), 0.25)                          # ... and retried shorter
-    assert [t for t, _ in fac.history] == [0.2, 0.25]
+    assert [t for t, _ in fac.history] == [0.1, 0.2, 0.25]
     assert np.allclose(fac.first_guess(0.3, 2), [3.0, 6.0])
     assert fac.first_guess(0.3, 3) is None                            # other size: no guess
+    quad = Factorization(lu=(None, None), dt=1e-3, mu=1.0, N=1)
+    for t in (1.0, 2.0, 3.5):
+        quad.remember(np.array([t * t]), t)
+    assert np.allclose(quad.first_guess(4.0, 1), [16.0])              # quadratic through three (linear: 15)
