@@ -18,8 +18,10 @@ from typing import Any, Iterable
 import numpy as np
 
 MODELS = ("bi", "qs")
-COLUMNS = ("nu", "lam", "Ca", "De", "model", "level", "cycles", "regime", "D_max", "D_min",
+COLUMNS = ("nu", "lam", "Ca", "De", "model", "level", "cycles", "tol", "settle_blocks", "regime", "D_max", "D_min",
            "asymmetry", "converged", "cycles_run", "wall_s", "error")
+DEFAULT_TOL = 2e-4           # the solver's default step tolerance (``SolverSettings.tol``)
+SETTLE_CYCLES = 5            # flow periods per settle block (``analysis.settle``)
 
 
 def parse_grid(text: str, name: str) -> np.ndarray:
@@ -54,10 +56,12 @@ class SweepPoint:
     level: int = 3
     cycles: float = 6.0
     A0: float = 0.5          # quasi-spherical model only: start D / (L_inf - 1)
+    tol: float = DEFAULT_TOL  # BI only: step tolerance
+    settle_blocks: int = 0    # BI only: settle blocks after ``cycles`` (``analysis.settle``)
 
     def key(self) -> tuple:
         return (round(self.nu, 10), round(self.lam, 10), round(self.Ca, 10), round(self.De, 10), self.model,
-                int(self.level), round(self.cycles, 10))
+                int(self.level), round(self.cycles, 10), float(f"{self.tol:.6g}"), int(self.settle_blocks))
 
 
 @dataclass
@@ -72,6 +76,8 @@ class SweepSpec:
     level: int = 3
     cycles: float = 6.0
     A0: float = 0.5
+    tol: float = DEFAULT_TOL
+    settle_blocks: int = 0
     points: list[SweepPoint] = field(init=False)
 
     def __post_init__(self) -> None:
@@ -83,10 +89,16 @@ class SweepSpec:
             raise ValueError(f"model must be one of {MODELS}, got {self.model!r}")
         if not self.cycles >= 2:
             raise ValueError(f"cycles must be >= 2 to detect a limit cycle, got {self.cycles}")
+        if not (np.isfinite(self.tol) and self.tol > 0):
+            raise ValueError(f"tol must be a positive number, got {self.tol}")
+        if int(self.settle_blocks) < 0:
+            raise ValueError(f"settle_blocks must be >= 0, got {self.settle_blocks}")
+        if self.settle_blocks and self.model != "bi":
+            raise ValueError("settle_blocks applies to the BI model only (the quasi-spherical model settles in seconds)")
         self.Ca = [float(x) for x in self.Ca]
         self.De = [float(x) for x in self.De]
-        self.points = [SweepPoint(self.nu, self.lam, c, d, self.model, self.level, self.cycles, self.A0)
-                       for d in self.De for c in self.Ca]
+        self.points = [SweepPoint(self.nu, self.lam, c, d, self.model, self.level, self.cycles, self.A0, self.tol,
+                                  int(self.settle_blocks)) for d in self.De for c in self.Ca]
 
 
 def run_point(p: SweepPoint) -> dict[str, Any]:
@@ -105,12 +117,21 @@ def run_point(p: SweepPoint) -> dict[str, Any]:
         else:
             import bisolver
             v = bisolver.make_vesicle(nu=p.nu, level=p.level, shape="prolate", relax=True)
-            traj = bisolver.simulate(v, bisolver.LAOE(Ca=p.Ca, De=p.De), lam=p.lam, t_end=p.cycles / p.De)
+            flow = bisolver.LAOE(Ca=p.Ca, De=p.De)
+            traj = bisolver.simulate(v, flow, lam=p.lam, t_end=p.cycles / p.De, tol=p.tol)
+        settled, cycles_run = True, None
+        if p.settle_blocks and p.model == "bi":
+            from .settle import settle_limit_cycle
+            rep = settle_limit_cycle(bisolver.Vesicle(traj.final_vertices, v.faces), flow, p.lam, SETTLE_CYCLES,
+                                     p.settle_blocks, tol=p.tol)
+            # classified on the last settle block; converged only if the blocks settled too
+            traj, settled, cycles_run = rep.last_block, rep.settled, p.cycles + rep.cycles
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             r = analyse_regime(traj)
         row.update(regime=r.regime, D_max=r.D_max, D_min=r.D_min, asymmetry=r.asymmetry,
-                   converged=bool(r.converged), cycles_run=r.cycles, error="")
+                   converged=bool(r.converged and settled), cycles_run=r.cycles if cycles_run is None else cycles_run,
+                   error="")
     except Exception as exc:  # a failed point is recorded, never silently dropped
         row.update(regime="failed", D_max=np.nan, D_min=np.nan, asymmetry=np.nan, converged=False,
                    cycles_run=0, error=f"{type(exc).__name__}: {exc}"[:300])
@@ -127,8 +148,33 @@ def _done_keys(path: Path) -> set[tuple]:
             if r.get("regime") in (None, "", "failed"):
                 continue   # failed points are retried
             keys.add(SweepPoint(float(r["nu"]), float(r["lam"]), float(r["Ca"]), float(r["De"]), r["model"],
-                                int(float(r["level"])), float(r["cycles"])).key())
+                                int(float(r["level"])), float(r["cycles"]), tol=float(r.get("tol") or DEFAULT_TOL),
+                                settle_blocks=int(float(r.get("settle_blocks") or 0))).key())
     return keys
+
+
+def _upgrade_columns(path: Path) -> None:
+    """Rewrite a table written before the tol/settle_blocks columns existed with them filled
+    in (its runs used the default tolerance and no settling), so that rows stay aligned."""
+    if not path.exists() or path.stat().st_size == 0:
+        return
+    with path.open(newline="") as fh:
+        reader = csv.DictReader(fh)
+        header = tuple(reader.fieldnames or ())
+        rows = list(reader)
+    if header == COLUMNS:
+        return
+    unknown = set(header) - set(COLUMNS)
+    if unknown:
+        raise ValueError(f"{path}: not a sweep table (unknown columns {sorted(unknown)}); use a new --out file")
+    defaults = {"tol": DEFAULT_TOL, "settle_blocks": 0}
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    with tmp.open("w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=COLUMNS)
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: (r[k] if k in r else defaults.get(k, "")) for k in COLUMNS})
+    tmp.replace(path)
 
 
 def run_sweep(spec: SweepSpec, out: str | Path, workers: int | None = None, scheduler: str | None = None,
@@ -142,6 +188,7 @@ def run_sweep(spec: SweepSpec, out: str | Path, workers: int | None = None, sche
     from tqdm.auto import tqdm
 
     out = Path(out)
+    _upgrade_columns(out)
     done = _done_keys(out)
     todo = [p for p in spec.points if p.key() not in done]
     new_file = not out.exists() or out.stat().st_size == 0

@@ -17,6 +17,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--lam", type=float, default=1.0, help="viscosity ratio (default 1)")
     p.add_argument("--cycles", type=float, default=6.0, help="flow cycles per point (default 6)")
     p.add_argument("--level", type=int, default=3, help="mesh level for the BI model (default 3)")
+    p.add_argument("--tol", type=float, default=2e-4,
+                   help="BI step tolerance (default 2e-4; near the reorienting/symmetrical line use <= 5e-5, docs/sweeps.md)")
+    p.add_argument("--settle-blocks", type=int, default=0,
+                   help="BI: after --cycles, up to this many 5-cycle blocks with the slow mode extrapolated "
+                        "(bisolver.settle_limit_cycle; default 0)")
     p.add_argument("--model", choices=("bi", "qs"), default="bi",
                    help="bi: boundary integral (default); qs: quasi-spherical theory (seconds)")
     p.add_argument("--out", required=True, help="CSV table; finished points in it are skipped")
@@ -33,7 +38,8 @@ def run(args: argparse.Namespace) -> int:
     if args.workers is not None and args.workers < 1:
         raise ValueError(f"--workers must be >= 1, got {args.workers}")
     spec = SweepSpec(nu=args.nu, Ca=parse_grid(args.ca, "--ca"), De=parse_grid(args.de, "--de"), lam=args.lam,
-                     model=args.model, level=args.level, cycles=args.cycles)
+                     model=args.model, level=args.level, cycles=args.cycles, tol=args.tol,
+                     settle_blocks=args.settle_blocks)
     t0 = time.perf_counter()
     table = run_sweep(spec, args.out, workers=args.workers, scheduler=args.scheduler, progress=not args.no_progress)
     if args.plot:
