@@ -95,7 +95,9 @@ def test_cycle_extremes_and_validation():
     assert ext.shape == (3, 2)
     assert ext[0, 0] == pytest.approx(0.5 + 0.1 * 0.25 / 3, abs=2e-3)
     with pytest.raises(ValueError, match="block_cycles"):
-        settle(np.zeros(2), _run_block, 1.0, block_cycles=2)
+        settle(np.zeros(2), _run_block, 1.0, block_cycles=0)
+    with pytest.raises(ValueError, match="max_blocks"):
+        settle(np.zeros(2), _run_block, 1.0, block_cycles=3, max_blocks=1)
     with pytest.raises(ValueError, match="drift_tol"):
         settle(np.zeros(2), _run_block, 1.0, block_cycles=3, drift_tol=0)
 
@@ -152,4 +154,6 @@ def test_run_config_validates_the_settle_options():
     with pytest.raises(ValueError, match="settle_blocks"):
         RunConfig(settle_blocks=-1)
     with pytest.raises(ValueError, match="settle_cycles"):
-        RunConfig(settle_blocks=2, settle_cycles=2)
+        RunConfig(settle_blocks=2, settle_cycles=0)
+    with pytest.raises(ValueError, match="block to block"):
+        RunConfig(settle_blocks=1)

@@ -44,8 +44,10 @@ class RunConfig:
     def __post_init__(self) -> None:
         if int(self.settle_blocks) < 0:
             raise ValueError(f"settle_blocks must be >= 0, got {self.settle_blocks}")
-        if self.settle_blocks and int(self.settle_cycles) < 3:
-            raise ValueError(f"settle_cycles must be >= 3, got {self.settle_cycles}")
+        if self.settle_blocks and int(self.settle_blocks) < 2:
+            raise ValueError(f"settle_blocks must be 0 or >= 2 (settling is judged block to block), got {self.settle_blocks}")
+        if self.settle_blocks and int(self.settle_cycles) < 1:
+            raise ValueError(f"settle_cycles must be >= 1, got {self.settle_cycles}")
 
 
 @dataclass

@@ -78,7 +78,7 @@ class SettleReport:
 
     state: np.ndarray
     last_block: Any                 # what run_block returned for the last block
-    settled: bool                   # D extremes steady within drift_tol over the last block
+    settled: bool                   # D extremes of the last two blocks within drift_tol
     cycles: float                   # flow periods simulated in all
     blocks: list[dict] = field(default_factory=list)
 
@@ -92,29 +92,35 @@ def settle(x: np.ndarray, run_block: Callable[[np.ndarray], tuple[np.ndarray, np
     """Run blocks of ``block_cycles`` periods until the limit cycle, extrapolating the slowest mode.
 
     run_block(x) -> (x_end, t, D, data): one block from state x (t from the block's start).
-    After every block the extremes of D per cycle are compared: settled when neither D_max
-    nor D_min moves by more than ``drift_tol`` from the block's second cycle to its last (the
-    first cycle after a restart carries the start-up of the multistep scheme: measured,
-    its asymmetry 2-3e-4 below the next ones on a settled cycle).
+    Settled when neither D_max nor D_min of a block's last cycle differs by more than
+    ``drift_tol`` from those of the previous block's last cycle. (Block to block, not within a
+    block: near the reorienting/symmetrical line the slow mode moves the asymmetry by only
+    ~6e-5 per cycle but ~25 times that in all, while a restart costs each block 2-3e-4 over its
+    first cycles, measured on a settled cycle; compared block to block the slow drift shows
+    4-9e-4, a settled cycle 1e-4.) So at least two blocks are run, and two after an
+    extrapolation.
     With three block-end states since the last restart, ``extrapolate_fixed_point`` is tried;
     ``restore`` maps the extrapolated state back onto the constraints (e.g. area and volume)
     and ``accept(x_old, x_new)`` may veto it (e.g. a tangled mesh).
     """
-    if block_cycles < 3:
-        raise ValueError(f"block_cycles must be >= 3 (the drift is measured within a block), got {block_cycles}")
-    if max_blocks < 1:
-        raise ValueError(f"max_blocks must be >= 1, got {max_blocks}")
+    if block_cycles < 1:
+        raise ValueError(f"block_cycles must be >= 1, got {block_cycles}")
+    if max_blocks < 2:
+        raise ValueError(f"max_blocks must be >= 2 (settling is judged block to block), got {max_blocks}")
     if not drift_tol > 0:
         raise ValueError(f"drift_tol must be > 0, got {drift_tol}")
     states = [np.asarray(x, dtype=float)]
     blocks: list[dict] = []
-    cycles, settled, data = 0.0, False, None
+    cycles, settled, data, last_ext = 0.0, False, None, None
     for b in range(max_blocks):
         t0 = time.perf_counter()
         x_end, t, D, data = run_block(states[-1])
         cycles += block_cycles
         ext = cycle_extremes(t, D, period)
-        drift = float(np.abs(ext[-1] - ext[1]).max()) if len(ext) >= 3 else float("inf")
+        if not len(ext):
+            raise ValueError(f"run_block returned less than one period ({period:g}) of samples")
+        drift = float(np.abs(ext[-1] - last_ext).max()) if last_ext is not None else float("inf")
+        last_ext = ext[-1]
         entry = {"block": b, "cycles": cycles, "D_max": float(ext[-1, 0]), "D_min": float(ext[-1, 1]),
                  "asymmetry": float(abs(abs(ext[-1, 0]) - abs(ext[-1, 1]))), "drift": drift,
                  "extrapolated": False, "wall_s": time.perf_counter() - t0}

@@ -91,8 +91,8 @@ class SweepSpec:
             raise ValueError(f"cycles must be >= 2 to detect a limit cycle, got {self.cycles}")
         if not (np.isfinite(self.tol) and self.tol > 0):
             raise ValueError(f"tol must be a positive number, got {self.tol}")
-        if int(self.settle_blocks) < 0:
-            raise ValueError(f"settle_blocks must be >= 0, got {self.settle_blocks}")
+        if int(self.settle_blocks) < 0 or int(self.settle_blocks) == 1:
+            raise ValueError(f"settle_blocks must be 0 or >= 2 (settling is judged block to block), got {self.settle_blocks}")
         if self.settle_blocks and self.model != "bi":
             raise ValueError("settle_blocks applies to the BI model only (the quasi-spherical model settles in seconds)")
         self.Ca = [float(x) for x in self.Ca]
