@@ -94,7 +94,7 @@ class SweepSpec:
         if int(self.settle_blocks) < 0 or int(self.settle_blocks) == 1:
             raise ValueError(f"settle_blocks must be 0 or >= 2 (settling is judged block to block), got {self.settle_blocks}")
         if self.settle_blocks and self.model != "bi":
-            raise ValueError("settle_blocks applies to the BI model only (the quasi-spherical model settles in seconds)")
+            raise ValueError(f"settle_blocks applies to the BI model only, got model {self.model!r}")
         self.Ca = [float(x) for x in self.Ca]
         self.De = [float(x) for x in self.De]
         self.points = [SweepPoint(self.nu, self.lam, c, d, self.model, self.level, self.cycles, self.A0, self.tol,
