@@ -31,6 +31,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from .geometry import face_areas, face_vectors, triangle_angles
+from .mesh import per_triangulation
 
 
 @dataclass(frozen=True)
@@ -55,11 +56,10 @@ _TOPO_CACHE: dict[tuple, Topology] = {}
 
 def topology(n_vertices: int, faces: np.ndarray) -> Topology:
     """Edge adjacency of ``faces`` (cached on the face array's contents)."""
-    f = np.ascontiguousarray(faces, dtype=np.int64)
-    key = (n_vertices, f.shape, hash(f.tobytes()))
-    topo = _TOPO_CACHE.get(key)
-    if topo is not None:
-        return topo
+    return per_triangulation(_TOPO_CACHE, n_vertices, faces, lambda f: _build_topology(n_vertices, f))
+
+
+def _build_topology(n_vertices: int, f: np.ndarray) -> Topology:
     m = len(f)
     src = f.reshape(-1)                               # half-edge k of face q: f[q,k] -> f[q,k+1]
     dst = f[:, [1, 2, 0]].reshape(-1)
@@ -73,11 +73,7 @@ def topology(n_vertices: int, faces: np.ndarray) -> Topology:
         raise ValueError("faces: mesh is not a closed, consistently oriented manifold")
     idx_f = np.flatnonzero(fwd)[of]
     idx_b = np.flatnonzero(~fwd)[ob]
-    topo = Topology(n_vertices, src[idx_f], dst[idx_f], opp[idx_f], opp[idx_b], face[idx_f], face[idx_b])
-    if len(_TOPO_CACHE) > 32:
-        _TOPO_CACHE.clear()
-    _TOPO_CACHE[key] = topo
-    return topo
+    return Topology(n_vertices, src[idx_f], dst[idx_f], opp[idx_f], opp[idx_b], face[idx_f], face[idx_b])
 
 
 def corner_cotangents(v: np.ndarray, f: np.ndarray) -> np.ndarray:
@@ -100,18 +96,20 @@ def vertex_area_weights(v: np.ndarray, f: np.ndarray) -> np.ndarray:
     return np.bincount(f.reshape(-1), np.repeat(a, 3), len(v))
 
 
-def voronoi_areas(v: np.ndarray, f: np.ndarray) -> np.ndarray:
+def voronoi_areas(v: np.ndarray, f: np.ndarray, cot: np.ndarray | None = None,
+                  af: np.ndarray | None = None) -> np.ndarray:
     """Mixed Voronoi vertex areas (Meyer et al. 2003), positive, summing to the mesh area.
 
     Non-obtuse triangle: corner q gets (|e_{q+1}|^2 cot_{q+1} + |e_{q+2}|^2 cot_{q+2}) / 8
     (e_m opposite corner m); obtuse triangle: A_f/2 to the obtuse corner, A_f/4 to the
     others. Used where pointwise values are divided by an area (Laplace-Beltrami, K).
+    cot, af: the corner cotangents and face areas if already computed.
     """
-    cot = corner_cotangents(v, f)
+    cot = corner_cotangents(v, f) if cot is None else cot
     L = np.stack([np.sum((v[f[:, (m + 2) % 3]] - v[f[:, (m + 1) % 3]]) ** 2, axis=1) for m in range(3)], axis=1)
     lc = L * cot
     part = np.stack([lc[:, 1] + lc[:, 2], lc[:, 2] + lc[:, 0], lc[:, 0] + lc[:, 1]], axis=1) / 8.0
-    af = face_areas(v, f)
+    af = face_areas(v, f) if af is None else af
     obtuse = cot < 0
     bad = obtuse.any(axis=1)
     part[bad] = np.where(obtuse[bad], 0.5, 0.25) * af[bad, None]
@@ -188,12 +186,13 @@ def laplace_beltrami_matrix(v: np.ndarray, f: np.ndarray) -> sp.csr_matrix:
     return C
 
 
-def face_gradient_basis(v: np.ndarray, f: np.ndarray) -> np.ndarray:
+def face_gradient_basis(v: np.ndarray, f: np.ndarray, fv: np.ndarray | None = None) -> np.ndarray:
     """Gradients of the three P1 hat functions on each face, (M, 3, 3): [face, corner, xyz].
 
-    grad phi_k = n x (x_{k+2} - x_{k+1}) / (2 A_f), tangent to the face.
+    grad phi_k = n x (x_{k+2} - x_{k+1}) / (2 A_f), tangent to the face (fv: the face
+    vectors ``geometry.face_vectors`` if already computed).
     """
-    fv = face_vectors(v, f)
+    fv = face_vectors(v, f) if fv is None else fv
     dbl = np.linalg.norm(fv, axis=1)
     n = fv / dbl[:, None]
     out = np.empty((len(f), 3, 3))

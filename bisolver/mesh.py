@@ -12,6 +12,22 @@ from functools import lru_cache
 import numpy as np
 
 MAX_LEVEL = 6
+_MAX_CACHED_MESHES = 32
+
+
+def per_triangulation(cache: dict, n_vertices: int, faces: np.ndarray, build):
+    """``build(faces)`` for this triangulation, cached in ``cache`` on (N, the face array's
+    contents): the faces never change during a run, so data that depends on them only is
+    built once (the cache is emptied when it holds more than 32 meshes)."""
+    f = np.ascontiguousarray(faces, dtype=np.int64)
+    key = (n_vertices, f.shape, hash(f.tobytes()))
+    hit = cache.get(key)
+    if hit is None:
+        hit = build(f)
+        if len(cache) > _MAX_CACHED_MESHES:
+            cache.clear()
+        cache[key] = hit
+    return hit
 
 
 def _icosahedron() -> tuple[np.ndarray, np.ndarray]:

@@ -16,6 +16,9 @@ import numba as nb
 import numpy as np
 import scipy.sparse as sp
 
+from .curvature import face_gradient_basis, voronoi_areas
+from .mesh import per_triangulation
+
 
 @dataclass(frozen=True)
 class SurfacePattern:
@@ -30,11 +33,14 @@ class SurfacePattern:
     c_indices: np.ndarray
     c_slot: np.ndarray        # (6 M + N,): slots of the edge entries (i, j), (j, i) per corner, then the diagonal
     c_rows: np.ndarray        # (nnz_c,): row of every CSR entry
+    c_edge_rows: np.ndarray   # (6 M,): row of each edge entry, in c_slot's order
     grad_gather: np.ndarray   # (3 nnz_g,): grad's data from [Gx.data, Gy.data, Gz.data]
     grad_indptr: np.ndarray
+    grad_indices: np.ndarray
     t_perm: np.ndarray        # T's data = div.data[t_perm] (transpose of div)
     t_indptr: np.ndarray
     t_indices: np.ndarray
+    t_rows: np.ndarray        # vertex j of T's row 3 j + d, per entry
 
 
 def _csr_pattern(rows: np.ndarray, cols: np.ndarray, n_rows: int, n_cols: int):
@@ -50,11 +56,10 @@ _PATTERNS: dict[tuple, SurfacePattern] = {}
 
 def surface_pattern(N: int, faces: np.ndarray) -> SurfacePattern:
     """The operator patterns of ``faces`` (cached on the face array's contents)."""
-    f = np.ascontiguousarray(faces, dtype=np.int64)
-    key = (N, f.shape, hash(f.tobytes()))
-    pat = _PATTERNS.get(key)
-    if pat is not None:
-        return pat
+    return per_triangulation(_PATTERNS, N, faces, lambda f: _build_pattern(N, f))
+
+
+def _build_pattern(N: int, f: np.ndarray) -> SurfacePattern:
     g_rows = np.repeat(f, 3, axis=1).reshape(-1)        # vertex receiving the average
     g_cols = np.tile(f, (1, 3)).reshape(-1)             # vertex whose value is differentiated
     g_indptr, g_indices, g_slot = _csr_pattern(g_rows, g_cols, N, N)
@@ -75,12 +80,10 @@ def surface_pattern(N: int, faces: np.ndarray) -> SurfacePattern:
                              3 * g_indptr), shape=(N, 3 * N))
     tr = div_num.T.tocsr()
     tr.sort_indices()
-    pat = SurfacePattern(N, g_indptr, g_indices, g_slot, g_rows, c_indptr, c_indices, c_slot, c_rows, grad_gather,
-                         grad_indptr, tr.data.astype(np.int64), tr.indptr.astype(np.int64), tr.indices.astype(np.int64))
-    if len(_PATTERNS) > 32:
-        _PATTERNS.clear()
-    _PATTERNS[key] = pat
-    return pat
+    t_indptr = tr.indptr.astype(np.int64)
+    return SurfacePattern(N, g_indptr, g_indices, g_slot, g_rows, c_indptr, c_indices, c_slot, c_rows, ei, grad_gather,
+                          grad_indptr, g_indices[grad_gather % nnz], tr.data.astype(np.int64), t_indptr,
+                          tr.indices.astype(np.int64), np.repeat(np.arange(3 * N) // 3, np.diff(t_indptr)))
 
 
 @nb.njit(cache=True)
@@ -109,30 +112,20 @@ def gradient_and_laplacian(v: np.ndarray, f: np.ndarray, pat: SurfacePattern):
     c, cot = _face_terms(np.ascontiguousarray(v, dtype=np.float64), f)
     dbl = np.sqrt(np.einsum("ij,ij->i", c, c))           # twice the face areas
     af = 0.5 * dbl
-    n = c / dbl[:, None]
     wsum = np.bincount(f.reshape(-1), np.repeat(af, 3), N)
     inv_w = 1.0 / wsum[pat.g_rows]
     nnz = len(pat.g_indices)
-    # grad phi_k = n x (x_{k+2} - x_{k+1}) / (2 A_f) (M, 3 corners, xyz); entry (q, r, k) of G_d
-    # is A_f (grad phi_k)_d / sum of A_f at the receiving vertex r
-    g = np.stack([np.cross(n, v[f[:, (k + 2) % 3]] - v[f[:, (k + 1) % 3]]) for k in range(3)], axis=1) / dbl[:, None, None]
+    # entry (q, r, k) of G_d is A_f (grad phi_k)_d / sum of A_f at the receiving vertex r
+    g = face_gradient_basis(v, f, c)
     G = []
     for d in range(3):
         vals = (af[:, None, None] * np.broadcast_to(g[:, None, :, d], (len(f), 3, 3))).reshape(-1) * inv_w
         G.append(sp.csr_matrix((np.bincount(pat.g_slot, vals, nnz), pat.g_indices, pat.g_indptr), shape=(N, N)))
     # cotangent weights: corner k's cot / 2 on the edge opposite it, rows summing to zero
     half = 0.5 * np.concatenate([np.concatenate([cot[:, k], cot[:, k]]) for k in range(3)])
-    ei = np.concatenate([np.concatenate([f[:, (k + 1) % 3], f[:, (k + 2) % 3]]) for k in range(3)])
-    vals = np.concatenate([half, -np.bincount(ei, half, N)])
+    vals = np.concatenate([half, -np.bincount(pat.c_edge_rows, half, N)])
     cdata = np.bincount(pat.c_slot, vals, len(pat.c_indices))
-    # mixed Voronoi areas (Meyer et al. 2003), as curvature.voronoi_areas
-    L = np.stack([np.sum((v[f[:, (m + 2) % 3]] - v[f[:, (m + 1) % 3]]) ** 2, axis=1) for m in range(3)], axis=1)
-    lc = L * cot
-    part = np.stack([lc[:, 1] + lc[:, 2], lc[:, 2] + lc[:, 0], lc[:, 0] + lc[:, 1]], axis=1) / 8.0
-    obtuse = cot < 0
-    bad = obtuse.any(axis=1)
-    part[bad] = np.where(obtuse[bad], 0.5, 0.25) * af[bad, None]
-    vor = np.bincount(f.reshape(-1), part.reshape(-1), N)
+    vor = voronoi_areas(v, f, cot, af)
     Lap = sp.csr_matrix((cdata / vor[pat.c_rows], pat.c_indices, pat.c_indptr), shape=(N, N))
     return G[0], G[1], G[2], Lap, wsum / 3.0
 
@@ -143,9 +136,8 @@ def div_grad_adjoint(G: tuple, w: np.ndarray, pat: SurfacePattern):
     stacked = np.stack([g.data for g in G], axis=1)                         # (nnz, 3)
     div = sp.csr_matrix((stacked.reshape(-1), (3 * pat.g_indices[:, None] + np.arange(3)).reshape(-1),
                          3 * pat.g_indptr), shape=(N, 3 * N))
-    grad = sp.csr_matrix((np.concatenate([g.data for g in G])[pat.grad_gather], pat.g_indices[pat.grad_gather % len(pat.g_indices)],
-                          pat.grad_indptr), shape=(3 * N, N))
-    t_rows = np.repeat(np.arange(3 * N) // 3, np.diff(pat.t_indptr))
-    T = sp.csr_matrix((div.data[pat.t_perm] * w[pat.t_indices] / w[t_rows], pat.t_indices, pat.t_indptr),
+    grad = sp.csr_matrix((np.concatenate([g.data for g in G])[pat.grad_gather], pat.grad_indices, pat.grad_indptr),
+                         shape=(3 * N, N))
+    T = sp.csr_matrix((div.data[pat.t_perm] * w[pat.t_indices] / w[pat.t_rows], pat.t_indices, pat.t_indptr),
                       shape=(3 * N, N))
     return div, grad, T
