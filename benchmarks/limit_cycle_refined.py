@@ -9,10 +9,15 @@ level 4 on the level-3 limit cycle skips the transient cycles that dominate a co
 
     python benchmarks/limit_cycle_refined.py --ca 3.7 [--de 1] [--cycles3 10] [--cycles4 5] [--tol 2e-4]
         [--start level3_vertices.npy] [--scheme semi-implicit --ridge 1e-3]
+        [--settle-blocks 4 --save-dir DIR]
 
 --start skips the level-3 run from rest (vertices of a level-3 shape on the limit cycle, at a
 whole period); --scheme/--ridge set the scheme and curvature-fit ridge of both continued runs
-(the default sbdf2 with plain fits collapses at level 4 near a flow reversal: docs/solver.md).
+(the default sbdf2 with plain fits collapses at level 4 near a flow reversal at De = 1:
+docs/solver.md). --settle-blocks B runs each continued run as ``bisolver.settle_limit_cycle``
+(blocks of --cycles4 periods, at most B, slowest mode extrapolated) and prints its blocks;
+--save-dir keeps every block's final vertices (``<stage>_block<k>.npy``) so that a killed
+level-4 run can be continued with --start-fine.
 """
 from __future__ import annotations
 
@@ -51,7 +56,15 @@ def main() -> None:
     ap.add_argument("--scheme", default="sbdf2", choices=["sbdf2", "semi-implicit"], help="of the continued runs")
     ap.add_argument("--ridge", type=float, default=0.0, help="fit_ridge of the continued runs")
     ap.add_argument("--fine-only", action="store_true", help="skip the level-3 continued run")
+    ap.add_argument("--settle-blocks", type=int, default=0,
+                    help="settle each continued run in blocks of --cycles4 periods, at most this many (0: one run)")
+    ap.add_argument("--save-dir", help="write each block's final vertices here (.npy)")
+    ap.add_argument("--start-fine", help="level-4 vertices (.npy) to continue from instead of refining --start")
     a = ap.parse_args()
+    if a.settle_blocks == 1 or a.settle_blocks < 0:
+        ap.error(f"--settle-blocks must be 0 or >= 2 (settling is judged block to block), got {a.settle_blocks}")
+    if a.start_fine and not a.fine_only:
+        ap.error("--start-fine continues a level-4 run: give --fine-only too")
     flow = bisolver.LAOE(Ca=a.ca, De=a.de)
 
     def run(ves, cycles, settings=None):
@@ -69,14 +82,47 @@ def main() -> None:
                           "asymmetry": signed_asymmetry(tr3, a.de, a.cycles3)}), flush=True)
         settled = bisolver.Vesicle(tr3.final_vertices, coarse.faces)
     fine = bisolver.refine_vesicle(settled)
+    if a.start_fine:
+        fine = bisolver.Vesicle(np.load(a.start_fine), fine.faces)
     print(json.dumps({"stage": "refined", "vertices": len(fine.vertices), "min_angle_deg": round(fine.min_angle_deg(), 1),
                       "nu": round(geo.reduced_volume(fine.area, fine.volume), 5)}), flush=True)
     settings = SolverSettings(scheme=a.scheme, fit_ridge=a.ridge)
     continued = [("level 4 continued", fine)] if a.fine_only else [("level 3 continued", settled), ("level 4 continued", fine)]
     for name, ves in continued:
+        if a.settle_blocks:
+            settle(name, ves, settings, a)
+            continue
         tr, w = run(ves, a.cycles4, settings)
         print(json.dumps({"stage": name, "wall_s": round(w), "steps": len(tr.t), "min_angle_deg": round(tr.attrs["min_angle_deg"], 1),
                           "asymmetry": signed_asymmetry(tr, a.de, a.cycles4)}), flush=True)
+
+
+def settle(name: str, ves: "bisolver.Vesicle", settings: SolverSettings, a: argparse.Namespace) -> None:
+    """One continued run as settle blocks; prints each block and the settled asymmetry."""
+    from pathlib import Path
+
+    from bisolver.analysis.settle import settle_limit_cycle
+
+    stage = name.replace(" ", "_")
+    out = Path(a.save_dir) if a.save_dir else None
+    if out:
+        out.mkdir(parents=True, exist_ok=True)
+
+    def on_block(k, traj):
+        if out:
+            np.save(out / f"{stage}_block{k}.npy", traj.final_vertices)
+        print(json.dumps({"stage": name, "block": k, "steps": len(traj.t),
+                          "asymmetry": signed_asymmetry(traj, a.de, a.cycles4)}), flush=True)
+
+    t0 = time.perf_counter()
+    rep = settle_limit_cycle(ves, bisolver.LAOE(Ca=a.ca, De=a.de), block_cycles=a.cycles4, max_blocks=a.settle_blocks,
+                             tol=a.tol, settings=settings, log=lambda m: print(f"{name}: {m}", flush=True),
+                             on_block=on_block)
+    if out:
+        np.save(out / f"{stage}_settled.npy", rep.state)
+    print(json.dumps({"stage": name, "settled": rep.settled, "cycles": rep.cycles, "wall_s": round(time.perf_counter() - t0),
+                      "asymmetry": round(rep.blocks[-1]["asymmetry"], 5), "D_max": round(rep.blocks[-1]["D_max"], 5),
+                      "D_min": round(rep.blocks[-1]["D_min"], 5)}), flush=True)
 
 
 if __name__ == "__main__":

@@ -135,8 +135,12 @@ def test_settle_limit_cycle_keeps_area_and_volume_and_reaches_the_target_shape(m
     monkeypatch.setattr(bisolver, "simulate", fake_simulate)
     from bisolver.analysis.settle import settle_limit_cycle
 
-    rep = settle_limit_cycle(bisolver.Vesicle(rot(0.3), ves.faces), flow, block_cycles=4, max_blocks=6, drift_tol=1e-4)
+    seen = []
+    rep = settle_limit_cycle(bisolver.Vesicle(rot(0.3), ves.faces), flow, block_cycles=4, max_blocks=6, drift_tol=1e-4,
+                             on_block=lambda k, traj: seen.append((k, traj.final_vertices)))
     assert calls and all(c == pytest.approx(4 / flow.De) for c in calls)
+    assert [k for k, _ in seen] == list(range(len(rep.blocks))) == list(range(len(calls)))
+    assert np.array_equal(seen[-1][1], rep.state)     # the hook sees each block's final shape
     assert any(b["extrapolated"] for b in rep.blocks) and rep.settled
     assert rep.blocks[1]["rho"] == pytest.approx(0.8, abs=1e-9) and rep.blocks[1]["extrapolated"]
     area0, vol0 = total_area(x_start, ves.faces), enclosed_volume(x_start, ves.faces)

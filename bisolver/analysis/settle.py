@@ -149,11 +149,14 @@ def settle(x: np.ndarray, run_block: Callable[[np.ndarray], tuple[np.ndarray, np
 
 def settle_limit_cycle(vesicle: Any, flow: Any, lam: float = 1.0, block_cycles: int = 5, max_blocks: int = 10,
                        drift_tol: float = 3e-4, tol: float | None = None, settings: Any = None,
-                       log: Callable[[str], None] | None = None) -> SettleReport:
+                       log: Callable[[str], None] | None = None,
+                       on_block: Callable[[int, Any], None] | None = None) -> SettleReport:
     """``settle`` for a vesicle in a periodic flow (``flow.period``): blocks are
     ``bisolver.simulate`` runs; extrapolated shapes are projected back onto the vesicle's
     area and volume and refused if a triangle flips. ``report.last_block`` is the last
     block's ``Trajectory`` (classify the regime on it); ``report.state`` its final vertices.
+    ``on_block(k, trajectory)`` is called after every block (e.g. to save its final shape, so
+    that a long run killed midway loses at most one block).
     """
     import bisolver
     from ..geometry import enclosed_volume, face_vectors, total_area
@@ -164,10 +167,15 @@ def settle_limit_cycle(vesicle: Any, flow: Any, lam: float = 1.0, block_cycles: 
         raise ValueError("settle_limit_cycle needs a periodic flow (with a period > 0, e.g. LAOE)")
     faces = np.asarray(vesicle.faces)
     area0, volume0 = total_area(vesicle.vertices, faces), enclosed_volume(vesicle.vertices, faces)
+    blocks_run = 0
 
     def run_block(x: np.ndarray):
+        nonlocal blocks_run
         traj = bisolver.simulate(bisolver.Vesicle(x, faces), flow, lam=lam, t_end=block_cycles * period,
                                  tol=tol, settings=settings)
+        if on_block is not None:
+            on_block(blocks_run, traj)
+        blocks_run += 1
         return traj.final_vertices, np.asarray(traj.t), np.asarray(traj.D), traj
 
     def accept(x_old: np.ndarray, x_new: np.ndarray) -> bool:
