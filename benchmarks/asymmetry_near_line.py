@@ -8,6 +8,10 @@ threshold and its line Ca = 3.33 De (+-10 %).
 
     python benchmarks/asymmetry_near_line.py --points 1:3.52,1:3.64,3:3.62,3:3.70 [--tol 2.5e-5] [--out docs/asymmetry_near_line]
     python benchmarks/asymmetry_near_line.py --plot-only data/runs/asymmetry_near_line.json --out docs/asymmetry_near_line
+
+Rows with "level": 4 in the JSON (squares in the plot) come from level-3 limit-cycle shapes
+refined to level 4 and settled there (``benchmarks/limit_cycle_refined.py --settle-blocks``;
+the commands are in docs/phase_diagram_nu08.md); rows without a level are level 3.
 """
 from __future__ import annotations
 
@@ -44,18 +48,20 @@ def plot(rows: list[dict], out: Path) -> Path:
     ax.axvspan(PAPER_LINE, 1.1 * PAPER_LINE, color="0.9", label="paper's line + 10 %")
     ax.axvline(PAPER_LINE, color="0.4", lw=1)
     ax.axhline(THRESHOLD, color="k", ls="--", lw=1, label="threshold 0.01")
-    groups = sorted({(r["De"], r["tol"]) for r in rows})
-    for De, tol in groups:
-        sel = sorted((r for r in rows if r["De"] == De and r["tol"] == tol), key=lambda r: r["Ca/De"])
+    groups = sorted({(r["De"], r["tol"], r.get("level", 3)) for r in rows})
+    for De, tol, level in groups:
+        sel = sorted((r for r in rows if (r["De"], r["tol"], r.get("level", 3)) == (De, tol, level)),
+                     key=lambda r: r["Ca/De"])
         x = [r["Ca/De"] for r in sel]
         y = [r["asymmetry"] for r in sel]
-        line, = ax.plot(x, y, "-", lw=1, label=f"De = {De:g}, tol {tol:g}")
+        marker = "o" if level == 3 else "s"
+        line, = ax.plot(x, y, "-" if level == 3 else ":", lw=1, label=f"De = {De:g}, tol {tol:g}, level {level}")
         for r in sel:
-            ax.plot(r["Ca/De"], r["asymmetry"], "o", color=line.get_color(),
+            ax.plot(r["Ca/De"], r["asymmetry"], marker, color=line.get_color(),
                     mfc=line.get_color() if r["settled"] else "white")
     ax.set_xlabel("Ca / De")
     ax.set_ylabel("| |D_max| - |D_min| | on the last cycle")
-    ax.set_title("nu = 0.8, lambda = 1, level 3 (hollow: not settled)", fontsize=10)
+    ax.set_title("nu = 0.8, lambda = 1 (hollow: not settled)", fontsize=10)
     ax.legend(fontsize=8)
     fig.tight_layout()
     png = out.with_suffix(".png")

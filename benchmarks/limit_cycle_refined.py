@@ -84,7 +84,7 @@ def main() -> None:
     fine = bisolver.refine_vesicle(settled)
     if a.start_fine:
         fine = bisolver.Vesicle(np.load(a.start_fine), fine.faces)
-    print(json.dumps({"stage": "refined", "vertices": len(fine.vertices), "min_angle_deg": round(fine.min_angle_deg(), 1),
+    print(json.dumps({"stage": "level-4 start (--start-fine)" if a.start_fine else "refined", "vertices": len(fine.vertices), "min_angle_deg": round(fine.min_angle_deg(), 1),
                       "nu": round(geo.reduced_volume(fine.area, fine.volume), 5)}), flush=True)
     settings = SolverSettings(scheme=a.scheme, fit_ridge=a.ridge)
     continued = [("level 4 continued", fine)] if a.fine_only else [("level 3 continued", settled), ("level 4 continued", fine)]
