@@ -63,8 +63,9 @@ def main() -> None:
     a = ap.parse_args()
     if a.settle_blocks == 1 or a.settle_blocks < 0:
         ap.error(f"--settle-blocks must be 0 or >= 2 (settling is judged block to block), got {a.settle_blocks}")
-    if a.start_fine and not a.fine_only:
-        ap.error("--start-fine continues a level-4 run: give --fine-only too")
+    if a.start_fine and not (a.fine_only and a.start):
+        ap.error("--start-fine continues a level-4 run: give --fine-only and the level-3 --start it was refined from "
+                 "(else a level-3 run from rest would come first)")
     flow = bisolver.LAOE(Ca=a.ca, De=a.de)
 
     def run(ves, cycles, settings=None):
