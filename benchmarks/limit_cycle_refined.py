@@ -29,18 +29,14 @@ import numpy as np
 
 import bisolver
 from bisolver import geometry as geo
+from bisolver.analysis.settle import cycle_extremes, settle_limit_cycle
 from bisolver.dynamics import SolverSettings
 
 
 def signed_asymmetry(traj, De: float, n: int) -> list[float]:
-    """|D_max| - |D_min| of each whole period of ``traj``."""
-    t, D = np.asarray(traj.t), np.asarray(traj.D)
-    T = 1.0 / De
-    out = []
-    for c in range(n):
-        m = (t >= c * T - 1e-12) & (t <= (c + 1) * T + 1e-12)
-        out.append(round(abs(float(D[m].max())) - abs(float(D[m].min())), 4))
-    return out
+    """|D_max| - |D_min| of each of the first n whole periods of ``traj``."""
+    ext = cycle_extremes(np.asarray(traj.t), np.asarray(traj.D), 1.0 / De)[:n]
+    return [round(abs(float(hi)) - abs(float(lo)), 4) for hi, lo in ext]
 
 
 def main() -> None:
@@ -91,18 +87,16 @@ def main() -> None:
     continued = [("level 4 continued", fine)] if a.fine_only else [("level 3 continued", settled), ("level 4 continued", fine)]
     for name, ves in continued:
         if a.settle_blocks:
-            settle(name, ves, settings, a)
+            run_settled(name, ves, settings, a)
             continue
         tr, w = run(ves, a.cycles4, settings)
         print(json.dumps({"stage": name, "wall_s": round(w), "steps": len(tr.t), "min_angle_deg": round(tr.attrs["min_angle_deg"], 1),
                           "asymmetry": signed_asymmetry(tr, a.de, a.cycles4)}), flush=True)
 
 
-def settle(name: str, ves: "bisolver.Vesicle", settings: SolverSettings, a: argparse.Namespace) -> None:
+def run_settled(name: str, ves: "bisolver.Vesicle", settings: SolverSettings, a: argparse.Namespace) -> None:
     """One continued run as settle blocks; prints each block and the settled asymmetry."""
     from pathlib import Path
-
-    from bisolver.analysis.settle import settle_limit_cycle
 
     stage = name.replace(" ", "_")
     out = Path(a.save_dir) if a.save_dir else None
