@@ -23,6 +23,7 @@ mu = (1 + lam)/2, so that L'/mu has a spectrum clustered around 1 for any lam.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numba as nb
 import numpy as np
@@ -56,47 +57,13 @@ class QuadratureConfig:
             raise ValueError(f"need 0 <= near_factor <= mid_factor, got {self.near_factor}, {self.mid_factor}")
 
     def rules(self):
-        return duffy_rule(self.n_duffy), subdivided_rule(self.near_levels, 5), triangle_rule(5)
+        """((bary, w) Duffy, near, mid), built once per (n_duffy, near_levels) (0.8 ms each time)."""
+        return _cached_rules(self.n_duffy, self.near_levels)
 
 
-@nb.njit(cache=True, inline="always")
-def _accumulate(out, row, cols, corners, x0, bary, w, scale, normal, kind, acc):
-    """Add scale * sum_q w_q phi_k(x_q) Kern(x_q - x0) into out[row:row+3, 3 cols[k]:+3]
-    (``acc`` is a (3, 6) scratch buffer)."""
-    acc[:] = 0.0
-    for q in range(bary.shape[0]):
-        b0, b1, b2 = bary[q, 0], bary[q, 1], bary[q, 2]
-        dx = b0 * corners[0, 0] + b1 * corners[1, 0] + b2 * corners[2, 0] - x0[0]
-        dy = b0 * corners[0, 1] + b1 * corners[1, 1] + b2 * corners[2, 1] - x0[1]
-        dz = b0 * corners[0, 2] + b1 * corners[1, 2] + b2 * corners[2, 2] - x0[2]
-        if kind == 0:
-            g = stokeslet_nb(dx, dy, dz)
-        else:
-            g = stresslet_n_nb(dx, dy, dz, normal[0], normal[1], normal[2])
-        wq = w[q] * scale
-        for k in range(3):
-            c = wq * bary[q, k]
-            for m in range(6):
-                acc[k, m] += c * g[m]
-    for k in range(3):
-        j = 3 * cols[k]
-        a = acc[k]
-        out[row, j] += a[0]; out[row, j + 1] += a[1]; out[row, j + 2] += a[2]
-        out[row + 1, j] += a[1]; out[row + 1, j + 1] += a[3]; out[row + 1, j + 2] += a[4]
-        out[row + 2, j] += a[2]; out[row + 2, j + 1] += a[4]; out[row + 2, j + 2] += a[5]
-
-
-@nb.njit(cache=True, inline="always")
-def _point_block(out, row, j, x0, y, wj, normal, kind):
-    """Add wj * Kern(y - x0) into the 3x3 block (row, 3 j) (vertex rule)."""
-    if kind == 0:
-        g = stokeslet_nb(y[0] - x0[0], y[1] - x0[1], y[2] - x0[2])
-    else:
-        g = stresslet_n_nb(y[0] - x0[0], y[1] - x0[1], y[2] - x0[2], normal[0], normal[1], normal[2])
-    c = 3 * j
-    out[row, c] += wj * g[0]; out[row, c + 1] += wj * g[1]; out[row, c + 2] += wj * g[2]
-    out[row + 1, c] += wj * g[1]; out[row + 1, c + 1] += wj * g[3]; out[row + 1, c + 2] += wj * g[4]
-    out[row + 2, c] += wj * g[2]; out[row + 2, c + 1] += wj * g[4]; out[row + 2, c + 2] += wj * g[5]
+@lru_cache(maxsize=16)
+def _cached_rules(n_duffy: int, near_levels: int):
+    return duffy_rule(n_duffy), subdivided_rule(near_levels, 5), triangle_rule(5)
 
 
 @nb.njit(cache=True, inline="always")
@@ -144,76 +111,182 @@ def _vertex_rule(V, vn, varea, want_k, S, K):
             _vertex_rule_row(V, vn, varea, s8, want_k, S, K, N - 1 - k)
 
 
+@nb.njit(cache=True, error_model="numpy")
+def _rule_sums(acc, g, ax, nt, bq, wq, nrm, kind):
+    """acc[6 k + m, p] = sum_q w_q phi_k(y_pq) Kern_m(y_pq - x0) for the triangles p < nt,
+    y_pq = sum_k bq[q, k] (corner k of p); ax[3 k + d, p] holds corner k minus x0 and nrm[:, p]
+    the normal (double layer). Kern: the six components of G (kind 0) or T . n (kind 1).
+    Loops over p are innermost and branch-free so that they vectorise (measured: 4-8x
+    faster than one triangle at a time); g (6, >= nt) is scratch."""
+    acc[:, :nt] = 0.0
+    for q in range(bq.shape[0]):
+        b0, b1, b2 = bq[q, 0], bq[q, 1], bq[q, 2]
+        if kind == 0:
+            for p in range(nt):
+                dx = b0 * ax[0, p] + b1 * ax[3, p] + b2 * ax[6, p]
+                dy = b0 * ax[1, p] + b1 * ax[4, p] + b2 * ax[7, p]
+                dz = b0 * ax[2, p] + b1 * ax[5, p] + b2 * ax[8, p]
+                ir = 1.0 / np.sqrt(dx * dx + dy * dy + dz * dz)
+                ir3 = ir * ir * ir
+                g[0, p] = ir + dx * dx * ir3
+                g[1, p] = dx * dy * ir3
+                g[2, p] = dx * dz * ir3
+                g[3, p] = ir + dy * dy * ir3
+                g[4, p] = dy * dz * ir3
+                g[5, p] = ir + dz * dz * ir3
+        else:
+            for p in range(nt):
+                dx = b0 * ax[0, p] + b1 * ax[3, p] + b2 * ax[6, p]
+                dy = b0 * ax[1, p] + b1 * ax[4, p] + b2 * ax[7, p]
+                dz = b0 * ax[2, p] + b1 * ax[5, p] + b2 * ax[8, p]
+                ir = 1.0 / np.sqrt(dx * dx + dy * dy + dz * dz)
+                ir2 = ir * ir
+                c = -6.0 * (dx * nrm[0, p] + dy * nrm[1, p] + dz * nrm[2, p]) * ir2 * ir2 * ir
+                g[0, p] = c * dx * dx
+                g[1, p] = c * dx * dy
+                g[2, p] = c * dx * dz
+                g[3, p] = c * dy * dy
+                g[4, p] = c * dy * dz
+                g[5, p] = c * dz * dz
+        for k in range(3):
+            c = wq[q] * bq[q, k]
+            for m in range(6):
+                r = 6 * k + m
+                for p in range(nt):
+                    acc[r, p] += c * g[m, p]
+
+
+@nb.njit(cache=True)
+def _rule_on_triangles(vacc, cidx, nt, sc, nrm, x0, V, bq, wq, kind, ax, acc, g):
+    """vacc[j] += sc_p sum_q w_q phi_k(y_q) Kern(y_q - x0) for the triangles p < nt with
+    corners cidx[p] (j = cidx[p, k]); vacc (N, 6) collects per vertex, so that each block
+    of the matrix row is written once."""
+    for p in range(nt):
+        for k in range(3):
+            j = cidx[p, k]
+            ax[3 * k, p] = V[j, 0] - x0[0]
+            ax[3 * k + 1, p] = V[j, 1] - x0[1]
+            ax[3 * k + 2, p] = V[j, 2] - x0[2]
+    _rule_sums(acc, g, ax, nt, bq, wq, nrm, kind)
+    for p in range(nt):
+        s = sc[p]
+        for k in range(3):
+            j = cidx[p, k]
+            for m in range(6):
+                vacc[j, m] += s * acc[6 * k + m, p]
+
+
+@nb.njit(cache=True, inline="always")
+def _add_block(out, row, col, g):
+    """out[row:row+3, col:col+3] += the symmetric 3x3 block with components g."""
+    out[row, col] += g[0]; out[row, col + 1] += g[1]; out[row, col + 2] += g[2]
+    out[row + 1, col] += g[1]; out[row + 1, col + 1] += g[3]; out[row + 1, col + 2] += g[4]
+    out[row + 2, col] += g[2]; out[row + 2, col + 1] += g[4]; out[row + 2, col + 2] += g[5]
+
+
 @nb.njit(cache=True, parallel=True)
-def _near_corrections(V, F, fn, vn, area, cen, h, want_k, rd, wd, rn, wn, rm, wm, near_f, mid_f, S, K):
+def _near_corrections(V, F, fn, vn, area, cen, h, want_k, rd, wd, rn, wn, rm, wm, near_f, mid_f, same_rule, n_chunks,
+                      S, K):
     """On the triangles within mid_f * h of each target, replace the vertex rule by an
     accurate one: add the accurate rule and subtract the triangles' shares of the vertex
     rule (area/3 per corner, summed per vertex first, so one kernel evaluation per vertex);
-    then K's diagonal block by singularity subtraction."""
+    then K's diagonal block by singularity subtraction. Per target, the triangles are sorted
+    into the three zones first and each zone's rule is applied to all of them at once
+    (``_rule_on_triangles``; with same_rule, the near and middle zones share one rule and
+    one batch); targets go in n_chunks chunks that share scratch arrays."""
     N = V.shape[0]
     M = F.shape[0]
     s8 = 1.0 / (8.0 * np.pi)
-    for i in nb.prange(N):
-        x0 = V[i]
-        row = 3 * i
-        corners = np.empty((3, 3))
-        cols = np.empty(3, np.int64)
-        acc = np.empty((3, 6))
-        share = np.zeros(N)              # vertex-rule weight to remove, per vertex
+    nf2 = near_f * near_f
+    mf2 = mid_f * mid_f
+    pre2 = max(mid_f, 1.0) ** 2
+    h2 = h * h
+    cen_x, cen_y, cen_z = cen[:, 0].copy(), cen[:, 1].copy(), cen[:, 2].copy()
+    for chunk in nb.prange(n_chunks):
+        cidx = np.empty((3, M, 3), np.int64)   # per zone (0 Duffy, 1 near, 2 mid): corners
+        sc = np.empty((3, M))                  # area / 8 pi
+        nrm = np.empty((3, 3, M))              # normals
+        cnt = np.zeros(3, np.int64)
+        ax = np.empty((9, M))
+        acc = np.empty((18, M))
+        g = np.empty((6, M))
+        vacc = np.zeros((N, 6))                # accurate rule per vertex (zeroed after use)
+        share = np.zeros(N)                    # vertex-rule weight to remove, per vertex
         touched = np.empty(N, np.int64)
-        n_touched = 0
-        for t in range(M):
-            a, b, c = F[t, 0], F[t, 1], F[t, 2]
-            scale = area[t] * s8
-            if a == i or b == i or c == i:
-                # rotate so that local vertex 0 is the target (Duffy collapses there)
-                if a == i:
-                    cols[0], cols[1], cols[2] = a, b, c
-                elif b == i:
-                    cols[0], cols[1], cols[2] = b, c, a
-                else:
-                    cols[0], cols[1], cols[2] = c, a, b
-                for k in range(3):
-                    for m in range(3):
-                        corners[k, m] = V[cols[k], m]
-                # (K: a flat element through the target has T.n = 0 exactly: no accurate part)
-                _accumulate(S, row, cols, corners, x0, rd, wd, scale, fn[t], 0, acc)
-            else:
-                d = np.sqrt((cen[t, 0] - x0[0]) ** 2 + (cen[t, 1] - x0[1]) ** 2 + (cen[t, 2] - x0[2]) ** 2)
-                if d >= mid_f * h[t]:
+        d2 = np.empty(M)                       # squared distances target - centroids
+        for i in range(chunk * N // n_chunks, (chunk + 1) * N // n_chunks):
+            x0 = V[i]
+            row = 3 * i
+            cnt[:] = 0
+            n_touched = 0
+            for t in range(M):   # branch-free, vectorised
+                d2[t] = (cen_x[t] - x0[0]) ** 2 + (cen_y[t] - x0[1]) ** 2 + (cen_z[t] - x0[2]) ** 2
+            for t in range(M):
+                if d2[t] >= pre2 * h2[t]:   # (a triangle's corners lie within h of its centroid)
                     continue
-                cols[0], cols[1], cols[2] = a, b, c
-                for k in range(3):
-                    for m in range(3):
-                        corners[k, m] = V[cols[k], m]
-                if d < near_f * h[t]:
-                    bq, wq = rn, wn
+                a, b, c = F[t, 0], F[t, 1], F[t, 2]
+                if a == i or b == i or c == i:
+                    # rotate so that local vertex 0 is the target (Duffy collapses there)
+                    z = 0
+                    if a == i:
+                        r0, r1, r2 = a, b, c
+                    elif b == i:
+                        r0, r1, r2 = b, c, a
+                    else:
+                        r0, r1, r2 = c, a, b
                 else:
-                    bq, wq = rm, wm
-                _accumulate(S, row, cols, corners, x0, bq, wq, scale, fn[t], 0, acc)
-                if want_k:
-                    _accumulate(K, row, cols, corners, x0, bq, wq, scale, fn[t], 1, acc)
-            for k in range(3):
-                j = cols[k]
-                if j != i:   # the target's own block holds no vertex-rule term
-                    if share[j] == 0.0:
-                        touched[n_touched] = j
-                        n_touched += 1
-                    share[j] += scale / 3.0
-        for q in range(n_touched):
-            j = touched[q]
-            _point_block(S, row, j, x0, V[j], -share[j], vn[j], 0)
+                    if d2[t] >= mf2 * h2[t]:
+                        continue
+                    z = 1 if d2[t] < nf2 * h2[t] and not same_rule else 2
+                    r0, r1, r2 = a, b, c
+                p = cnt[z]
+                cidx[z, p, 0] = r0
+                cidx[z, p, 1] = r1
+                cidx[z, p, 2] = r2
+                sc[z, p] = area[t] * s8
+                nrm[z, 0, p] = fn[t, 0]
+                nrm[z, 1, p] = fn[t, 1]
+                nrm[z, 2, p] = fn[t, 2]
+                cnt[z] = p + 1
+                w3 = area[t] * s8 / 3.0
+                for j in (a, b, c):
+                    if j != i:   # the target's own block holds no vertex-rule term
+                        if share[j] == 0.0:
+                            touched[n_touched] = j
+                            n_touched += 1
+                        share[j] += w3
+            for kind in range(2 if want_k else 1):
+                if kind == 0:   # (K: a flat element through the target has T.n = 0 exactly)
+                    _rule_on_triangles(vacc, cidx[0], cnt[0], sc[0], nrm[0], x0, V, rd, wd, 0, ax, acc, g)
+                _rule_on_triangles(vacc, cidx[1], cnt[1], sc[1], nrm[1], x0, V, rn, wn, kind, ax, acc, g)
+                _rule_on_triangles(vacc, cidx[2], cnt[2], sc[2], nrm[2], x0, V, rm, wm, kind, ax, acc, g)
+                out = S if kind == 0 else K
+                _add_block(out, row, row, (vacc[i, 0], vacc[i, 1], vacc[i, 2], vacc[i, 3], vacc[i, 4], vacc[i, 5]))
+                for m in range(6):
+                    vacc[i, m] = 0.0
+                for q in range(n_touched):
+                    j = touched[q]
+                    dx, dy, dz = V[j, 0] - x0[0], V[j, 1] - x0[1], V[j, 2] - x0[2]
+                    if kind == 0:
+                        gj = stokeslet_nb(dx, dy, dz)
+                    else:
+                        gj = stresslet_n_nb(dx, dy, dz, vn[j, 0], vn[j, 1], vn[j, 2])
+                    w = share[j]
+                    _add_block(out, row, 3 * j, (vacc[j, 0] - w * gj[0], vacc[j, 1] - w * gj[1], vacc[j, 2] - w * gj[2],
+                                                  vacc[j, 3] - w * gj[3], vacc[j, 4] - w * gj[4], vacc[j, 5] - w * gj[5]))
+                    for m in range(6):
+                        vacc[j, m] = 0.0
+            for q in range(n_touched):
+                share[touched[q]] = 0.0
             if want_k:
-                _point_block(K, row, j, x0, V[j], -share[j], vn[j], 1)
-        if want_k:
-            # singularity subtraction: K_ii = -sum_j K_ij - I/2
-            for p in range(3):
-                for q in range(3):
-                    s = 0.0
-                    for j in range(N):
-                        s += K[row + p, 3 * j + q]
-                    K[row + p, 3 * i + q] -= s
-                K[row + p, row + p] -= 0.5
+                # singularity subtraction: K_ii = -sum_j K_ij - I/2
+                for p in range(3):
+                    for q in range(3):
+                        s = 0.0
+                        for j in range(N):
+                            s += K[row + p, 3 * j + q]
+                        K[row + p, 3 * i + q] -= s
+                    K[row + p, row + p] -= 0.5
 
 
 def _triangle_data(v: np.ndarray, f: np.ndarray):
@@ -243,7 +316,8 @@ def assemble_layers(v: np.ndarray, f: np.ndarray, double_layer: bool = True,
     K = np.empty((n3, n3)) if double_layer else np.zeros((3, 3))
     _vertex_rule(v, vn, varea, bool(double_layer), S, K)
     _near_corrections(v, f, fn, vn, area, cen, h, bool(double_layer), rd, wd, rn, wn, rm, wm,
-                      float(quad.near_factor), float(quad.mid_factor), S, K)
+                      float(quad.near_factor), float(quad.mid_factor), bool(quad.near_levels == 0),
+                      min(len(v), 4 * nb.get_num_threads()), S, K)
     return S, (K if double_layer else None)
 
 
