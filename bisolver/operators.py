@@ -74,41 +74,73 @@ def _set_block(out, row, col, g, w):
     out[row + 2, col] = w * g[2]; out[row + 2, col + 1] = w * g[4]; out[row + 2, col + 2] = w * g[5]
 
 
-@nb.njit(cache=True, inline="always")
-def _vertex_rule_pair(V, vn, varea, s8, want_k, S, K, i, j):
-    """Vertex-rule blocks (i, j) and (j, i) of S (and K): G is even in x~, so one kernel
-    evaluation serves both; T . n is odd in x~ and takes the other vertex's normal."""
-    dx, dy, dz = V[j, 0] - V[i, 0], V[j, 1] - V[i, 1], V[j, 2] - V[i, 2]
-    g = stokeslet_nb(dx, dy, dz)
-    _set_block(S, 3 * i, 3 * j, g, varea[j] * s8)
-    _set_block(S, 3 * j, 3 * i, g, varea[i] * s8)
-    if want_k:
-        _set_block(K, 3 * i, 3 * j, stresslet_n_nb(dx, dy, dz, vn[j, 0], vn[j, 1], vn[j, 2]), varea[j] * s8)
-        _set_block(K, 3 * j, 3 * i, stresslet_n_nb(-dx, -dy, -dz, vn[i, 0], vn[i, 1], vn[i, 2]), varea[i] * s8)
+@nb.njit(cache=True, error_model="numpy")
+def _vertex_rule_kernels(g, Vx, Vy, Vz, vn, x0, kind):
+    """g[m, j] = component m of G (kind 0) or T . n_j (kind 1) at x_j - x0, for every vertex
+    j (branch-free, vectorised; the target's own column is not meaningful)."""
+    for j in range(Vx.shape[0]):
+        dx, dy, dz = Vx[j] - x0[0], Vy[j] - x0[1], Vz[j] - x0[2]
+        ir = 1.0 / np.sqrt(dx * dx + dy * dy + dz * dz)
+        if kind == 0:
+            ir3 = ir * ir * ir
+            g[0, j] = ir + dx * dx * ir3
+            g[1, j] = dx * dy * ir3
+            g[2, j] = dx * dz * ir3
+            g[3, j] = ir + dy * dy * ir3
+            g[4, j] = dy * dz * ir3
+            g[5, j] = ir + dz * dz * ir3
+        else:
+            ir2 = ir * ir
+            c = -6.0 * (dx * vn[j, 0] + dy * vn[j, 1] + dz * vn[j, 2]) * ir2 * ir2 * ir
+            g[0, j] = c * dx * dx
+            g[1, j] = c * dx * dy
+            g[2, j] = c * dx * dz
+            g[3, j] = c * dy * dy
+            g[4, j] = c * dy * dz
+            g[5, j] = c * dz * dz
 
 
-@nb.njit(cache=True, inline="always")
-def _vertex_rule_row(V, vn, varea, s8, want_k, S, K, i):
-    """Row block i's diagonal (zero) and its pairs with every j > i."""
-    zero = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-    _set_block(S, 3 * i, 3 * i, zero, 0.0)
-    if want_k:
-        _set_block(K, 3 * i, 3 * i, zero, 0.0)
-    for j in range(i + 1, V.shape[0]):
-        _vertex_rule_pair(V, vn, varea, s8, want_k, S, K, i, j)
+@nb.njit(cache=True)
+def _write_vertex_row(out, i, g, w):
+    """Row block i: block (i, j) = w_j * (the symmetric block g[:, j]); block (i, i) = 0."""
+    row = 3 * i
+    for j in range(g.shape[1]):
+        c = 3 * j
+        wj = w[j]
+        out[row, c] = wj * g[0, j]
+        out[row, c + 1] = wj * g[1, j]
+        out[row, c + 2] = wj * g[2, j]
+        out[row + 1, c] = wj * g[1, j]
+        out[row + 1, c + 1] = wj * g[3, j]
+        out[row + 1, c + 2] = wj * g[4, j]
+        out[row + 2, c] = wj * g[2, j]
+        out[row + 2, c + 1] = wj * g[4, j]
+        out[row + 2, c + 2] = wj * g[5, j]
+    for a in range(3):
+        for b in range(3):
+            out[row + a, row + b] = 0.0
 
 
 @nb.njit(cache=True, parallel=True)
 def _vertex_rule(V, vn, varea, want_k, S, K):
     """Every block of S (and K) by the vertex rule  int phi_j Kern dA ~ A_j Kern(x_j - x_i),
-    diagonal blocks zero; S and K need no initialisation (every entry is written). Pairs
-    i < j are visited once; rows k and N - 1 - k go to the same thread to balance the work."""
+    diagonal blocks zero; S and K need no initialisation (every entry is written). Row by
+    row, each row's kernels in one vectorised pass (measured at level 3, 2 threads: S 5.8 ->
+    3.2 ms in double, 2.6 ms in single, against visiting each pair i < j once, whose
+    transposed writes go across rows)."""
     N = V.shape[0]
     s8 = 1.0 / (8.0 * np.pi)
-    for k in nb.prange((N + 1) // 2):
-        _vertex_rule_row(V, vn, varea, s8, want_k, S, K, k)
-        if N - 1 - k != k:
-            _vertex_rule_row(V, vn, varea, s8, want_k, S, K, N - 1 - k)
+    Vx, Vy, Vz = V[:, 0].copy(), V[:, 1].copy(), V[:, 2].copy()
+    w = varea * s8
+    n_chunks = min(N, 64)
+    for chunk in nb.prange(n_chunks):
+        g = np.empty((6, N))
+        for i in range(chunk * N // n_chunks, (chunk + 1) * N // n_chunks):
+            _vertex_rule_kernels(g, Vx, Vy, Vz, vn, V[i], 0)
+            _write_vertex_row(S, i, g, w)
+            if want_k:
+                _vertex_rule_kernels(g, Vx, Vy, Vz, vn, V[i], 1)
+                _write_vertex_row(K, i, g, w)
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -182,6 +214,28 @@ def _add_block(out, row, col, g):
     out[row, col] += g[0]; out[row, col + 1] += g[1]; out[row, col + 2] += g[2]
     out[row + 1, col] += g[1]; out[row + 1, col + 1] += g[3]; out[row + 1, col + 2] += g[4]
     out[row + 2, col] += g[2]; out[row + 2, col + 1] += g[4]; out[row + 2, col + 2] += g[5]
+
+
+@nb.njit(cache=True)
+def _write_row(out, i, x0, V, vn, vacc, share, touched, n_touched, kind):
+    """Row block i of S (kind 0) or K (kind 1): add the accurate parts vacc and subtract
+    the vertex rule's shares of the zone triangles; vacc's rows are zeroed after use."""
+    row = 3 * i
+    _add_block(out, row, row, (vacc[i, 0], vacc[i, 1], vacc[i, 2], vacc[i, 3], vacc[i, 4], vacc[i, 5]))
+    for m in range(6):
+        vacc[i, m] = 0.0
+    for q in range(n_touched):
+        j = touched[q]
+        dx, dy, dz = V[j, 0] - x0[0], V[j, 1] - x0[1], V[j, 2] - x0[2]
+        if kind == 0:
+            gj = stokeslet_nb(dx, dy, dz)
+        else:
+            gj = stresslet_n_nb(dx, dy, dz, vn[j, 0], vn[j, 1], vn[j, 2])
+        w = share[j]
+        _add_block(out, row, 3 * j, (vacc[j, 0] - w * gj[0], vacc[j, 1] - w * gj[1], vacc[j, 2] - w * gj[2],
+                                      vacc[j, 3] - w * gj[3], vacc[j, 4] - w * gj[4], vacc[j, 5] - w * gj[5]))
+        for m in range(6):
+            vacc[j, m] = 0.0
 
 
 @nb.njit(cache=True, parallel=True)
@@ -260,22 +314,10 @@ def _near_corrections(V, F, fn, vn, area, cen, h, want_k, rd, wd, rn, wn, rm, wm
                     _rule_on_triangles(vacc, cidx[0], cnt[0], sc[0], nrm[0], x0, V, rd, wd, 0, ax, acc, g)
                 _rule_on_triangles(vacc, cidx[1], cnt[1], sc[1], nrm[1], x0, V, rn, wn, kind, ax, acc, g)
                 _rule_on_triangles(vacc, cidx[2], cnt[2], sc[2], nrm[2], x0, V, rm, wm, kind, ax, acc, g)
-                out = S if kind == 0 else K
-                _add_block(out, row, row, (vacc[i, 0], vacc[i, 1], vacc[i, 2], vacc[i, 3], vacc[i, 4], vacc[i, 5]))
-                for m in range(6):
-                    vacc[i, m] = 0.0
-                for q in range(n_touched):
-                    j = touched[q]
-                    dx, dy, dz = V[j, 0] - x0[0], V[j, 1] - x0[1], V[j, 2] - x0[2]
-                    if kind == 0:
-                        gj = stokeslet_nb(dx, dy, dz)
-                    else:
-                        gj = stresslet_n_nb(dx, dy, dz, vn[j, 0], vn[j, 1], vn[j, 2])
-                    w = share[j]
-                    _add_block(out, row, 3 * j, (vacc[j, 0] - w * gj[0], vacc[j, 1] - w * gj[1], vacc[j, 2] - w * gj[2],
-                                                  vacc[j, 3] - w * gj[3], vacc[j, 4] - w * gj[4], vacc[j, 5] - w * gj[5]))
-                    for m in range(6):
-                        vacc[j, m] = 0.0
+                if kind == 0:
+                    _write_row(S, i, x0, V, vn, vacc, share, touched, n_touched, 0)
+                else:
+                    _write_row(K, i, x0, V, vn, vacc, share, touched, n_touched, 1)
             for q in range(n_touched):
                 share[touched[q]] = 0.0
             if want_k:
@@ -300,8 +342,15 @@ def _triangle_data(v: np.ndarray, f: np.ndarray):
 
 
 def assemble_layers(v: np.ndarray, f: np.ndarray, double_layer: bool = True,
-                    quad: QuadratureConfig | None = None) -> tuple[np.ndarray, np.ndarray | None]:
-    """Single-layer matrix S (3N, 3N) and, if asked, double-layer matrix K (3N, 3N)."""
+                    quad: QuadratureConfig | None = None,
+                    single_layer_dtype: type = np.float64) -> tuple[np.ndarray, np.ndarray | None]:
+    """Single-layer matrix S (3N, 3N) and, if asked, double-layer matrix K (3N, 3N, float64).
+
+    single_layer_dtype: np.float64 or np.float32 (S stored in single precision: entries
+    rounded to 6e-8 relative, every entry computed in double; halves the memory traffic of
+    each product with S, which is what a product costs)."""
+    if single_layer_dtype not in (np.float64, np.float32):
+        raise ValueError(f"single_layer_dtype must be numpy.float64 or numpy.float32, got {single_layer_dtype!r}")
     quad = quad or QuadratureConfig()
     v = np.ascontiguousarray(v, dtype=np.float64)
     f = np.ascontiguousarray(f, dtype=np.int64)
@@ -312,7 +361,7 @@ def assemble_layers(v: np.ndarray, f: np.ndarray, double_layer: bool = True,
     varea = vertex_areas(v, f)
     (rd, wd), (rn, wn), (rm, wm) = quad.rules()
     n3 = 3 * len(v)
-    S = np.empty((n3, n3))   # every entry is written by _vertex_rule
+    S = np.empty((n3, n3), dtype=single_layer_dtype)   # every entry is written by _vertex_rule
     K = np.empty((n3, n3)) if double_layer else np.zeros((3, 3))
     _vertex_rule(v, vn, varea, bool(double_layer), S, K)
     _near_corrections(v, f, fn, vn, area, cen, h, bool(double_layer), rd, wd, rn, wn, rm, wm,

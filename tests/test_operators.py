@@ -127,3 +127,18 @@ def test_deflated_gmres_matches_direct_and_bounded(ellipsoid3, lam):
     u, its = op.solve(b, rtol=1e-10)
     assert np.abs(u - u_direct).max() < 2e-3 * np.abs(u_direct).max()
     assert its <= 40
+
+
+def test_single_precision_single_layer_matches_double(ellipsoid3):
+    """S stored in float32: every entry computed in double and rounded, so S differs from
+    the double one by no more than a few float32 roundings of the largest entry, and S f
+    for a smooth f by far less than the quadrature error (~1e-3)."""
+    v, f, S, _ = ellipsoid3
+    S32, K = assemble_layers(v, f, False, single_layer_dtype=np.float32)
+    assert S32.dtype == np.float32 and K is None
+    assert np.abs(S32 - S).max() < 4 * 6e-8 * np.abs(S).max()
+    traction = np.tile([1.0, -0.5, 0.25], len(v)) * np.repeat(1.0 + v[:, 0] ** 2, 3)
+    u64, u32 = S @ traction, S32.astype(np.float64) @ traction
+    assert np.abs(u32 - u64).max() < 1e-6 * np.abs(u64).max()
+    with pytest.raises(ValueError, match="single_layer_dtype"):
+        assemble_layers(v, f, False, single_layer_dtype=np.float16)
