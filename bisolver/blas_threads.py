@@ -40,20 +40,36 @@ def _find_openblas_handles() -> list[tuple[Any, Any]]:
 
 
 @contextlib.contextmanager
-def single_threaded_blas() -> Iterator[None]:
+def blas_threads(n: int) -> Iterator[None]:
+    """Run the block with OpenBLAS on n threads (restored afterwards)."""
+    if n < 1:
+        raise ValueError(f"n must be >= 1, got {n}")
+    handles = _openblas_handles()
+    old = []
+    for setter, getter in handles:
+        old.append(getter())
+        setter(int(n))
+    try:
+        yield
+    finally:
+        for (setter, _), k in zip(handles, old):
+            setter(k)
+
+
+def single_threaded_blas() -> contextlib.AbstractContextManager:
     """Run the block with OpenBLAS on one thread (restored afterwards): the stepper's setting.
 
     Measured (benchmarks/bench_dynamics.py): with numba's OpenMP threads active, threaded
     OpenBLAS on 2 shared cores made a level-2 step 3-8x slower (threads spinning against
     each other) and the GMRES's matrix-vector products gain nothing from a second thread.
+    A dense LU between numba's parallel regions does gain (``factorisation_threads``).
     """
-    handles = _openblas_handles()
-    old = []
-    for setter, getter in handles:
-        old.append(getter())
-        setter(1)
-    try:
-        yield
-    finally:
-        for (setter, _), n in zip(handles, old):
-            setter(n)
+    return blas_threads(1)
+
+
+def factorisation_threads() -> int:
+    """Threads for a dense LU inside a step: all of numba's (measured at level 3, the 1285 x
+    1285 reduced matrix right after a numba assembly: 105 ms on one thread, 70-78 ms on two)."""
+    import numba
+
+    return int(numba.get_num_threads())

@@ -36,6 +36,7 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from .blas_threads import blas_threads, factorisation_threads
 from .geometry import area_volume_and_gradients
 from .mesh_quality import guarded_curvature
 from .operator_patterns import div_grad_adjoint, gradient_and_laplacian, surface_pattern
@@ -162,6 +163,73 @@ def _csr_times_dense(indptr, indices, data, B):
     return out
 
 
+# reassociation lets LLVM vectorise the sums (without it they run scalar: measured at level 3,
+# 1.3 ms per S product, compute-bound); no nnan/ninf, so non-finite values still propagate
+_SUM_FLAGS = {"reassoc", "contract", "nsz"}
+
+
+@nb.njit(cache=True, parallel=True, fastmath=_SUM_FLAGS)
+def _dense_matvec(A, x):
+    """A (n, m) times x (m,): rows in blocks of four over the threads (each x_j loaded
+    serves four rows); float64 sums (vectorised, so not in column order)."""
+    n, m = A.shape
+    out = np.empty(n)
+    for blk in nb.prange((n + 3) // 4):
+        r0 = 4 * blk
+        if r0 + 4 <= n:
+            s0 = 0.0
+            s1 = 0.0
+            s2 = 0.0
+            s3 = 0.0
+            for j in range(m):
+                xj = x[j]
+                s0 += A[r0, j] * xj
+                s1 += A[r0 + 1, j] * xj
+                s2 += A[r0 + 2, j] * xj
+                s3 += A[r0 + 3, j] * xj
+            out[r0] = s0
+            out[r0 + 1] = s1
+            out[r0 + 2] = s2
+            out[r0 + 3] = s3
+        else:
+            for r in range(r0, n):
+                acc = 0.0
+                for j in range(m):
+                    acc += A[r, j] * x[j]
+                out[r] = acc
+    return out
+
+
+@nb.njit(cache=True, parallel=True, fastmath=_SUM_FLAGS)
+def _dense_rmatvec(A, x, n_chunks):
+    """A.T @ x for A (n, m): each of n_chunks row ranges adds x_i A[i] into its own
+    (m,) sum (row AXPYs, vectorised), then the sums are added in chunk order."""
+    n, m = A.shape
+    part = np.zeros((n_chunks, m))
+    for c in nb.prange(n_chunks):
+        acc = part[c]
+        for i in range(c * n // n_chunks, (c + 1) * n // n_chunks):
+            xi = x[i]
+            for j in range(m):
+                acc[j] += A[i, j] * xi
+    out = np.zeros(m)
+    for c in range(n_chunks):
+        for j in range(m):
+            out[j] += part[c, j]
+    return out
+
+
+def dense_matvec(A: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """A @ x for a dense C-ordered A on numba's threads (measured at level 3, S 1926 x 1926:
+    1.15 ms against 1.43 ms for single-threaded OpenBLAS, which the steps run with)."""
+    return _dense_matvec(A, np.ascontiguousarray(x, dtype=np.float64))
+
+
+def dense_rmatvec(A: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """A.T @ x for a dense C-ordered A on numba's threads."""
+    return _dense_rmatvec(A, np.ascontiguousarray(x, dtype=np.float64), 2 * nb.get_num_threads())
+
+
 def sparse_times_dense(C: sp.spmatrix, B: np.ndarray) -> np.ndarray:
     """C @ B for sparse C and dense B, numba-parallel over the rows of C."""
     C = sp.csr_matrix(C)
@@ -282,7 +350,9 @@ class MembraneSolver:
             self.factorization = self._factorise()
 
     def _factorise(self) -> "Factorization":
-        lu = sla.lu_factor(self._reduced_matrix(), check_finite=False, overwrite_a=True)
+        Q = self._reduced_matrix()
+        with blas_threads(factorisation_threads()):
+            lu = sla.lu_factor(Q, check_finite=False, overwrite_a=True)
         return Factorization(lu, self.dt, self.mu, self.N)
 
     def _reduced_matrix(self) -> np.ndarray:
@@ -304,9 +374,9 @@ class MembraneSolver:
         ops, N = self.ops, self.N
         if self.dt > 0:
             w, sigma = z[:N], z[N:]
-            y = self.S @ (self.dt * (ops.Nm @ w) + ops.T @ sigma)
+            y = dense_matvec(self.S, self.dt * (ops.Nm @ w) + ops.T @ sigma)
             return np.concatenate([self.mu * w + ops.V @ y, ops.div @ y])
-        return ops.div @ (self.S @ (ops.T @ z))
+        return ops.div @ dense_matvec(self.S, ops.T @ z)
 
     def _lu(self, x: np.ndarray) -> np.ndarray:
         return sla.lu_solve(self.factorization.lu, x, check_finite=False)
@@ -375,11 +445,11 @@ class MembraneSolver:
         if self.dt > 0:
             z = self._solve_reduced(np.concatenate([ops.V @ r1, ops.div @ r1 - mu * r2]))
             w, sigma = z[:self.N], z[self.N:]
-            u = (r1 - self.S @ (ops.T @ sigma + self.dt * (ops.Nm @ w))) / mu
+            u = (r1 - dense_matvec(self.S, ops.T @ sigma + self.dt * (ops.Nm @ w))) / mu
         else:
             sigma = self._solve_reduced(ops.div @ r1 - mu * r2)
             w = np.zeros(self.N)
-            u = (r1 - self.S @ (ops.T @ sigma)) / mu
+            u = (r1 - dense_matvec(self.S, ops.T @ sigma)) / mu
         return u, sigma, w
 
     def _extra(self, u: np.ndarray) -> np.ndarray:
@@ -431,7 +501,7 @@ class MembraneSolver:
         ops, mu, N = self.ops, self.mu, self.N
         n_flat = ops.normals.reshape(-1)
         q = ops.flux
-        Sq = self.S.T @ q
+        Sq = dense_rmatvec(self.S, q)
         gs = ops.T.T @ Sq                       # d(q . S y)/d sigma
         if self.dt > 0:
             gw = self.dt * (ops.Nm.T @ Sq)      # d(q . S y)/d w
@@ -450,7 +520,7 @@ class MembraneSolver:
         else:
             sigma = z
             y = ops.T @ sigma
-        u = (r1 + c * mu * n_flat - self.S @ y) / mu
+        u = (r1 + c * mu * n_flat - dense_matvec(self.S, y)) / mu
         return u, sigma
 
     def _flux_response(self) -> tuple[np.ndarray, np.ndarray]:
@@ -473,7 +543,7 @@ class MembraneSolver:
         guess from the earlier solutions)."""
         N = self.N
         self.t_eval = t_eval
-        r1 = np.asarray(u_inf, dtype=float).reshape(-1) - self.S @ np.asarray(f_b, dtype=float).reshape(-1)
+        r1 = np.asarray(u_inf, dtype=float).reshape(-1) - dense_matvec(self.S, np.asarray(f_b, dtype=float).reshape(-1))
         r2 = np.broadcast_to(np.asarray(div_target, dtype=float), (N,)).astype(float)
         if self.volume_border and self.lam == 1.0:
             u, sigma = self._solve_bordered(r1, r2)
