@@ -61,6 +61,11 @@ class SolverSettings:
         step); in between the last LU preconditions GMRES (lam = 1), and a step whose lagged
         solve needed > 12 iterations makes the next one refactorise. Must divide
         checkpoint_every (so that a resumed run repeats the original exactly).
+    single_layer_dtype: storage of the dense single layer S, "float32" (default) or
+        "float64". Every entry is computed in double and rounded once or twice (3e-8 of the
+        largest entry); products with S sum in double. Each GMRES iteration streams S from
+        memory, so single storage halves what an iteration costs (measured in docs/solver.md,
+        with its effect on D and N1, far below the quadrature's 2-9e-3).
     """
 
     scheme: str = "sbdf2"
@@ -83,6 +88,7 @@ class SolverSettings:
     mid_factor: float = 3.0
     checkpoint_every: int = 25
     refactor_every: int = 25
+    single_layer_dtype: str = "float32"
 
     def __post_init__(self) -> None:
         if self.scheme not in SCHEMES:
@@ -110,6 +116,8 @@ class SolverSettings:
         if int(self.refactor_every) < 1 or int(self.checkpoint_every) % int(self.refactor_every):
             raise ValueError(f"refactor_every must be >= 1 and divide checkpoint_every ({self.checkpoint_every}), "
                              f"got {self.refactor_every}")
+        if self.single_layer_dtype not in ("float32", "float64"):
+            raise ValueError(f"single_layer_dtype must be 'float32' or 'float64', got {self.single_layer_dtype!r}")
         self.quadrature()  # validates the quadrature fields
 
     def alpha(self) -> float:
@@ -194,7 +202,8 @@ class Stepper:
         t = self.state.t if t is None else t
         with single_threaded_blas():
             ev = ShapeOperators(self.state.vertices, self.faces, self.lam, self.settings.quadrature(),
-                               self.settings.bending_force, self.settings.fit_ridge).evaluate(
+                               self.settings.bending_force, self.settings.fit_ridge,
+                               self.settings.single_layer_dtype).evaluate(
                 _as_grad_fn(grad_u)(t), 0.0, self.settings.deflate, self.settings.gmres_rtol)
         self.last_evaluation = ev
         return ev

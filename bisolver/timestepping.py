@@ -72,9 +72,9 @@ class ShapeOperators:
     once and reused by every solve at that shape (a rejected step only refactorises)."""
 
     def __init__(self, v: np.ndarray, f: np.ndarray, lam: float, quad: QuadratureConfig,
-                 bending_method: str = "fit", fit_ridge: float = 0.0) -> None:
+                 bending_method: str = "fit", fit_ridge: float = 0.0, single_layer_dtype: str = "float64") -> None:
         self.v, self.f, self.lam = v, f, float(lam)
-        self.S, self.K = assemble_layers(v, f, self.lam != 1.0, quad)
+        self.S, self.K = assemble_layers(v, f, self.lam != 1.0, quad, np.dtype(single_layer_dtype).type)
         self.ops = membrane_operators(v, f, fit_ridge=fit_ridge)
         if bending_method == "fit":
             # helfrich.bending_force_density(method="fit") from the fit already made above
@@ -245,7 +245,8 @@ def take_step(state: StepperState, f: np.ndarray, grad_fn: Callable[[float], np.
     if settings.scheme == "sbdf2" and state.vertices_prev is not None and state.dt_prev > 0:
         return _take_bdf2_step(state, f, grad_fn, lam, settings, t_stop)
     v = state.vertices
-    shape_ops = ShapeOperators(v, f, lam, settings.quadrature(), settings.bending_force, settings.fit_ridge)
+    shape_ops = ShapeOperators(v, f, lam, settings.quadrature(), settings.bending_force, settings.fit_ridge,
+                               settings.single_layer_dtype)
     semi = settings.scheme in ("semi-implicit", "sbdf2")
     grad = grad_fn(state.t)
     dt = min(state.dt, t_stop - state.t)
@@ -344,7 +345,8 @@ def _take_bdf2_step(state: StepperState, f: np.ndarray, grad_fn: Callable[[float
         w = dt / state.dt_prev
         a0, a2 = (1.0 + 2.0 * w) / (1.0 + w), w * w / (1.0 + w)
         xe = v + w * dX
-        shape_ops = ShapeOperators(xe, f, lam, settings.quadrature(), settings.bending_force, settings.fit_ridge)
+        shape_ops = ShapeOperators(xe, f, lam, settings.quadrature(), settings.bending_force, settings.fit_ridge,
+                                   settings.single_layer_dtype)
         ops = shape_ops.ops
         # B (X^{n+1} - X_e) = (dt/a0) B u + c_e B dX,  c_e = a2/a0 - w = -w (1 + w)/(1 + 2 w)
         c_e = -w * (1.0 + w) / (1.0 + 2.0 * w)

@@ -145,6 +145,21 @@ def test_bad_parameters():
     for bad in (-1e-3, 5.0):
         with pytest.raises(ValueError, match=r"fit_ridge must be in \[0, 1\]"):
             SolverSettings(fit_ridge=bad)
+    with pytest.raises(ValueError, match="single_layer_dtype must be 'float32' or 'float64'"):
+        SolverSettings(single_layer_dtype="float16")
+
+
+def test_single_precision_single_layer_leaves_the_dynamics_unchanged():
+    """S stored in float32 (default) against float64: a level-2 nu = 0.9 vesicle in strong
+    LAOE over a quarter cycle, D and N1 the same to 1e-5 (the quadrature error is ~1e-3)."""
+    v = bisolver.make_vesicle(0.9, level=2)
+    flow = bisolver.LAOE(20.0, 2.0)
+    runs = [simulate(v, flow, t_end=0.125, settings=SolverSettings(single_layer_dtype=d)) for d in ("float64", "float32")]
+    t = np.linspace(0.0, 0.125, 50)
+    for name in ("D", "N1"):
+        a, b = (np.interp(t, r.t, getattr(r, name)) for r in runs)
+        assert np.abs(a - b).max() < 1e-5 * max(1.0, np.abs(a).max())
+    assert np.ptp(np.interp(t, runs[0].t, runs[0].D)) > 0.05   # the vesicle did deform
 
 
 @pytest.mark.slow
