@@ -255,13 +255,27 @@ LAGGED_DT_RATIO = 2.5  # a factorisation preconditions solves whose implicit dt 
 @dataclass
 class Factorization:
     """LU factors of the reduced system at one shape, reusable as a preconditioner at nearby
-    shapes with the same N, mu and (within a factor 1.5) the same implicit step."""
+    shapes with the same N, mu and (within a factor LAGGED_DT_RATIO) the same implicit step.
+
+    ``lu`` (LAPACK's packed factors and pivots, double) solves directly; ``lu_single``, the
+    same factors rounded to float32, preconditions: a lagged LU is an approximation of the
+    current matrix anyway, and the single-precision triangular solves stream half the
+    memory (measured on the strong LAOE cycle at level 3: 80.5 -> 74.7 ms per step, the
+    same steps, D within 3e-9)."""
 
     lu: tuple
     dt: float
     mu: float
     N: int
     history: list = field(default_factory=list)   # [(t, z)]: the latest reduced solutions, oldest first
+    lu_single: tuple | None = None
+
+    def precondition(self, x: np.ndarray) -> np.ndarray:
+        """Approximate Q^-1 x by the single-precision factors (the double ones if absent)."""
+        if self.lu_single is None:
+            return sla.lu_solve(self.lu, x, check_finite=False)
+        y = sla.lu_solve(self.lu_single, x.astype(np.float32), check_finite=False)
+        return y.astype(np.float64)
 
     def compatible(self, N: int, mu: float, dt: float) -> bool:
         if N != self.N or mu != self.mu or (dt > 0) != (self.dt > 0):
@@ -353,7 +367,8 @@ class MembraneSolver:
         Q = self._reduced_matrix()
         with blas_threads(factorisation_threads()):
             lu = sla.lu_factor(Q, check_finite=False, overwrite_a=True)
-        return Factorization(lu, self.dt, self.mu, self.N)
+        lu_single = (lu[0].astype(np.float32, order="F" if lu[0].flags.f_contiguous else "C"), lu[1])
+        return Factorization(lu, self.dt, self.mu, self.N, lu_single=lu_single)
 
     def _reduced_matrix(self) -> np.ndarray:
         """The dense reduced matrix Q: [[mu I + dt V S Nm, V S T], [dt div S Nm, div S T]]
@@ -379,6 +394,9 @@ class MembraneSolver:
         return ops.div @ dense_matvec(self.S, ops.T @ z)
 
     def _lu(self, x: np.ndarray) -> np.ndarray:
+        """Q^-1 x with the factorisation in use: exact (a fresh LU) or the lagged preconditioner."""
+        if self.lagged:
+            return self.factorization.precondition(x)
         return sla.lu_solve(self.factorization.lu, x, check_finite=False)
 
     def _solve_reduced(self, rhs: np.ndarray, border: "tuple | None" = None):

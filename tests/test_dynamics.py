@@ -191,14 +191,18 @@ def test_vesicle_is_simulated_at_the_stagnation_point():
     """The far field is taken about the vesicle's centroid (the trap holds it at the stagnation
     point): an offset vesicle keeps its place and has the same D(t) and N1(t) as a centred one
     (measured: 4e-14 and 2e-12). Before, the centroid followed dx_c/dt = E x_c, and round-off
-    offsets grew as exp(Ca / (pi De)) per half cycle (e^95 at Ca = 300: the Ca = 300 run crawled)."""
+    offsets grew as exp(Ca / (pi De)) per half cycle (e^95 at Ca = 300: the Ca = 300 run crawled).
+    S in double and a fresh LU every step (direct solves) here: the single-precision S and
+    lagged preconditioner round differently at shifted coordinates, and D then agrees only to
+    the GMRES tolerance (3e-8), which says nothing about the far field."""
     v = bisolver.make_vesicle(nu=0.85, level=2, shape="prolate", relax=True)
     flow = bisolver.LAOE(Ca=10.0, De=1.0)
     shift = np.array([0.3, -0.2, 0.1])
-    a = bisolver.simulate(v, flow, t_end=0.2)
+    double = SolverSettings(single_layer_dtype="float64", refactor_every=1)
+    a = bisolver.simulate(v, flow, t_end=0.2, settings=double)
     moved = bisolver.Vesicle(vertices=np.asarray(v.vertices) + shift, faces=np.asarray(v.faces))
     stepper = Stepper(moved, 1.0, SolverSettings())
-    b = bisolver.simulate(moved, flow, t_end=0.2)
+    b = bisolver.simulate(moved, flow, t_end=0.2, settings=double)
     assert len(a.t) == len(b.t)
     assert np.abs(a.D - b.D).max() < 1e-10 and np.abs(a.N1 - b.N1).max() < 1e-9 * np.abs(a.N1).max()
     stepper.advance(flow, 0.0, 0.2)

@@ -146,8 +146,9 @@ def test_bordered_solve_equals_raw_solve_plus_flux_response(ellipsoid3, dt):
     lag = MembraneSolver(S2, None, 1.0, ops2, v2, dt, lagged=MembraneSolver(S, None, 1.0, ops, v, dt).factorization)
     sol = lag.solve(v2 @ E.T, fb2)
     assert lag.lagged and 0 < lag.lagged_iterations <= 12
-    # GMRES stops at a relative residual LAGGED_RTOL (1e-6): the velocity is then ~2e-8 off
-    assert np.abs(sol.u - direct.u).max() < 0.1 * LAGGED_RTOL * np.abs(direct.u).max()
+    # GMRES stops at a relative residual LAGGED_RTOL (1e-6): the velocity is then 1-3e-7 off
+    # (2e-8 with a double-precision preconditioner; the float32 one preconditions less well)
+    assert np.abs(sol.u - direct.u).max() < 0.5 * LAGGED_RTOL * np.abs(direct.u).max()
     assert abs(np.dot(ops2.flux, sol.u.reshape(-1))) < 1e-9 * np.sum(np.abs(ops2.flux)) * np.abs(sol.u).max()
 
 
@@ -192,3 +193,22 @@ def test_dense_products_match_numpy(ellipsoid3, dtype):
     assert np.abs(dense_rmatvec(S, x) - ref_t).max() < 1e-13 * scale
     y = dense_matvec(S[:7], x)   # a row count that is not a multiple of the 4-row blocks
     assert y.shape == (7,) and np.abs(y - ref[:7]).max() < 1e-13 * scale
+
+
+def test_lagged_preconditioner_uses_single_precision_factors_and_direct_solves_double(ellipsoid3):
+    """A fresh factorisation solves in double; its float32 copy preconditions lagged solves,
+    whose GMRES still reaches LAGGED_RTOL against the direct solve at the same shape."""
+    v, f, S, _, ops = ellipsoid3
+    fresh = MembraneSolver(S, None, 1.0, ops, v, dt_implicit=1e-3)
+    fac = fresh.factorization
+    assert fac.lu_single[0].dtype == np.float32 and not fresh.lagged
+    rhs = np.random.default_rng(5).normal(size=2 * len(v))
+    exact = fresh._lu(rhs)
+    approx = fac.precondition(rhs)
+    assert 0 < np.abs(approx - exact).max() < 1e-3 * np.abs(exact).max()
+    g = v @ E.T
+    direct = fresh.solve(g, np.zeros_like(v))
+    lagged = MembraneSolver(S, None, 1.0, ops, v, dt_implicit=1e-3, lagged=fac)
+    assert lagged.lagged
+    sol = lagged.solve(g, np.zeros_like(v))
+    assert np.abs(sol.u - direct.u).max() < 10 * LAGGED_RTOL * np.abs(direct.u).max()
