@@ -477,6 +477,7 @@ def _fit_kernel(v, idx, counts, n0, t1, t2, pe, qe, i10, i01, i20, i11, i02, rid
     n = v.shape[0]
     R = idx.shape[1]
     P = pe.shape[0]
+    deg = max(pe.max(), qe.max())
     has_ridge = np.any(ridge > 0.0)
     Ls = np.zeros((n, P, P))
     Xw = np.zeros((n, R, P))          # weighted design rows, W X
@@ -505,12 +506,19 @@ def _fit_kernel(v, idx, counts, n0, t1, t2, pe, qe, i10, i01, i20, i11, i02, rid
         M = np.zeros((P, P))
         b = np.zeros(P)
         X = np.empty(P)
+        up = np.empty(deg + 1)        # powers us^0..us^deg, ws^0..ws^deg (no pow calls)
+        wp = np.empty(deg + 1)
         for r in range(m):
             us = u[r] / hs
             ws = w[r] / hs
             wt = 10.0 if r == 0 else np.exp(-0.125 * (us * us + ws * ws))
+            up[0] = 1.0
+            wp[0] = 1.0
+            for e in range(deg):
+                up[e + 1] = up[e] * us
+                wp[e + 1] = wp[e] * ws
             for k in range(P):
-                X[k] = us ** pe[k] * ws ** qe[k]
+                X[k] = up[pe[k]] * wp[qe[k]]
             for k in range(P):
                 xk = wt * X[k]
                 Xw[i, r, k] = xk

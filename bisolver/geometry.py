@@ -9,8 +9,19 @@ import numpy as np
 
 
 def face_vectors(v: np.ndarray, f: np.ndarray) -> np.ndarray:
-    """Twice-area normal of each face, (x1 - x0) x (x2 - x0), shape (M, 3)."""
-    return np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
+    """Twice-area normal of each face, (x1 - x0) x (x2 - x0), shape (M, 3).
+
+    The cross product written out (the same operations as np.cross, whose axis handling
+    cost 0.3 ms per call at level 3, ten calls per time step)."""
+    v = np.asarray(v, dtype=float)
+    x0 = v[f[:, 0]]
+    a = v[f[:, 1]] - x0
+    b = v[f[:, 2]] - x0
+    out = np.empty_like(a)
+    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
+    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
+    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    return out
 
 
 def face_areas(v: np.ndarray, f: np.ndarray) -> np.ndarray:
