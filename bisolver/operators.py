@@ -208,6 +208,39 @@ def _rule_on_triangles(vacc, cidx, nt, sc, nrm, x0, V, bq, wq, kind, ax, acc, g)
                 vacc[j, m] += s * acc[6 * k + m, p]
 
 
+@nb.njit(cache=True, error_model="numpy", fastmath={"reassoc", "contract", "nsz"})
+def _singular_on_triangles(vacc, cidx, nt, sc, x0, V, bqT, wb, g):
+    """``_rule_on_triangles`` for the Stokeslet on the few triangles that hold the target,
+    vectorised over the (many) quadrature points instead: bqT (3, Q) barycentric
+    coordinates, wb (3, Q) = w_q phi_k(y_q), g (6, >= Q) scratch."""
+    Q = bqT.shape[1]
+    for p in range(nt):
+        a0, a1, a2 = cidx[p, 0], cidx[p, 1], cidx[p, 2]
+        e0x, e0y, e0z = V[a0, 0] - x0[0], V[a0, 1] - x0[1], V[a0, 2] - x0[2]
+        e1x, e1y, e1z = V[a1, 0] - x0[0], V[a1, 1] - x0[1], V[a1, 2] - x0[2]
+        e2x, e2y, e2z = V[a2, 0] - x0[0], V[a2, 1] - x0[1], V[a2, 2] - x0[2]
+        for q in range(Q):
+            b0, b1, b2 = bqT[0, q], bqT[1, q], bqT[2, q]
+            dx = b0 * e0x + b1 * e1x + b2 * e2x
+            dy = b0 * e0y + b1 * e1y + b2 * e2y
+            dz = b0 * e0z + b1 * e1z + b2 * e2z
+            ir = 1.0 / np.sqrt(dx * dx + dy * dy + dz * dz)
+            ir3 = ir * ir * ir
+            g[0, q] = ir + dx * dx * ir3
+            g[1, q] = dx * dy * ir3
+            g[2, q] = dx * dz * ir3
+            g[3, q] = ir + dy * dy * ir3
+            g[4, q] = dy * dz * ir3
+            g[5, q] = ir + dz * dz * ir3
+        for k in range(3):
+            j = cidx[p, k]
+            for m in range(6):
+                acc = 0.0
+                for q in range(Q):
+                    acc += wb[k, q] * g[m, q]
+                vacc[j, m] += sc[p] * acc
+
+
 @nb.njit(cache=True, inline="always")
 def _add_block(out, row, col, g):
     """out[row:row+3, col:col+3] += the symmetric 3x3 block with components g."""
@@ -239,7 +272,7 @@ def _write_row(out, i, x0, V, vn, vacc, share, touched, n_touched, kind):
 
 
 @nb.njit(cache=True, parallel=True)
-def _near_corrections(V, F, fn, vn, area, cen, h, want_k, rd, wd, rn, wn, rm, wm, near_f, mid_f, same_rule, n_chunks,
+def _near_corrections(V, F, fn, vn, area, cen, h, want_k, rdT, wbd, rn, wn, rm, wm, near_f, mid_f, same_rule, n_chunks,
                       S, K):
     """On the triangles within mid_f * h of each target, replace the vertex rule by an
     accurate one: add the accurate rule and subtract the triangles' shares of the vertex
@@ -247,7 +280,8 @@ def _near_corrections(V, F, fn, vn, area, cen, h, want_k, rd, wd, rn, wn, rm, wm
     then K's diagonal block by singularity subtraction. Per target, the triangles are sorted
     into the three zones first and each zone's rule is applied to all of them at once
     (``_rule_on_triangles``; with same_rule, the near and middle zones share one rule and
-    one batch); targets go in n_chunks chunks that share scratch arrays."""
+    one batch; the triangles holding the target by ``_singular_on_triangles``, rdT and wbd
+    the Duffy rule's points as rows); targets go in n_chunks chunks that share scratch arrays."""
     N = V.shape[0]
     M = F.shape[0]
     s8 = 1.0 / (8.0 * np.pi)
@@ -264,6 +298,7 @@ def _near_corrections(V, F, fn, vn, area, cen, h, want_k, rd, wd, rn, wn, rm, wm
         ax = np.empty((9, M))
         acc = np.empty((18, M))
         g = np.empty((6, M))
+        gd = np.empty((6, rdT.shape[1]))
         vacc = np.zeros((N, 6))                # accurate rule per vertex (zeroed after use)
         share = np.zeros(N)                    # vertex-rule weight to remove, per vertex
         touched = np.empty(N, np.int64)
@@ -311,7 +346,7 @@ def _near_corrections(V, F, fn, vn, area, cen, h, want_k, rd, wd, rn, wn, rm, wm
                         share[j] += w3
             for kind in range(2 if want_k else 1):
                 if kind == 0:   # (K: a flat element through the target has T.n = 0 exactly)
-                    _rule_on_triangles(vacc, cidx[0], cnt[0], sc[0], nrm[0], x0, V, rd, wd, 0, ax, acc, g)
+                    _singular_on_triangles(vacc, cidx[0], cnt[0], sc[0], x0, V, rdT, wbd, gd)
                 _rule_on_triangles(vacc, cidx[1], cnt[1], sc[1], nrm[1], x0, V, rn, wn, kind, ax, acc, g)
                 _rule_on_triangles(vacc, cidx[2], cnt[2], sc[2], nrm[2], x0, V, rm, wm, kind, ax, acc, g)
                 if kind == 0:
@@ -364,7 +399,9 @@ def assemble_layers(v: np.ndarray, f: np.ndarray, double_layer: bool = True,
     S = np.empty((n3, n3), dtype=single_layer_dtype)   # every entry is written by _vertex_rule
     K = np.empty((n3, n3)) if double_layer else np.zeros((3, 3))
     _vertex_rule(v, vn, varea, bool(double_layer), S, K)
-    _near_corrections(v, f, fn, vn, area, cen, h, bool(double_layer), rd, wd, rn, wn, rm, wm,
+    # Duffy points as (3, Q) rows: barycentric coordinates and w_q phi_k(y_q)
+    rdT, wbd = np.ascontiguousarray(rd.T), np.ascontiguousarray((wd[:, None] * rd).T)
+    _near_corrections(v, f, fn, vn, area, cen, h, bool(double_layer), rdT, wbd, rn, wn, rm, wm,
                       float(quad.near_factor), float(quad.mid_factor), bool(quad.near_levels == 0),
                       min(len(v), 4 * nb.get_num_threads()), S, K)
     return S, (K if double_layer else None)
