@@ -201,22 +201,28 @@ def _dense_matvec(A, x):
 
 
 @nb.njit(cache=True, parallel=True, fastmath=_SUM_FLAGS)
-def _dense_rmatvec(A, x, n_chunks):
-    """A.T @ x for A (n, m): each of n_chunks row ranges adds x_i A[i] into its own
-    (m,) sum (row AXPYs, vectorised), then the sums are added in chunk order."""
+def _dense_matvec_rmatvec(A, x, q, n_chunks):
+    """(A @ x, A.T @ q) in one pass over A (each row serves its dot product with x and
+    its AXPY q_i A[i]); each of n_chunks row ranges sums its A.T part into its own (m,)
+    vector, and the parts are added in chunk order."""
     n, m = A.shape
+    out = np.empty(n)
     part = np.zeros((n_chunks, m))
     for c in nb.prange(n_chunks):
         acc = part[c]
         for i in range(c * n // n_chunks, (c + 1) * n // n_chunks):
-            xi = x[i]
+            qi = q[i]
+            s = 0.0
             for j in range(m):
-                acc[j] += A[i, j] * xi
-    out = np.zeros(m)
+                a = A[i, j]
+                s += a * x[j]
+                acc[j] += a * qi
+            out[i] = s
+    out_t = np.zeros(m)
     for c in range(n_chunks):
         for j in range(m):
-            out[j] += part[c, j]
-    return out
+            out_t[j] += part[c, j]
+    return out, out_t
 
 
 def dense_matvec(A: np.ndarray, x: np.ndarray) -> np.ndarray:
@@ -225,9 +231,10 @@ def dense_matvec(A: np.ndarray, x: np.ndarray) -> np.ndarray:
     return _dense_matvec(A, np.ascontiguousarray(x, dtype=np.float64))
 
 
-def dense_rmatvec(A: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """A.T @ x for a dense C-ordered A on numba's threads."""
-    return _dense_rmatvec(A, np.ascontiguousarray(x, dtype=np.float64), 2 * nb.get_num_threads())
+def dense_matvec_rmatvec(A: np.ndarray, x: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(A @ x, A.T @ q) for a dense C-ordered A, streaming A once."""
+    return _dense_matvec_rmatvec(A, np.ascontiguousarray(x, dtype=np.float64), np.ascontiguousarray(q, dtype=np.float64),
+                                 2 * nb.get_num_threads())
 
 
 def sparse_times_dense(C: sp.spmatrix, B: np.ndarray) -> np.ndarray:
@@ -512,14 +519,13 @@ class MembraneSolver:
             return u, sigma, its
         return u, sigma
 
-    def _solve_bordered(self, r1: np.ndarray, r2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _solve_bordered(self, r1: np.ndarray, r2: np.ndarray, Sq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """lam = 1 with the volume border: mu u + S y = r1 + c mu n, div u = r2, q . u = 0,
         y = T sigma + dt n V u. With u = (r1 + c mu n - S y) / mu the reduced system gains the
-        column -mu (V n, div n) for c and the row (q . S y, -mu q . n) = q . r1."""
+        column -mu (V n, div n) for c and the row (q . S y, -mu q . n) = q . r1 (Sq = S^T q)."""
         ops, mu, N = self.ops, self.mu, self.N
         n_flat = ops.normals.reshape(-1)
         q = ops.flux
-        Sq = dense_rmatvec(self.S, q)
         gs = ops.T.T @ Sq                       # d(q . S y)/d sigma
         if self.dt > 0:
             gw = self.dt * (ops.Nm.T @ Sq)      # d(q . S y)/d w
@@ -561,12 +567,14 @@ class MembraneSolver:
         guess from the earlier solutions)."""
         N = self.N
         self.t_eval = t_eval
-        r1 = np.asarray(u_inf, dtype=float).reshape(-1) - dense_matvec(self.S, np.asarray(f_b, dtype=float).reshape(-1))
+        fb = np.asarray(f_b, dtype=float).reshape(-1)
         r2 = np.broadcast_to(np.asarray(div_target, dtype=float), (N,)).astype(float)
         if self.volume_border and self.lam == 1.0:
-            u, sigma = self._solve_bordered(r1, r2)
+            S_fb, Sq = dense_matvec_rmatvec(self.S, fb, self.ops.flux)   # one pass over S for both
+            u, sigma = self._solve_bordered(np.asarray(u_inf, dtype=float).reshape(-1) - S_fb, r2, Sq)
             its = 0
         else:
+            r1 = np.asarray(u_inf, dtype=float).reshape(-1) - dense_matvec(self.S, fb)
             u, sigma, its = self._solve_raw(r1, r2, with_iterations=True)
         if self.volume_border and self.lam != 1.0:
             # exact discrete volume constraint: add c times the response to a uniform normal

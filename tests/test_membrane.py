@@ -184,13 +184,14 @@ def test_first_guess_extrapolates_the_last_solves_and_forgets_superseded_attempt
 @pytest.mark.parametrize("dtype", [np.float64, np.float32])
 def test_dense_products_match_numpy(ellipsoid3, dtype):
     """The numba products used on S (double sums, vectorised) equal numpy's up to rounding."""
-    from bisolver.membrane import dense_matvec, dense_rmatvec
+    from bisolver.membrane import dense_matvec, dense_matvec_rmatvec
     S = np.ascontiguousarray(ellipsoid3[2], dtype=dtype)
-    x = np.random.default_rng(3).normal(size=S.shape[0])
-    ref, ref_t = S.astype(np.float64) @ x, S.astype(np.float64).T @ x
+    x, q = np.random.default_rng(3).normal(size=(2, S.shape[0]))
+    ref, ref_t = S.astype(np.float64) @ x, S.astype(np.float64).T @ q
     scale = np.abs(S).max() * np.abs(x).sum()
     assert np.abs(dense_matvec(S, x) - ref).max() < 1e-13 * scale
-    assert np.abs(dense_rmatvec(S, x) - ref_t).max() < 1e-13 * scale
+    y, y_t = dense_matvec_rmatvec(S, x, q)
+    assert np.abs(y - ref).max() < 1e-13 * scale and np.abs(y_t - ref_t).max() < 1e-13 * scale
     y = dense_matvec(S[:7], x)   # a row count that is not a multiple of the 4-row blocks
     assert y.shape == (7,) and np.abs(y - ref[:7]).max() < 1e-13 * scale
 
