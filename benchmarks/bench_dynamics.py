@@ -32,16 +32,17 @@ def _best(fn, repeat=3):
 
 
 def step_times(levels=(2, 3, 4)):
-    print("\n## Time per step (lam = 1, planar extension Ca = 5, nu = 0.9 spheroid), best of 3 [ms]")
+    dtype = np.dtype(SolverSettings().single_layer_dtype).type   # S as the steps store it
+    print(f"\n## Time per step (lam = 1, planar extension Ca = 5, nu = 0.9 spheroid, S in {dtype.__name__}), best of 3 [ms]")
     print(f"{'level':>5} {'N':>6} {'scheme':>14} {'step':>8} {'S assembly':>11} {'surface ops':>12} {'factorise':>10} {'solve':>7}")
     g = 5.0 * np.diag([1.0, -1.0, 0.0])
     for level in levels:
         v = bisolver.make_vesicle(0.9, level=level, relax=False)
         x, f = v.vertices, v.faces
         with single_threaded_blas():
-            assemble_layers(x, f, False)
-            t_S = _best(lambda: assemble_layers(x, f, False))
-            S, _ = assemble_layers(x, f, False)
+            assemble_layers(x, f, False, single_layer_dtype=dtype)
+            t_S = _best(lambda: assemble_layers(x, f, False, single_layer_dtype=dtype))
+            S, _ = assemble_layers(x, f, False, single_layer_dtype=dtype)
             t_ops = _best(lambda: (membrane_operators(x, f), bending_force_density(x, f)))
             ops = membrane_operators(x, f)
             fb = bending_force_density(x, f)
@@ -55,7 +56,8 @@ def step_times(levels=(2, 3, 4)):
                 t_step = _best(lambda: st.step(g, 1.0), repeat=3)
                 print(f"{level:>5} {len(x):>6} {scheme:>14} {1e3 * t_step:>8.1f} {1e3 * t_S:>11.1f} {1e3 * t_ops:>12.1f} "
                       f"{1e3 * t_fac:>10.1f} {1e3 * t_sol:>7.1f}")
-    print("level 5 (10242 vertices) not run: the dense 3N x 3N single layer alone is 7.5 GB.")
+    print("level 5 (10242 vertices) not run: the dense 3N x 3N single layer alone is 3.8 GB in float32 (7.5 GB in float64),"
+          " and the LU of its 20484-unknown reduced system ~6 TFlop.")
 
 
 def _stable(v, scheme, dt, steps=15):

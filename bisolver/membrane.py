@@ -227,7 +227,8 @@ def _dense_matvec_rmatvec(A, x, q, n_chunks):
 
 def dense_matvec(A: np.ndarray, x: np.ndarray) -> np.ndarray:
     """A @ x for a dense C-ordered A on numba's threads (measured at level 3, S 1926 x 1926:
-    1.15 ms against 1.43 ms for single-threaded OpenBLAS, which the steps run with)."""
+    1.33 ms in float64 and 0.81 ms in float32, against 1.59 ms for single-threaded OpenBLAS,
+    which the steps run with)."""
     return _dense_matvec(A, np.ascontiguousarray(x, dtype=np.float64))
 
 
@@ -267,8 +268,8 @@ class Factorization:
     ``lu`` (LAPACK's packed factors and pivots, double) solves directly; ``lu_single``, the
     same factors rounded to float32, preconditions: a lagged LU is an approximation of the
     current matrix anyway, and the single-precision triangular solves stream half the
-    memory (measured on the strong LAOE cycle at level 3: 80.5 -> 74.7 ms per step, the
-    same steps, D within 3e-9)."""
+    memory (measured on the strong LAOE cycle at level 3: 80.5 -> 75.8 ms per step, the
+    same steps, D within 7e-8)."""
 
     lu: tuple
     dt: float
@@ -374,7 +375,7 @@ class MembraneSolver:
         Q = self._reduced_matrix()
         with blas_threads(factorisation_threads()):
             lu = sla.lu_factor(Q, check_finite=False, overwrite_a=True)
-        lu_single = (lu[0].astype(np.float32, order="F" if lu[0].flags.f_contiguous else "C"), lu[1])
+        lu_single = (lu[0].astype(np.float32), lu[1])   # (astype keeps LAPACK's column order)
         return Factorization(lu, self.dt, self.mu, self.N, lu_single=lu_single)
 
     def _reduced_matrix(self) -> np.ndarray:

@@ -66,14 +66,6 @@ def _cached_rules(n_duffy: int, near_levels: int):
     return duffy_rule(n_duffy), subdivided_rule(near_levels, 5), triangle_rule(5)
 
 
-@nb.njit(cache=True, inline="always")
-def _set_block(out, row, col, g, w):
-    """out[row:row+3, col:col+3] = w * (the symmetric 3x3 block with components g)."""
-    out[row, col] = w * g[0]; out[row, col + 1] = w * g[1]; out[row, col + 2] = w * g[2]
-    out[row + 1, col] = w * g[1]; out[row + 1, col + 1] = w * g[3]; out[row + 1, col + 2] = w * g[4]
-    out[row + 2, col] = w * g[2]; out[row + 2, col + 1] = w * g[4]; out[row + 2, col + 2] = w * g[5]
-
-
 @nb.njit(cache=True, error_model="numpy")
 def _vertex_rule_kernels(g, Vx, Vy, Vz, vn, x0, kind):
     """g[m, j] = component m of G (kind 0) or T . n_j (kind 1) at x_j - x0, for every vertex
@@ -148,8 +140,8 @@ def _rule_sums(acc, g, ax, nt, bq, wq, nrm, kind):
     """acc[6 k + m, p] = sum_q w_q phi_k(y_pq) Kern_m(y_pq - x0) for the triangles p < nt,
     y_pq = sum_k bq[q, k] (corner k of p); ax[3 k + d, p] holds corner k minus x0 and nrm[:, p]
     the normal (double layer). Kern: the six components of G (kind 0) or T . n (kind 1).
-    Loops over p are innermost and branch-free so that they vectorise (measured: 4-8x
-    faster than one triangle at a time); g (6, >= nt) is scratch."""
+    Loops over p are innermost and branch-free so that they vectorise (measured at level 3:
+    the near corrections 1.8x faster than one triangle at a time); g (6, >= nt) is scratch."""
     acc[:, :nt] = 0.0
     for q in range(bq.shape[0]):
         b0, b1, b2 = bq[q, 0], bq[q, 1], bq[q, 2]

@@ -5,7 +5,7 @@ import pytest
 
 from bisolver import icosphere
 from bisolver.geometry import vertex_normals
-from bisolver.operators import DeflatedDoubleLayer, QuadratureConfig, assemble_layers, rigid_modes
+from bisolver.operators import DeflatedDoubleLayer, assemble_layers, rigid_modes
 from bisolver.geometry import vertex_areas
 
 E = np.diag([1.0, -1.0, 0.0])
