@@ -3,8 +3,9 @@
 Sections (all by default except --laoe): time per step versus level for both schemes with a
 breakdown, the largest stable fixed dt of each scheme (bisection on a perturbed vesicle at
 rest), GMRES iterations with and without Wielandt deflation for lam != 1, and with --laoe the
-full 10-cycle LAOE run (nu = 0.85, Ca = 28.8, De = 6.4, level 3) with its drift. Every ratio
-is measured in the same run. Note the machine load (printed): timings on shared cores vary.
+full 10-cycle LAOE run (nu = 0.85, Ca = 28.8, De = 6.4, level 3) with its drift, after the
+distribution of the step times over its first two cycles. Every ratio is measured in the
+same run. Note the machine load (printed): timings on shared cores vary.
 """
 from __future__ import annotations
 
@@ -129,6 +130,25 @@ def laoe_run(level=3, schemes=("sbdf2",)):
               f"min angle {tr.attrs['min_angle_deg']:.1f} deg, D in [{tr.D.min():+.3f}, {tr.D.max():+.3f}]", flush=True)
 
 
+def laoe_step_distribution(level=3, cycles=2):
+    """Wall time of every step (Stepper.step, no output) over the first cycles of the strong
+    LAOE run: the mean hides that most steps are cheap and the fresh-LU ones are not."""
+    print(f"\n## Step times of the strong LAOE run (first {cycles} cycles, level {level}, sbdf2, no output) [ms]")
+    v = bisolver.make_vesicle(0.85, level=level)
+    flow = bisolver.LAOE(28.8, 6.4)
+    st = Stepper(v, 1.0, SolverSettings())
+    st.step(flow.grad, 1e-3)   # compiles the kernels outside the timing
+    st = Stepper(v, 1.0, SolverSettings())
+    ts = []
+    while st.state.t < cycles / 6.4 - 1e-12:
+        t0 = time.perf_counter()
+        st.step(flow.grad, cycles / 6.4)
+        ts.append(1e3 * (time.perf_counter() - t0))
+    a = np.array(ts)
+    print(f"{len(a)} steps: mean {a.mean():.1f}, median {np.median(a):.1f}, 10 % {np.percentile(a, 10):.1f}, "
+          f"90 % {np.percentile(a, 90):.1f}, max {a.max():.1f}; steps under 50 ms: {np.mean(a < 50):.0%}")
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--laoe", action="store_true", help="also the 10-cycle LAOE run (tens of minutes)")
@@ -142,6 +162,7 @@ def main() -> None:
         stability()
         gmres_iterations()
     if args.laoe or args.only_laoe:
+        laoe_step_distribution()
         laoe_run(schemes=tuple(args.laoe_schemes.split(",")))
 
 
