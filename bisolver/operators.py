@@ -66,30 +66,28 @@ def _cached_rules(n_duffy: int, near_levels: int):
     return duffy_rule(n_duffy), subdivided_rule(near_levels, 5), triangle_rule(5)
 
 
+@nb.njit(cache=True, inline="always")
+def _store_column(g, col, comps):
+    """g[:, col] = the six kernel components ``comps`` (``kernels.stokeslet_nb`` or
+    ``stresslet_n_nb``; inlined, so the loops that call it still vectorise)."""
+    g[0, col] = comps[0]
+    g[1, col] = comps[1]
+    g[2, col] = comps[2]
+    g[3, col] = comps[3]
+    g[4, col] = comps[4]
+    g[5, col] = comps[5]
+
+
 @nb.njit(cache=True, error_model="numpy")
 def _vertex_rule_kernels(g, Vx, Vy, Vz, vn, x0, kind):
     """g[m, j] = component m of G (kind 0) or T . n_j (kind 1) at x_j - x0, for every vertex
     j (branch-free, vectorised; the target's own column is not meaningful)."""
     for j in range(Vx.shape[0]):
         dx, dy, dz = Vx[j] - x0[0], Vy[j] - x0[1], Vz[j] - x0[2]
-        ir = 1.0 / np.sqrt(dx * dx + dy * dy + dz * dz)
         if kind == 0:
-            ir3 = ir * ir * ir
-            g[0, j] = ir + dx * dx * ir3
-            g[1, j] = dx * dy * ir3
-            g[2, j] = dx * dz * ir3
-            g[3, j] = ir + dy * dy * ir3
-            g[4, j] = dy * dz * ir3
-            g[5, j] = ir + dz * dz * ir3
+            _store_column(g, j, stokeslet_nb(dx, dy, dz))
         else:
-            ir2 = ir * ir
-            c = -6.0 * (dx * vn[j, 0] + dy * vn[j, 1] + dz * vn[j, 2]) * ir2 * ir2 * ir
-            g[0, j] = c * dx * dx
-            g[1, j] = c * dx * dy
-            g[2, j] = c * dx * dz
-            g[3, j] = c * dy * dy
-            g[4, j] = c * dy * dz
-            g[5, j] = c * dz * dz
+            _store_column(g, j, stresslet_n_nb(dx, dy, dz, vn[j, 0], vn[j, 1], vn[j, 2]))
 
 
 @nb.njit(cache=True)
@@ -150,28 +148,13 @@ def _rule_sums(acc, g, ax, nt, bq, wq, nrm, kind):
                 dx = b0 * ax[0, p] + b1 * ax[3, p] + b2 * ax[6, p]
                 dy = b0 * ax[1, p] + b1 * ax[4, p] + b2 * ax[7, p]
                 dz = b0 * ax[2, p] + b1 * ax[5, p] + b2 * ax[8, p]
-                ir = 1.0 / np.sqrt(dx * dx + dy * dy + dz * dz)
-                ir3 = ir * ir * ir
-                g[0, p] = ir + dx * dx * ir3
-                g[1, p] = dx * dy * ir3
-                g[2, p] = dx * dz * ir3
-                g[3, p] = ir + dy * dy * ir3
-                g[4, p] = dy * dz * ir3
-                g[5, p] = ir + dz * dz * ir3
+                _store_column(g, p, stokeslet_nb(dx, dy, dz))
         else:
             for p in range(nt):
                 dx = b0 * ax[0, p] + b1 * ax[3, p] + b2 * ax[6, p]
                 dy = b0 * ax[1, p] + b1 * ax[4, p] + b2 * ax[7, p]
                 dz = b0 * ax[2, p] + b1 * ax[5, p] + b2 * ax[8, p]
-                ir = 1.0 / np.sqrt(dx * dx + dy * dy + dz * dz)
-                ir2 = ir * ir
-                c = -6.0 * (dx * nrm[0, p] + dy * nrm[1, p] + dz * nrm[2, p]) * ir2 * ir2 * ir
-                g[0, p] = c * dx * dx
-                g[1, p] = c * dx * dy
-                g[2, p] = c * dx * dz
-                g[3, p] = c * dy * dy
-                g[4, p] = c * dy * dz
-                g[5, p] = c * dz * dz
+                _store_column(g, p, stresslet_n_nb(dx, dy, dz, nrm[0, p], nrm[1, p], nrm[2, p]))
         for k in range(3):
             c = wq[q] * bq[q, k]
             for m in range(6):
@@ -216,14 +199,7 @@ def _singular_on_triangles(vacc, cidx, nt, sc, x0, V, bqT, wb, g):
             dx = b0 * e0x + b1 * e1x + b2 * e2x
             dy = b0 * e0y + b1 * e1y + b2 * e2y
             dz = b0 * e0z + b1 * e1z + b2 * e2z
-            ir = 1.0 / np.sqrt(dx * dx + dy * dy + dz * dz)
-            ir3 = ir * ir * ir
-            g[0, q] = ir + dx * dx * ir3
-            g[1, q] = dx * dy * ir3
-            g[2, q] = dx * dz * ir3
-            g[3, q] = ir + dy * dy * ir3
-            g[4, q] = dy * dz * ir3
-            g[5, q] = ir + dz * dz * ir3
+            _store_column(g, q, stokeslet_nb(dx, dy, dz))
         for k in range(3):
             j = cidx[p, k]
             for m in range(6):

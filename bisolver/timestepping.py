@@ -72,7 +72,7 @@ class ShapeOperators:
     once and reused by every solve at that shape (a rejected step only refactorises)."""
 
     def __init__(self, v: np.ndarray, f: np.ndarray, lam: float, quad: QuadratureConfig,
-                 bending_method: str = "fit", fit_ridge: float = 0.0, single_layer_dtype: str = "float64") -> None:
+                 bending_method: str = "fit", fit_ridge: float = 0.0, single_layer_dtype: str = "float32") -> None:
         self.v, self.f, self.lam = v, f, float(lam)
         self.S, self.K = assemble_layers(v, f, self.lam != 1.0, quad, np.dtype(single_layer_dtype).type)
         self.ops = membrane_operators(v, f, fit_ridge=fit_ridge)
