@@ -36,6 +36,7 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from . import krylov
 from .blas_threads import blas_threads, factorisation_threads
 from .geometry import area_volume_and_gradients
 from .mesh_quality import guarded_curvature
@@ -442,20 +443,12 @@ class MembraneSolver:
             def op_mv(x):
                 return np.concatenate([self._reduced_matvec(x[:n]) + b * x[n], [g @ x[:n] + d * x[n]]])
             full_rhs = np.concatenate([rhs, [rhs_c]])
-        m = full_rhs.shape[0]
-        prec = spla.LinearOperator((m, m), matvec=prec_mv, dtype=float)
-        op = spla.LinearOperator((m, m), matvec=op_mv, dtype=float)
-        counter = [0]
-
-        def cb(_):
-            counter[0] += 1
-
         # the previous steps' solutions, extrapolated to this one, are a good first guess
-        x0 = fac.first_guess(self.t_eval, m)
-        z, info = spla.gmres(op, full_rhs, x0=x0, M=prec, rtol=LAGGED_RTOL, atol=0.0, restart=LAGGED_MAXITER,
-                             maxiter=LAGGED_MAXITER, callback=cb, callback_type="pr_norm")
-        self.lagged_iterations += counter[0]
-        if info != 0:  # the old factorisation is too far from this shape: refactorise
+        x0 = fac.first_guess(self.t_eval, full_rhs.shape[0])
+        res = krylov.gmres(op_mv, full_rhs, prec_mv, x0=x0, rtol=LAGGED_RTOL, maxiter=LAGGED_MAXITER)
+        z = res.x
+        self.lagged_iterations += res.iterations
+        if not res.converged:  # the old factorisation is too far from this shape: refactorise
             self.lagged = False
             self.factorization = self._factorise()
             return self._solve_reduced(rhs, border)
