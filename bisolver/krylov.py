@@ -27,11 +27,15 @@ import scipy.linalg as sla
 
 @dataclass
 class GmresResult:
-    """Solution, number of iterations (products with A M), and whether rtol was reached."""
+    """Solution, number of iterations (products with A M), whether rtol was reached, and
+    ``weights``: x = sum_j weights[j] a_j over the vectors a_j that ``matvec`` was applied
+    to, in call order (x0 first if given, then M v_1, M v_2, ...), so that a caller whose
+    matvec computes some other linear map B a_j on the way has B x for free."""
 
     x: np.ndarray
     iterations: int
     converged: bool
+    weights: np.ndarray
 
 
 def gmres(matvec: Callable[[np.ndarray], np.ndarray], b: np.ndarray, precondition: Callable[[np.ndarray], np.ndarray],
@@ -48,10 +52,11 @@ def gmres(matvec: Callable[[np.ndarray], np.ndarray], b: np.ndarray, preconditio
     n = b.shape[0]
     x = np.zeros(n) if x0 is None else np.array(x0, dtype=float)
     r = b - matvec(x) if x0 is not None else b.copy()
+    lead = [1.0] if x0 is not None else []   # the weight of x0 among the matvec arguments
     target = rtol * np.linalg.norm(b)
     beta = np.linalg.norm(r)
     if beta <= target:
-        return GmresResult(x, 0, True)
+        return GmresResult(x, 0, True, np.array(lead))
     V = np.empty((maxiter + 1, n))       # orthonormal basis of the Krylov space (rows)
     Z = np.empty((maxiter, n))           # M V: the search directions of x
     R = np.zeros((maxiter + 1, maxiter))  # Hessenberg matrix, rotated to upper triangular
@@ -83,9 +88,11 @@ def gmres(matvec: Callable[[np.ndarray], np.ndarray], b: np.ndarray, preconditio
         g[k] = cs[k] * g[k]
         if abs(g[k + 1]) <= target or h_next == 0.0:   # (h_next = 0: the exact solution is in the space)
             y = sla.solve_triangular(R[:k + 1, :k + 1], g[:k + 1])
-            return GmresResult(x + y @ Z[:k + 1], k + 1, True)
+            return GmresResult(x + y @ Z[:k + 1], k + 1, True, np.concatenate([lead, y]))
         V[k + 1] = w / h_next
     m = k + 1 if R[k, k] != 0.0 else k   # (the columns with a rotation)
+    y = np.zeros(k + 1)
     if m > 0:
-        x = x + sla.solve_triangular(R[:m, :m], g[:m]) @ Z[:m]
-    return GmresResult(x, k + 1, False)
+        y[:m] = sla.solve_triangular(R[:m, :m], g[:m])
+        x = x + y[:m] @ Z[:m]
+    return GmresResult(x, k + 1, False, np.concatenate([lead, y]))

@@ -254,7 +254,7 @@ def dense_times_sparse(A: np.ndarray, C: sp.spmatrix) -> np.ndarray:
 
 
 LAGGED_MAXITER = 20
-LAGGED_RTOL = 1e-6    # relative residual of the lagged-LU preconditioned GMRES (measured, strong LAOE
+LAGGED_RTOL = 1e-6    # true relative residual of the lagged-LU preconditioned GMRES (``krylov``; measured, strong LAOE
                       # cycle: D within 4e-8 and N1 within 5e-7 of rtol 1e-8, 1.5 fewer iterations)
 LAGGED_DT_RATIO = 2.5  # a factorisation preconditions solves whose implicit dt is within this factor
                        # (measured, strong LAOE cycle: 1.5 -> 2.5 refactorises 29 -> 20 times in 138
@@ -278,6 +278,13 @@ class Factorization:
     N: int
     history: list = field(default_factory=list)   # [(t, z)]: the latest reduced solutions, oldest first
     lu_single: tuple | None = None
+    border_row: tuple | None = None   # (Nm^T S^T q, T^T S^T q) at the LU's shape: the volume row's
+                                      # d(q . S y)/dw (per unit dt) and d/dsigma, for the preconditioner
+
+    def border_gradient(self, dt: float) -> np.ndarray:
+        """The volume row g of the bordered system at the LU's shape, for implicit step dt."""
+        g_w, g_s = self.border_row
+        return np.concatenate([dt * g_w, g_s]) if dt > 0 else g_s
 
     def precondition(self, x: np.ndarray) -> np.ndarray:
         """Approximate Q^-1 x by the single-precision factors (the double ones if absent)."""
@@ -524,10 +531,14 @@ class MembraneSolver:
         if self.dt > 0:
             gw = self.dt * (ops.Nm.T @ Sq)      # d(q . S y)/d w
             g = np.concatenate([gw, gs])
+            if not self.lagged:
+                self.factorization.border_row = (ops.Nm.T @ Sq, gs)
             b = -mu * np.concatenate([ops.V @ n_flat, ops.div @ n_flat])
             rhs = np.concatenate([ops.V @ r1, ops.div @ r1 - mu * r2])
         else:
             g = gs
+            if not self.lagged:
+                self.factorization.border_row = (None, gs)
             b = -mu * (ops.div @ n_flat)
             rhs = ops.div @ r1 - mu * r2
         d = -mu * np.dot(q, n_flat)
@@ -540,6 +551,72 @@ class MembraneSolver:
             y = ops.T @ sigma
         u = (r1 + c * mu * n_flat - dense_matvec(self.S, y)) / mu
         return u, sigma
+
+    def _S_times_R(self, z: np.ndarray) -> np.ndarray:
+        """S y with y = dt Nm w + T sigma (z = (w, sigma); y = T sigma explicitly)."""
+        ops, N = self.ops, self.N
+        if self.dt > 0:
+            return dense_matvec(self.S, self.dt * (ops.Nm @ z[:N]) + ops.T @ z[N:])
+        return dense_matvec(self.S, ops.T @ z)
+
+    def _solve_bordered_lagged(self, r1: np.ndarray, r2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``_solve_bordered`` by GMRES with the lagged LU, without the pass over S for S^T q:
+        the volume row's q . S y comes from the product S y that each application of the
+        operator makes anyway, and the preconditioner eliminates the border with the row of
+        the LU's shape (Factorization.border_row). S y of the solution, for u, is the same
+        combination of those products as the solution is of the vectors (krylov's weights):
+        two passes over S per solve fewer than ``_solve_bordered``."""
+        ops, mu, N, fac = self.ops, self.mu, self.N, self.factorization
+        n_flat = ops.normals.reshape(-1)
+        q = ops.flux
+        if self.dt > 0:
+            b = -mu * np.concatenate([ops.V @ n_flat, ops.div @ n_flat])
+            rhs = np.concatenate([ops.V @ r1, ops.div @ r1 - mu * r2])
+        else:
+            b = -mu * (ops.div @ n_flat)
+            rhs = ops.div @ r1 - mu * r2
+        d = -mu * np.dot(q, n_flat)
+        n = rhs.shape[0]
+        g_lu = fac.border_gradient(self.dt)
+        zb = fac.precondition(b)
+        s_c = d - g_lu @ zb
+        products = []   # S y of every vector the operator is applied to
+
+        def op_mv(x):
+            Sy = self._S_times_R(x[:n])
+            products.append(Sy)
+            out = np.empty(n + 1)
+            if self.dt > 0:
+                out[:N] = mu * x[:N] + ops.V @ Sy
+                out[N:n] = ops.div @ Sy
+            else:
+                out[:n] = ops.div @ Sy
+            out[:n] += b * x[n]
+            out[n] = q @ Sy + d * x[n]
+            return out
+
+        def prec_mv(x):
+            y = fac.precondition(x[:n])
+            c = (x[n] - g_lu @ y) / s_c
+            out = np.empty(n + 1)
+            out[:n] = y - c * zb
+            out[n] = c
+            return out
+
+        full_rhs = np.concatenate([rhs, [np.dot(q, r1)]])
+        res = krylov.gmres(op_mv, full_rhs, prec_mv, x0=fac.first_guess(self.t_eval, n + 1), rtol=LAGGED_RTOL,
+                           maxiter=LAGGED_MAXITER)
+        self.lagged_iterations += res.iterations
+        if not res.converged:   # the old factorisation is too far from this shape: refactorise
+            self.lagged = False
+            self.factorization = self._factorise()
+            _, Sq = dense_matvec_rmatvec(self.S, np.zeros(3 * N), q)   # (S^T q alone: rare)
+            return self._solve_bordered(r1, r2, Sq)
+        fac.remember(res.x, self.t_eval)
+        z, c = res.x[:n], res.x[n]
+        Sy = res.weights @ np.array(products)
+        sigma = z[N:] if self.dt > 0 else z
+        return (r1 + c * mu * n_flat - Sy) / mu, sigma
 
     def _flux_response(self) -> tuple[np.ndarray, np.ndarray]:
         """(u1, sigma1) solving the system with right-hand side mu n (no traction), cached."""
@@ -564,8 +641,12 @@ class MembraneSolver:
         fb = np.asarray(f_b, dtype=float).reshape(-1)
         r2 = np.broadcast_to(np.asarray(div_target, dtype=float), (N,)).astype(float)
         if self.volume_border and self.lam == 1.0:
-            S_fb, Sq = dense_matvec_rmatvec(self.S, fb, self.ops.flux)   # one pass over S for both
-            u, sigma = self._solve_bordered(np.asarray(u_inf, dtype=float).reshape(-1) - S_fb, r2, Sq)
+            u_inf = np.asarray(u_inf, dtype=float).reshape(-1)
+            if self.lagged and self.factorization.border_row is not None:
+                u, sigma = self._solve_bordered_lagged(u_inf - dense_matvec(self.S, fb), r2)
+            else:
+                S_fb, Sq = dense_matvec_rmatvec(self.S, fb, self.ops.flux)   # one pass over S for both
+                u, sigma = self._solve_bordered(u_inf - S_fb, r2, Sq)
             its = 0
         else:
             r1 = np.asarray(u_inf, dtype=float).reshape(-1) - dense_matvec(self.S, fb)

@@ -76,3 +76,20 @@ def test_bad_parameters():
         gmres(lambda x: A @ x, b, lambda y: y, rtol=0.0)
     with pytest.raises(ValueError, match="maxiter"):
         gmres(lambda x: A @ x, b, lambda y: y, maxiter=0)
+
+
+def test_weights_combine_the_matvec_arguments_into_the_solution():
+    """x = sum_j weights[j] a_j over the vectors matvec saw, so a side product B a_j
+    recorded by matvec gives B x (with and without a first guess, converged or not)."""
+    A, b = _system(seed=5)
+    B = np.random.default_rng(6).standard_normal((7, A.shape[0]))
+    for x0, maxiter in ((None, 80), (0.1 * np.ones(A.shape[0]), 80), (None, 3)):
+        seen = []
+
+        def mv(a):
+            seen.append(B @ a)
+            return A @ a
+        res = gmres(mv, b, lambda y: y, x0=x0, rtol=1e-10, maxiter=maxiter)
+        assert len(res.weights) == len(seen)
+        np.testing.assert_allclose(res.weights @ np.array(seen), B @ res.x, rtol=1e-9, atol=1e-12)
+    assert not res.converged

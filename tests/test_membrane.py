@@ -143,13 +143,23 @@ def test_bordered_solve_equals_raw_solve_plus_flux_response(ellipsoid3, dt):
     v2 = v + 0.01 * np.sin(3.0 * v[:, [1, 2, 0]])
     S2, ops2, fb2 = single_layer_matrix(v2, f), membrane_operators(v2, f), bending_force_density(v2, f)
     direct = MembraneSolver(S2, None, 1.0, ops2, v2, dt).solve(v2 @ E.T, fb2)
-    lag = MembraneSolver(S2, None, 1.0, ops2, v2, dt, lagged=MembraneSolver(S, None, 1.0, ops, v, dt).factorization)
-    sol = lag.solve(v2 @ E.T, fb2)
-    assert lag.lagged and 0 < lag.lagged_iterations <= 12
-    # GMRES stops at a relative residual LAGGED_RTOL (1e-6): the velocity is then 1-3e-7 off
-    # (2e-8 with a double-precision preconditioner; the float32 one preconditions less well)
-    assert np.abs(sol.u - direct.u).max() < 0.5 * LAGGED_RTOL * np.abs(direct.u).max()
-    assert abs(np.dot(ops2.flux, sol.u.reshape(-1))) < 1e-9 * np.sum(np.abs(ops2.flux)) * np.abs(sol.u).max()
+    # two lagged routes: an LU that has not solved yet (S^T q computed at the new shape) and
+    # one that has (``_solve_bordered_lagged``: the volume row from the products with S in
+    # GMRES, S y of the solution from krylov's weights)
+    unused = MembraneSolver(S, None, 1.0, ops, v, dt).factorization
+    used_solver = MembraneSolver(S, None, 1.0, ops, v, dt)
+    used_solver.solve(v @ E.T, fb)
+    used = used_solver.factorization
+    assert unused.border_row is None and used.border_row is not None
+    for fac in (unused, used):
+        lag = MembraneSolver(S2, None, 1.0, ops2, v2, dt, lagged=fac)
+        sol = lag.solve(v2 @ E.T, fb2)
+        assert lag.lagged and 0 < lag.lagged_iterations <= 12
+        # GMRES stops at a relative residual LAGGED_RTOL (1e-6): the velocity is then 1-3e-7 off
+        # (2e-8 with a double-precision preconditioner; the float32 one preconditions less well)
+        assert np.abs(sol.u - direct.u).max() < 0.5 * LAGGED_RTOL * np.abs(direct.u).max()
+        assert abs(np.dot(ops2.flux, sol.u.reshape(-1))) < 1e-9 * np.sum(np.abs(ops2.flux)) * np.abs(sol.u).max()
+        np.testing.assert_allclose(sol.sigma, direct.sigma, atol=LAGGED_RTOL * np.abs(direct.sigma).max())
 
 
 def test_bad_parameters(sphere3):
