@@ -139,14 +139,18 @@ def laoe_step_distribution(level=3, cycles=2):
     st = Stepper(v, 1.0, SolverSettings())
     st.step(flow.grad, 1e-3)   # compiles the kernels outside the timing
     st = Stepper(v, 1.0, SolverSettings())
-    ts = []
+    ts, fresh = [], []
     while st.state.t < cycles / 6.4 - 1e-12:
+        before = st.state.factorization
         t0 = time.perf_counter()
         st.step(flow.grad, cycles / 6.4)
         ts.append(1e3 * (time.perf_counter() - t0))
-    a = np.array(ts)
+        fresh.append(st.state.factorization is not before)   # this step factorised
+    a, fresh = np.array(ts), np.array(fresh)
     print(f"{len(a)} steps: mean {a.mean():.1f}, median {np.median(a):.1f}, 10 % {np.percentile(a, 10):.1f}, "
           f"90 % {np.percentile(a, 90):.1f}, max {a.max():.1f}; steps under 50 ms: {np.mean(a < 50):.0%}")
+    print(f"  {np.sum(~fresh)} steps with a lagged LU: median {np.median(a[~fresh]):.1f}, mean {a[~fresh].mean():.1f}; "
+          f"{np.sum(fresh)} with a fresh LU: median {np.median(a[fresh]):.1f}")
 
 
 def main() -> None:

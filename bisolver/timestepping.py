@@ -23,8 +23,9 @@ gradients; it removes the O(dt^2) per-step error the linear constraint leaves).
 
 Factorisations: the LU of the reduced (tension, bending) system is rebuilt every
 ``refactor_every`` steps; in between, the previous one preconditions GMRES on the current
-system (a few iterations; a refactorisation if it does not converge in 12). Rebuilding at
-step counts that divide ``checkpoint_every`` keeps a resumed run identical to the original.
+system (a few iterations; the step refactorises if GMRES does not converge in 20, the next one
+if it needed more than 12). Rebuilding at step counts that divide ``checkpoint_every`` keeps a
+resumed run identical to the original.
 
 Adaptive dt (sbdf2): the local error of variable-step BDF2 is (1+w)^2/(6 w (1+2w)) dt^3 |u_tt|
 (2/9 dt^3 |u_tt| at w = 1), u_tt the second divided difference of the normal velocities of
