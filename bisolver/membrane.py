@@ -527,21 +527,12 @@ class MembraneSolver:
         ops, mu, N = self.ops, self.mu, self.N
         n_flat = ops.normals.reshape(-1)
         q = ops.flux
-        gs = ops.T.T @ Sq                       # d(q . S y)/d sigma
-        if self.dt > 0:
-            gw = self.dt * (ops.Nm.T @ Sq)      # d(q . S y)/d w
-            g = np.concatenate([gw, gs])
-            if not self.lagged:
-                self.factorization.border_row = (ops.Nm.T @ Sq, gs)
-            b = -mu * np.concatenate([ops.V @ n_flat, ops.div @ n_flat])
-            rhs = np.concatenate([ops.V @ r1, ops.div @ r1 - mu * r2])
-        else:
-            g = gs
-            if not self.lagged:
-                self.factorization.border_row = (None, gs)
-            b = -mu * (ops.div @ n_flat)
-            rhs = ops.div @ r1 - mu * r2
-        d = -mu * np.dot(q, n_flat)
+        gs = ops.T.T @ Sq                                   # d(q . S y)/d sigma
+        gw = ops.Nm.T @ Sq if self.dt > 0 else None         # d(q . S y)/d w, per unit dt
+        g = np.concatenate([self.dt * gw, gs]) if self.dt > 0 else gs
+        if not self.lagged:   # kept for the lagged solves this factorisation will precondition
+            self.factorization.border_row = (gw, gs)
+        rhs, b, d = self._border_system(r1, r2)
         z, c = self._solve_reduced(rhs, (b, g, d, np.dot(q, r1)))
         if self.dt > 0:
             w, sigma = z[:N], z[N:]
@@ -551,6 +542,18 @@ class MembraneSolver:
             y = ops.T @ sigma
         u = (r1 + c * mu * n_flat - dense_matvec(self.S, y)) / mu
         return u, sigma
+
+    def _border_system(self, r1: np.ndarray, r2: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+        """The reduced right-hand side, the border column b (the response to c) and corner d."""
+        ops, mu = self.ops, self.mu
+        n_flat = ops.normals.reshape(-1)
+        if self.dt > 0:
+            b = -mu * np.concatenate([ops.V @ n_flat, ops.div @ n_flat])
+            rhs = np.concatenate([ops.V @ r1, ops.div @ r1 - mu * r2])
+        else:
+            b = -mu * (ops.div @ n_flat)
+            rhs = ops.div @ r1 - mu * r2
+        return rhs, b, -mu * np.dot(ops.flux, n_flat)
 
     def _S_times_R(self, z: np.ndarray) -> np.ndarray:
         """S y with y = dt Nm w + T sigma (z = (w, sigma); y = T sigma explicitly)."""
@@ -569,13 +572,7 @@ class MembraneSolver:
         ops, mu, N, fac = self.ops, self.mu, self.N, self.factorization
         n_flat = ops.normals.reshape(-1)
         q = ops.flux
-        if self.dt > 0:
-            b = -mu * np.concatenate([ops.V @ n_flat, ops.div @ n_flat])
-            rhs = np.concatenate([ops.V @ r1, ops.div @ r1 - mu * r2])
-        else:
-            b = -mu * (ops.div @ n_flat)
-            rhs = ops.div @ r1 - mu * r2
-        d = -mu * np.dot(q, n_flat)
+        rhs, b, d = self._border_system(r1, r2)
         n = rhs.shape[0]
         g_lu = fac.border_gradient(self.dt)
         zb = fac.precondition(b)
