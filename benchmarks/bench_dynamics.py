@@ -160,7 +160,11 @@ def main() -> None:
     p.add_argument("--laoe-schemes", default="sbdf2", help="schemes of the 10-cycle run (comma-separated)")
     p.add_argument("--only-laoe", action="store_true", help="only the 10-cycle LAOE run")
     args = p.parse_args()
-    print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
+    from bisolver import _openblas_env
+    from bisolver.blas_threads import factorisation_threads
+    spin = "short" if _openblas_env.SHORT_SPIN else "default (0.1 s)"
+    print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores; OpenBLAS idle-thread spin {spin} "
+          f"({_openblas_env.VARIABLE}={os.environ.get(_openblas_env.VARIABLE)}), LU on {factorisation_threads()} thread(s)")
     if not args.only_laoe:
         step_times(tuple(int(s) for s in args.levels.split(",")))
         stability()

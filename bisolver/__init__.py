@@ -6,6 +6,7 @@ tension by kappa / a^2, traction by kappa / a^3. Public names are imported lazil
 """
 from __future__ import annotations
 
+from . import _openblas_env  # noqa: F401  (first: it must run before scipy loads OpenBLAS)
 from ._lazy import lazy_exports
 
 __version__ = "0.1.0"

@@ -68,8 +68,13 @@ def single_threaded_blas() -> contextlib.AbstractContextManager:
 
 
 def factorisation_threads() -> int:
-    """Threads for a dense LU inside a step: all of numba's (measured at level 3, the 1285 x
-    1285 reduced matrix right after a numba assembly: 105 ms on one thread, 70-78 ms on two)."""
+    """Threads for a dense LU inside a step: all of numba's if OpenBLAS's idle threads spin
+    briefly (``_openblas_env``: ``import bisolver`` before scipy), else one. Measured at level
+    3, the 1285 x 1285 reduced matrix: 105 ms on one thread, 70-78 ms on two; but with the
+    default 0.1 s spin the idle OpenBLAS thread then slows the next step by ~30 ms (two strong
+    LAOE cycles, mean step: one thread 54.0 ms, two threads 57.8, two with the short spin 51.1)."""
     import numba
 
-    return int(numba.get_num_threads())
+    from ._openblas_env import SHORT_SPIN
+
+    return int(numba.get_num_threads()) if SHORT_SPIN else 1

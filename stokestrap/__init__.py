@@ -6,6 +6,8 @@ image analysis of synthetic and real stacks, and closed-loop virtual experiments
 """
 from __future__ import annotations
 
+import bisolver  # noqa: F401  (first: importing bisolver shortens OpenBLAS's idle-thread spin before scipy loads)
+
 from ._lazy import lazy_exports
 
 __version__ = "0.1.0"
