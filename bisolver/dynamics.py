@@ -201,9 +201,7 @@ class Stepper:
         """Velocity solve at the current shape (no step): ``timestepping.Evaluation``."""
         t = self.state.t if t is None else t
         with single_threaded_blas():
-            ev = ShapeOperators(self.state.vertices, self.faces, self.lam, self.settings.quadrature(),
-                               self.settings.bending_force, self.settings.fit_ridge,
-                               self.settings.single_layer_dtype).evaluate(
+            ev = ShapeOperators.for_settings(self.state.vertices, self.faces, self.lam, self.settings).evaluate(
                 _as_grad_fn(grad_u)(t), 0.0, self.settings.deflate, self.settings.gmres_rtol)
         self.last_evaluation = ev
         return ev

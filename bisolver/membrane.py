@@ -261,6 +261,12 @@ LAGGED_DT_RATIO = 2.5  # a factorisation preconditions solves whose implicit dt 
                        # solves for 7.8 -> 8.5 GMRES iterations)
 
 
+def _border_gradient(row: tuple, dt: float) -> np.ndarray:
+    """The volume row g of the bordered system for implicit step dt from (g_w per unit dt, g_sigma)."""
+    g_w, g_s = row
+    return np.concatenate([dt * g_w, g_s]) if dt > 0 else g_s
+
+
 @dataclass
 class Factorization:
     """LU factors of the reduced system at one shape, reusable as a preconditioner at nearby
@@ -280,11 +286,6 @@ class Factorization:
     lu_single: tuple | None = None
     border_row: tuple | None = None   # (Nm^T S^T q, T^T S^T q) at the LU's shape: the volume row's
                                       # d(q . S y)/dw (per unit dt) and d/dsigma, for the preconditioner
-
-    def border_gradient(self, dt: float) -> np.ndarray:
-        """The volume row g of the bordered system at the LU's shape, for implicit step dt."""
-        g_w, g_s = self.border_row
-        return np.concatenate([dt * g_w, g_s]) if dt > 0 else g_s
 
     def precondition(self, x: np.ndarray) -> np.ndarray:
         """Approximate Q^-1 x by the single-precision factors (the double ones if absent)."""
@@ -399,15 +400,24 @@ class MembraneSolver:
             return Q
         return sparse_times_dense(ops.div, dense_times_sparse(S, ops.T))
 
+    def _S_times_R(self, z: np.ndarray) -> np.ndarray:
+        """S y with y = dt Nm w + T sigma (z = (w, sigma); y = T sigma explicitly)."""
+        ops, N = self.ops, self.N
+        if self.dt > 0:
+            return dense_matvec(self.S, self.dt * (ops.Nm @ z[:N]) + ops.T @ z[N:])
+        return dense_matvec(self.S, ops.T @ z)
+
+    def _reduced_from(self, z: np.ndarray, Sy: np.ndarray) -> np.ndarray:
+        """Q z given Sy = S R z: (mu w + V Sy, div Sy) (semi-implicit) or div Sy (explicit)."""
+        ops, N = self.ops, self.N
+        if self.dt > 0:
+            return np.concatenate([self.mu * z[:N] + ops.V @ Sy, ops.div @ Sy])
+        return ops.div @ Sy
+
     def _reduced_matvec(self, z: np.ndarray) -> np.ndarray:
         """The reduced operator applied matrix-free: (w, sigma) -> (mu w + V y, div y) with
         y = S (dt w n + T sigma) (semi-implicit), or sigma -> div S T sigma (explicit)."""
-        ops, N = self.ops, self.N
-        if self.dt > 0:
-            w, sigma = z[:N], z[N:]
-            y = dense_matvec(self.S, self.dt * (ops.Nm @ w) + ops.T @ sigma)
-            return np.concatenate([self.mu * w + ops.V @ y, ops.div @ y])
-        return ops.div @ dense_matvec(self.S, ops.T @ z)
+        return self._reduced_from(z, self._S_times_R(z))
 
     def _lu(self, x: np.ndarray) -> np.ndarray:
         """Q^-1 x with the factorisation in use: exact (a fresh LU) or the lagged preconditioner."""
@@ -417,52 +427,35 @@ class MembraneSolver:
 
     def _solve_reduced(self, rhs: np.ndarray, border: "tuple | None" = None):
         """Solve the reduced (w, sigma) system Q z = rhs: LU, or GMRES preconditioned by a
-        lagged LU. With ``border = (b, g, d, rhs_c)`` solve instead the bordered system
+        lagged LU. With ``border = (b, g, d, rhs_c)`` (fresh LU only; the lagged bordered
+        solve is ``_solve_bordered_lagged``) solve instead the bordered system
 
             Q z + b c = rhs,   g . z + d c = rhs_c,
 
-        by block elimination with the (lagged) LU; returns (z, c)."""
-        if border is not None:
-            b, g, d, rhs_c = border
+        by block elimination with the LU; returns (z, c)."""
         fac = self.factorization
         if not self.lagged:
             z0 = self._lu(rhs)
             if border is None:
                 fac.remember(z0, self.t_eval)
                 return z0
+            b, g, d, rhs_c = border
             zb = self._lu(b)
             c = (rhs_c - g @ z0) / (d - g @ zb)
             fac.remember(np.concatenate([z0 - c * zb, [c]]), self.t_eval)
             return z0 - c * zb, c
-        n = rhs.shape[0]
-        if border is None:
-            prec_mv, op_mv, full_rhs = self._lu, self._reduced_matvec, rhs
-        else:
-            # preconditioner: the bordered matrix with the lagged Q (Schur complement s)
-            zb = self._lu(b)
-            s_c = d - g @ zb
-
-            def prec_mv(x):
-                y = self._lu(x[:n])
-                c = (x[n] - g @ y) / s_c
-                return np.concatenate([y - c * zb, [c]])
-
-            def op_mv(x):
-                return np.concatenate([self._reduced_matvec(x[:n]) + b * x[n], [g @ x[:n] + d * x[n]]])
-            full_rhs = np.concatenate([rhs, [rhs_c]])
+        if border is not None:
+            raise ValueError("a bordered solve with a lagged LU goes through _solve_bordered_lagged")
         # the previous steps' solutions, extrapolated to this one, are a good first guess
-        x0 = fac.first_guess(self.t_eval, full_rhs.shape[0])
-        res = krylov.gmres(op_mv, full_rhs, prec_mv, x0=x0, rtol=LAGGED_RTOL, maxiter=LAGGED_MAXITER)
-        z = res.x
+        res = krylov.gmres(self._reduced_matvec, rhs, self._lu, x0=fac.first_guess(self.t_eval, rhs.shape[0]),
+                           rtol=LAGGED_RTOL, maxiter=LAGGED_MAXITER)
         self.lagged_iterations += res.iterations
         if not res.converged:  # the old factorisation is too far from this shape: refactorise
             self.lagged = False
             self.factorization = self._factorise()
-            return self._solve_reduced(rhs, border)
-        fac.remember(z, self.t_eval)
-        if border is None:
-            return z
-        return z[:n], z[n]
+            return self._solve_reduced(rhs)
+        fac.remember(res.x, self.t_eval)
+        return res.x
 
     # -- the direct part P^-1 ------------------------------------------------------------
     def _solve_P(self, r1: np.ndarray, r2: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -471,12 +464,10 @@ class MembraneSolver:
         if self.dt > 0:
             z = self._solve_reduced(np.concatenate([ops.V @ r1, ops.div @ r1 - mu * r2]))
             w, sigma = z[:self.N], z[self.N:]
-            u = (r1 - dense_matvec(self.S, ops.T @ sigma + self.dt * (ops.Nm @ w))) / mu
         else:
-            sigma = self._solve_reduced(ops.div @ r1 - mu * r2)
+            z = sigma = self._solve_reduced(ops.div @ r1 - mu * r2)
             w = np.zeros(self.N)
-            u = (r1 - dense_matvec(self.S, ops.T @ sigma)) / mu
-        return u, sigma, w
+        return (r1 - self._S_times_R(z)) / mu, sigma, w
 
     def _extra(self, u: np.ndarray) -> np.ndarray:
         """(A - P) u: the double layer and the deflation terms."""
@@ -527,21 +518,21 @@ class MembraneSolver:
         ops, mu, N = self.ops, self.mu, self.N
         n_flat = ops.normals.reshape(-1)
         q = ops.flux
-        gs = ops.T.T @ Sq                                   # d(q . S y)/d sigma
-        gw = ops.Nm.T @ Sq if self.dt > 0 else None         # d(q . S y)/d w, per unit dt
-        g = np.concatenate([self.dt * gw, gs]) if self.dt > 0 else gs
-        if not self.lagged:   # kept for the lagged solves this factorisation will precondition
-            self.factorization.border_row = (gw, gs)
+        fac = self.factorization
+        fac.border_row = self._border_row(Sq)   # kept for the lagged solves this LU will precondition
         rhs, b, d = self._border_system(r1, r2)
-        z, c = self._solve_reduced(rhs, (b, g, d, np.dot(q, r1)))
-        if self.dt > 0:
-            w, sigma = z[:N], z[N:]
-            y = ops.T @ sigma + self.dt * (ops.Nm @ w)
-        else:
-            sigma = z
-            y = ops.T @ sigma
-        u = (r1 + c * mu * n_flat - dense_matvec(self.S, y)) / mu
-        return u, sigma
+        z, c = self._solve_reduced(rhs, (b, _border_gradient(fac.border_row, self.dt), d, np.dot(q, r1)))
+        sigma = z[N:] if self.dt > 0 else z
+        return (r1 + c * mu * n_flat - self._S_times_R(z)) / mu, sigma
+
+    def _border_row(self, Sq: np.ndarray) -> tuple:
+        """(d(q . S y)/dw per unit dt (None explicitly), d(q . S y)/d sigma) from Sq = S^T q."""
+        gw = self.ops.Nm.T @ Sq if self.dt > 0 else None
+        return gw, self.ops.T.T @ Sq
+
+    def _S_transpose_q(self) -> np.ndarray:
+        """S^T q alone (one pass over S; the solves get it with S f_b, or need it rarely)."""
+        return dense_matvec_rmatvec(self.S, np.zeros(3 * self.N), self.ops.flux)[1]
 
     def _border_system(self, r1: np.ndarray, r2: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
         """The reduced right-hand side, the border column b (the response to c) and corner d."""
@@ -555,13 +546,6 @@ class MembraneSolver:
             rhs = ops.div @ r1 - mu * r2
         return rhs, b, -mu * np.dot(ops.flux, n_flat)
 
-    def _S_times_R(self, z: np.ndarray) -> np.ndarray:
-        """S y with y = dt Nm w + T sigma (z = (w, sigma); y = T sigma explicitly)."""
-        ops, N = self.ops, self.N
-        if self.dt > 0:
-            return dense_matvec(self.S, self.dt * (ops.Nm @ z[:N]) + ops.T @ z[N:])
-        return dense_matvec(self.S, ops.T @ z)
-
     def _solve_bordered_lagged(self, r1: np.ndarray, r2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``_solve_bordered`` by GMRES with the lagged LU, without the pass over S for S^T q:
         the volume row's q . S y comes from the product S y that each application of the
@@ -574,7 +558,9 @@ class MembraneSolver:
         q = ops.flux
         rhs, b, d = self._border_system(r1, r2)
         n = rhs.shape[0]
-        g_lu = fac.border_gradient(self.dt)
+        # the LU shape's row; an LU that has not solved a bordered system yet: this shape's
+        row = fac.border_row if fac.border_row is not None else self._border_row(self._S_transpose_q())
+        g_lu = _border_gradient(row, self.dt)
         zb = fac.precondition(b)
         s_c = d - g_lu @ zb
         products = []   # S y of every vector the operator is applied to
@@ -583,12 +569,7 @@ class MembraneSolver:
             Sy = self._S_times_R(x[:n])
             products.append(Sy)
             out = np.empty(n + 1)
-            if self.dt > 0:
-                out[:N] = mu * x[:N] + ops.V @ Sy
-                out[N:n] = ops.div @ Sy
-            else:
-                out[:n] = ops.div @ Sy
-            out[:n] += b * x[n]
+            out[:n] = self._reduced_from(x[:n], Sy) + b * x[n]
             out[n] = q @ Sy + d * x[n]
             return out
 
@@ -607,8 +588,7 @@ class MembraneSolver:
         if not res.converged:   # the old factorisation is too far from this shape: refactorise
             self.lagged = False
             self.factorization = self._factorise()
-            _, Sq = dense_matvec_rmatvec(self.S, np.zeros(3 * N), q)   # (S^T q alone: rare)
-            return self._solve_bordered(r1, r2, Sq)
+            return self._solve_bordered(r1, r2, self._S_transpose_q())
         fac.remember(res.x, self.t_eval)
         z, c = res.x[:n], res.x[n]
         Sy = res.weights @ np.array(products)
@@ -639,7 +619,7 @@ class MembraneSolver:
         r2 = np.broadcast_to(np.asarray(div_target, dtype=float), (N,)).astype(float)
         if self.volume_border and self.lam == 1.0:
             u_inf = np.asarray(u_inf, dtype=float).reshape(-1)
-            if self.lagged and self.factorization.border_row is not None:
+            if self.lagged:
                 u, sigma = self._solve_bordered_lagged(u_inf - dense_matvec(self.S, fb), r2)
             else:
                 S_fb, Sq = dense_matvec_rmatvec(self.S, fb, self.ops.flux)   # one pass over S for both

@@ -85,6 +85,13 @@ class ShapeOperators:
             self.fb = bending_force_density(v, f, method=bending_method)
         self._solvers: dict[float, MembraneSolver] = {}
 
+    @classmethod
+    def for_settings(cls, v: np.ndarray, f: np.ndarray, lam: float, settings: Any) -> "ShapeOperators":
+        """The operators at (v, f) with a ``dynamics.SolverSettings``' quadrature, bending force,
+        fit ridge and storage of S."""
+        return cls(v, f, lam, settings.quadrature(), settings.bending_force, settings.fit_ridge,
+                   settings.single_layer_dtype)
+
     def solver(self, dt_implicit: float, deflate: bool = True, gmres_rtol: float = 1e-9,
                lagged: Any = None) -> MembraneSolver:
         key = float(dt_implicit)
@@ -246,8 +253,7 @@ def take_step(state: StepperState, f: np.ndarray, grad_fn: Callable[[float], np.
     if settings.scheme == "sbdf2" and state.vertices_prev is not None and state.dt_prev > 0:
         return _take_bdf2_step(state, f, grad_fn, lam, settings, t_stop)
     v = state.vertices
-    shape_ops = ShapeOperators(v, f, lam, settings.quadrature(), settings.bending_force, settings.fit_ridge,
-                               settings.single_layer_dtype)
+    shape_ops = ShapeOperators.for_settings(v, f, lam, settings)
     semi = settings.scheme in ("semi-implicit", "sbdf2")
     grad = grad_fn(state.t)
     dt = min(state.dt, t_stop - state.t)
@@ -346,8 +352,7 @@ def _take_bdf2_step(state: StepperState, f: np.ndarray, grad_fn: Callable[[float
         w = dt / state.dt_prev
         a0, a2 = (1.0 + 2.0 * w) / (1.0 + w), w * w / (1.0 + w)
         xe = v + w * dX
-        shape_ops = ShapeOperators(xe, f, lam, settings.quadrature(), settings.bending_force, settings.fit_ridge,
-                                   settings.single_layer_dtype)
+        shape_ops = ShapeOperators.for_settings(xe, f, lam, settings)
         ops = shape_ops.ops
         # B (X^{n+1} - X_e) = (dt/a0) B u + c_e B dX,  c_e = a2/a0 - w = -w (1 + w)/(1 + 2 w)
         c_e = -w * (1.0 + w) / (1.0 + 2.0 * w)
