@@ -16,10 +16,10 @@ import time
 import numpy as np
 
 import bisolver
-from bisolver.dynamics import SolverSettings, Stepper, simulate
-from bisolver.helfrich import bending_energy, bending_force_density
-from bisolver.membrane import MembraneSolver, membrane_operators
-from bisolver.operators import assemble_layers
+from bisolver.dynamics.stepper import SolverSettings, Stepper, simulate
+from bisolver.surface.helfrich import bending_energy, bending_force_density
+from bisolver.bie.membrane import MembraneSolver, membrane_operators
+from bisolver.bie.layer_potentials import assemble_layers
 from bisolver.blas_threads import single_threaded_blas
 
 

@@ -19,7 +19,7 @@ import numba as nb
 import numpy as np
 
 import bisolver
-from bisolver.geometry import vertex_areas
+from bisolver.surface.geometry import vertex_areas
 
 
 @nb.njit(parallel=True, cache=True)

@@ -14,10 +14,10 @@ import time
 
 import numpy as np
 
-from bisolver import curvature as C
-from bisolver import helfrich as Hf
-from bisolver import shapes as S
-from bisolver.mesh import icosphere
+from bisolver.surface import curvature as C
+from bisolver.surface import helfrich as Hf
+from bisolver.surface import shapes as S
+from bisolver.surface.mesh import icosphere
 
 
 def timed(fn, *args, repeat=5, **kw):

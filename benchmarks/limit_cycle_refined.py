@@ -28,9 +28,9 @@ import time
 import numpy as np
 
 import bisolver
-from bisolver import geometry as geo
+from bisolver.surface import geometry as geo
 from bisolver.analysis.settle import cycle_extremes, settle_limit_cycle
-from bisolver.dynamics import SolverSettings
+from bisolver.dynamics.stepper import SolverSettings
 
 
 def signed_asymmetry(traj, De: float, n: int) -> list[float]:

@@ -322,7 +322,7 @@ def run_experiment(scene: Scene, out: str | Path | None = None, progress: bool =
     timings["total"] = total
     effects = dict(scene.needs())
     effects["vesicle_model"] = scene.vesicle.model
-    effects["bi_solver_loaded"] = "bisolver.dynamics" in sys.modules
+    effects["bi_solver_loaded"] = "bisolver.dynamics.stepper" in sys.modules
     effects["renderer_loaded"] = "stokestrap.camera.render" in sys.modules
     effects["frames_rendered"] = measurement.k if measurement.camera is not None else 0
     result = ExperimentResult(scene, series, metrics, effects, timings, trap=trap,

@@ -150,16 +150,14 @@ class ShapedVesicle(TracerVesicle):
     @property
     def true_nu(self) -> float:  # type: ignore[override]
         """Reduced volume of the current surface mesh."""
-        from bisolver.geometry import enclosed_volume, reduced_volume, total_area
-        v, f = self.unit_surface()
-        return reduced_volume(total_area(v, f), enclosed_volume(v, f))
+        import bisolver
+        return bisolver.Vesicle(*self.unit_surface()).reduced_volume
 
     @property
     def true_a_um(self) -> float:  # type: ignore[override]
         """Equivalent radius sqrt(A / 4 pi) of the current surface, um."""
-        from bisolver.geometry import total_area
-        v, f = self.unit_surface()
-        return self.radius_um * float(np.sqrt(total_area(v, f) / (4 * np.pi)))
+        import bisolver
+        return self.radius_um * float(np.sqrt(bisolver.Vesicle(*self.unit_surface()).area / (4 * np.pi)))
 
 
 @dataclass
@@ -204,12 +202,12 @@ class QuasiSphericalModel(DeformableVesicle):
         self.model.advance(grad, tau0, tau1, rtol=1e-6)
 
     def unit_surface(self):
-        from bisolver.geometry import total_area
+        import bisolver
         v, f = self.model.surface(self.level)
         # scaled to area 4 pi so that the scene's radius stays the equivalent radius; at finite
         # amplitude the surface 1 + n.Q.n has a reduced volume below the theory's nu (true_nu
         # reports the mesh's own)
-        return v * np.sqrt(4 * np.pi / total_area(v, f)), f
+        return v * np.sqrt(4 * np.pi / bisolver.Vesicle(v, f).area), f
 
 
 @dataclass
@@ -248,8 +246,8 @@ class BoundaryIntegralModel(DeformableVesicle):
             self._prev = prev
             ev = self.stepper.last_evaluation
             if ev is not None and getattr(ev, "S_tilde", None) is not None:
-                from bisolver.geometry import enclosed_volume
-                self.last_stresslet_per_volume = ev.S_tilde / enclosed_volume(st.vertices, self.stepper.faces)
+                import bisolver
+                self.last_stresslet_per_volume = ev.S_tilde / bisolver.Vesicle(st.vertices, self.stepper.faces).volume
         # keep the realised gradient from the solver's time on (the next step needs it)
         keep = np.asarray(self.history.t_s) >= st.t * self.tau_b_s - 1e-12
         if not keep.all():

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from bisolver.mesh import icosphere
+from bisolver.surface.mesh import icosphere
 
 
 def spheroid_mesh(level: int, a: float, c: float, axis: int = 2):

@@ -4,7 +4,7 @@ import h5py
 import numpy as np
 import pytest
 
-from bisolver.cli import main
+from bisolver.commands.cli import main
 
 
 def test_run_writes_contract_layout_and_summary(tmp_path, capsys):

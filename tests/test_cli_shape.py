@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from bisolver.cli import main
+from bisolver.commands.cli import main
 
 
 def test_shape_writes_vtk_and_prints_summary(tmp_path, capsys):
@@ -22,7 +22,7 @@ def test_shape_writes_vtk_and_prints_summary(tmp_path, capsys):
     assert m.points.shape == (162, 3) and m.cells_dict["triangle"].shape == (320, 3)
     assert "H" in m.point_data
     # the written mesh has the stated area and reduced volume
-    from bisolver.vesicle import Vesicle
+    from bisolver.surface.vesicle import Vesicle
 
     v = Vesicle(m.points, m.cells_dict["triangle"])
     assert abs(v.area - 4 * np.pi) < 1e-8 and abs(v.reduced_volume - 0.8) < 1e-8

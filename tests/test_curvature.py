@@ -6,10 +6,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from bisolver import curvature as C
-from bisolver import shapes as S
-from bisolver.geometry import vertex_areas, vertex_normals
-from bisolver.mesh import icosphere
+from bisolver.surface import curvature as C
+from bisolver.surface import shapes as S
+from bisolver.surface.geometry import vertex_areas, vertex_normals
+from bisolver.surface.mesh import icosphere
 
 
 from spheroid_meshes import order, spheroid_mesh  # noqa: E402  (tests/ is on sys.path)
@@ -50,7 +50,7 @@ def test_gauss_bonnet_exact_and_sphere_K():
 def test_vertex_areas_sum_to_area():
     a, c = S.spheroid_semi_axes(0.65, "prolate")      # stretched: has obtuse triangles
     v, f = spheroid_mesh(3, a, c)
-    from bisolver.geometry import total_area, triangle_angles
+    from bisolver.surface.geometry import total_area, triangle_angles
     assert triangle_angles(v, f).max() > np.pi / 2
     for w in (C.vertex_area_weights(v, f), C.voronoi_areas(v, f)):
         assert abs(w.sum() - total_area(v, f)) < 1e-12

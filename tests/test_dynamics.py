@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 import bisolver
-from bisolver.dynamics import SolverSettings, Stepper, simulate
-from bisolver.vesicle import Vesicle
+from bisolver.dynamics.stepper import SolverSettings, Stepper, simulate
+from bisolver.surface.vesicle import Vesicle
 
 
 @pytest.fixture(scope="module")

@@ -10,8 +10,8 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import axisym_reference as ref  # noqa: E402
 
-from bisolver.equilibrium import relax  # noqa: E402
-from bisolver.vesicle import make_vesicle  # noqa: E402
+from bisolver.surface.equilibrium import relax  # noqa: E402
+from bisolver.surface.construction import make_vesicle  # noqa: E402
 
 
 # --- the reference itself -------------------------------------------------------------
@@ -36,7 +36,7 @@ def test_reference_converged_in_modes_and_branches_cross_near_0652():
 
 
 def test_reference_below_spheroid_energy():
-    from bisolver import shapes as S
+    from bisolver.surface import shapes as S
 
     for nu in (0.9, 0.8):
         a, c = S.spheroid_semi_axes(nu, "prolate")

@@ -26,8 +26,8 @@ import sys, json, stokestrap
 s = stokestrap.Scene.from_dict({{"vesicle": {{"model": "tracer"}}, "device": {{"regulators": "ideal"}},
     "protocol": {{"eps0_per_s": 1.0, "period_s": 2.0, "cycles": 0.5, "equilibration_s": 0.0}}}})
 r = stokestrap.run_experiment(s)
-heavy = sorted(m for m in sys.modules if m.startswith(("bisolver.dynamics", "bisolver.operators",
-        "bisolver.kernels", "stokestrap.camera", "stokestrap.imaging", "numba")))
+heavy = sorted(m for m in sys.modules if m.startswith(("bisolver.dynamics.stepper", "bisolver.bie.layer_potentials",
+        "bisolver.bie.kernels", "stokestrap.camera", "stokestrap.imaging", "numba")))
 print(json.dumps({{"heavy": heavy, "effects": r.effects}}))
 """
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)

@@ -3,9 +3,9 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from bisolver import geometry as geo
-from bisolver.extents import surface_lengths
-from bisolver.mesh import icosphere
+from bisolver.surface import geometry as geo
+from bisolver.surface.extents import surface_lengths
+from bisolver.surface.mesh import icosphere
 
 SEMI = np.array([1.6, 0.9, 0.7])     # exact extents 3.2, 1.8, 1.4
 

@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 import bisolver
-from bisolver.flows import NoFlow
+from bisolver.dynamics.flows import NoFlow
 
 
 def test_laoe_gradient_and_sign_convention():

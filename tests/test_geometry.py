@@ -3,8 +3,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from bisolver import geometry as G
-from bisolver.mesh import icosphere
+from bisolver.surface import geometry as G
+from bisolver.surface.mesh import icosphere
 
 
 def _cube():

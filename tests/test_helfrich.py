@@ -4,10 +4,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from bisolver import curvature as C
-from bisolver import helfrich as Hf
-from bisolver import shapes as S
-from bisolver.mesh import icosphere
+from bisolver.surface import curvature as C
+from bisolver.surface import helfrich as Hf
+from bisolver.surface import shapes as S
+from bisolver.surface.mesh import icosphere
 
 
 from spheroid_meshes import order, spheroid_mesh  # noqa: E402  (tests/ is on sys.path)

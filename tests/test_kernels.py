@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 
 from bisolver import icosphere
-from bisolver.geometry import face_areas, face_normals
-from bisolver.kernels import stokeslet, stokeslet_nb, stresslet, stresslet_dot_n, stresslet_n_nb
-from bisolver.quadrature import subdivided_rule
+from bisolver.surface.geometry import face_areas, face_normals
+from bisolver.bie.kernels import stokeslet, stokeslet_nb, stresslet, stresslet_dot_n, stresslet_n_nb
+from bisolver.bie.quadrature import subdivided_rule
 
 
 def _surface_points(level=3, sub=1):

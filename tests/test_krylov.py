@@ -1,8 +1,8 @@
-"""Right-preconditioned GMRES (bisolver.krylov) against direct solves."""
+"""Right-preconditioned GMRES (bisolver.bie.krylov) against direct solves."""
 import numpy as np
 import pytest
 
-from bisolver.krylov import gmres
+from bisolver.bie.krylov import gmres
 
 
 def _system(n=80, seed=0, spread=0.3):

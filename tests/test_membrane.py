@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from bisolver import icosphere
-from bisolver.membrane import LAGGED_RTOL, MembraneSolver, dense_times_sparse, membrane_operators, tension_traction
-from bisolver.operators import assemble_layers, rigid_modes
+from bisolver.bie.membrane import LAGGED_RTOL, MembraneSolver, dense_times_sparse, membrane_operators, tension_traction
+from bisolver.bie.layer_potentials import assemble_layers, rigid_modes
 
 E = np.diag([1.0, -1.0, 0.0])
 
@@ -79,7 +79,7 @@ def test_gmres_agrees_with_direct_solve(ellipsoid3, lam):
     Wielandt deflation it equals the direct solve of the deflated system plus recovery. The
     two differ only by the discretisation error of the (near-singular for lam -> 0) volume
     flux mode, which deflation keeps from being amplified by 1/lam."""
-    from bisolver.helfrich import bending_force_density
+    from bisolver.surface.helfrich import bending_force_density
     v, f, S, K, ops = ellipsoid3
     fb = bending_force_density(v, f)
     uinf = v @ (3.0 * E).T
@@ -109,7 +109,7 @@ def test_volume_bordering_makes_the_flux_vanish(ellipsoid3):
     """S n = 0 holds only to discretisation error, so the raw solve leaks volume; the bordered
     solve (a uniform normal velocity fixed by the discrete volume rate) has zero flux and
     still satisfies div_s u = 0."""
-    from bisolver.helfrich import bending_force_density
+    from bisolver.surface.helfrich import bending_force_density
     v, f, S, _, ops = ellipsoid3
     fb = bending_force_density(v, f)
     raw = MembraneSolver(S, None, 1.0, ops, v, volume_border=False).solve(v @ E.T, fb)
@@ -127,9 +127,9 @@ def test_bordered_solve_equals_raw_solve_plus_flux_response(ellipsoid3, dt):
     """For lam = 1 the volume border is eliminated inside the one reduced solve; it must give
     the velocity of the two-solve construction u = u_raw + c u_1 (u_1: response to mu n), both
     with a fresh LU and with the LU of another shape preconditioning GMRES."""
-    from bisolver.helfrich import bending_force_density
-    from bisolver.membrane import membrane_operators
-    from bisolver.operators import single_layer_matrix
+    from bisolver.surface.helfrich import bending_force_density
+    from bisolver.bie.membrane import membrane_operators
+    from bisolver.bie.layer_potentials import single_layer_matrix
     v, f, S, _, ops = ellipsoid3
     fb = bending_force_density(v, f)
     raw_solver = MembraneSolver(S, None, 1.0, ops, v, dt, volume_border=False)
@@ -173,7 +173,7 @@ def test_bad_parameters(sphere3):
 
 
 def test_first_guess_extrapolates_the_last_solves_and_forgets_superseded_attempts():
-    from bisolver.membrane import Factorization
+    from bisolver.bie.membrane import Factorization
     fac = Factorization(lu=(None, None), dt=1e-3, mu=1.0, N=1)
     assert fac.first_guess(0.1, 2) is None
     fac.remember(np.array([1.0, 2.0]), 0.1)
@@ -194,7 +194,7 @@ def test_first_guess_extrapolates_the_last_solves_and_forgets_superseded_attempt
 @pytest.mark.parametrize("dtype", [np.float64, np.float32])
 def test_dense_products_match_numpy(ellipsoid3, dtype):
     """The numba products used on S (double sums, vectorised) equal numpy's up to rounding."""
-    from bisolver.membrane import dense_matvec, dense_matvec_rmatvec
+    from bisolver.bie.membrane import dense_matvec, dense_matvec_rmatvec
     S = np.ascontiguousarray(ellipsoid3[2], dtype=dtype)
     x, q = np.random.default_rng(3).normal(size=(2, S.shape[0]))
     ref, ref_t = S.astype(np.float64) @ x, S.astype(np.float64).T @ q

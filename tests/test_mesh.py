@@ -4,8 +4,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from bisolver.geometry import enclosed_volume, face_vectors
-from bisolver.mesh import edges_of, euler_characteristic, icosphere, vertex_neighbours
+from bisolver.surface.geometry import enclosed_volume, face_vectors
+from bisolver.surface.mesh import edges_of, euler_characteristic, icosphere, vertex_neighbours
 
 
 @pytest.mark.parametrize("level", range(0, 5))

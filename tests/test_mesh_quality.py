@@ -5,9 +5,10 @@ import numpy as np
 import pytest
 
 import bisolver
-from bisolver.curvature import fitted_curvature
-from bisolver.dynamics import SolverSettings, Stepper, simulate
-from bisolver.mesh_quality import SimulationError, fit_normal_deviation_deg, guarded_curvature
+from bisolver.surface.curvature import fitted_curvature
+from bisolver.dynamics.stepper import SolverSettings, Stepper, simulate
+from bisolver import SimulationError
+from bisolver.surface.mesh_quality import fit_normal_deviation_deg, guarded_curvature
 
 ANGLE_BOUND_DEG = 15.0   # measured minimum over 10 strong cycles at level 2: see the slow test
 
@@ -115,8 +116,8 @@ def test_fixed_step_that_tangles_the_mesh_raises():
 
 
 def test_check_new_mesh_detects_a_flipped_triangle():
-    from bisolver.mesh_quality import check_new_mesh
-    from bisolver.geometry import enclosed_volume, total_area
+    from bisolver.surface.mesh_quality import check_new_mesh
+    from bisolver.surface.geometry import enclosed_volume, total_area
     v, f = bisolver.icosphere(2)
     A, V = total_area(v, f), enclosed_volume(v, f)
     check_new_mesh(v, v.copy(), f, A, V, 0.0, 1e-3)           # an unchanged mesh passes

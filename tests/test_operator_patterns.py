@@ -2,11 +2,11 @@
 import numpy as np
 import scipy.sparse as sp
 
-from bisolver.curvature import laplace_beltrami_matrix, surface_gradient_matrices
-from bisolver.geometry import vertex_areas
-from bisolver.membrane import membrane_operators
-from bisolver.mesh import icosphere
-from bisolver.operator_patterns import surface_pattern
+from bisolver.surface.curvature import laplace_beltrami_matrix, surface_gradient_matrices
+from bisolver.surface.geometry import vertex_areas
+from bisolver.bie.membrane import membrane_operators
+from bisolver.surface.mesh import icosphere
+from bisolver.surface.differential_operators import surface_pattern
 
 
 def _rel(A, B) -> float:

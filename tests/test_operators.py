@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 
 from bisolver import icosphere
-from bisolver.geometry import vertex_normals
-from bisolver.operators import DeflatedDoubleLayer, assemble_layers, rigid_modes
-from bisolver.geometry import vertex_areas
+from bisolver.surface.geometry import vertex_normals
+from bisolver.bie.layer_potentials import DeflatedDoubleLayer, assemble_layers, rigid_modes
+from bisolver.surface.geometry import vertex_areas
 
 E = np.diag([1.0, -1.0, 0.0])
 

@@ -4,8 +4,8 @@ import pytest
 
 import bisolver
 from bisolver.analysis.rheology import rigid_sphere_normal_stresses, trouton_ratio
-from bisolver.cli import main
-from bisolver.trajectory import Trajectory
+from bisolver.commands.cli import main
+from bisolver.dynamics.trajectory import Trajectory
 
 
 def _synthetic(path, De=2.0, cycles=3):

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from bisolver.quadrature import duffy_rule, integrate, subdivided_rule, triangle_rule
+from bisolver.bie.quadrature import duffy_rule, integrate, subdivided_rule, triangle_rule
 
 TRI = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
 

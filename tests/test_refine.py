@@ -3,8 +3,8 @@ import numpy as np
 import pytest
 
 import bisolver
-from bisolver import geometry as geo
-from bisolver.mesh import edges_of, euler_characteristic
+from bisolver.surface import geometry as geo
+from bisolver.surface.mesh import edges_of, euler_characteristic
 
 
 def _spheroid_residual(v: np.ndarray, a: float, b: float) -> float:

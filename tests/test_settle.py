@@ -106,7 +106,7 @@ def test_settle_limit_cycle_keeps_area_and_volume_and_reaches_the_target_shape(m
     """The vesicle wrapper with ``simulate`` replaced by a contracting map towards a rotated
     copy of the shape (a rigid rotation: same area and volume), D offset by the distance."""
     import bisolver
-    from bisolver.geometry import enclosed_volume, total_area
+    from bisolver.surface.geometry import enclosed_volume, total_area
 
     ves = bisolver.make_vesicle(nu=0.8, level=2, relax=False)
     x_start = ves.vertices

@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 
 from bisolver import icosphere
-from bisolver.curvature import vertex_area_weights
-from bisolver.geometry import enclosed_volume, vertex_normals
-from bisolver.operators import assemble_layers
-from bisolver.stresslet import normal_stress_differences, stresslet_coefficient, stresslet_tensor
+from bisolver.surface.curvature import vertex_area_weights
+from bisolver.surface.geometry import enclosed_volume, vertex_normals
+from bisolver.bie.layer_potentials import assemble_layers
+from bisolver.bie.stresslet import normal_stress_differences, stresslet_coefficient, stresslet_tensor
 
 E = np.diag([1.0, -1.0, 0.0])
 

@@ -4,7 +4,7 @@ import pandas as pd
 import pytest
 
 from bisolver.analysis.sweep import SweepSpec, parse_grid, plot_phase_diagram, run_sweep
-from bisolver.cli import main
+from bisolver.commands.cli import main
 
 
 def test_parse_grid():

@@ -5,10 +5,10 @@ import pytest
 
 import bisolver
 from bisolver import icosphere
-from bisolver.dynamics import SolverSettings, Stepper
-from bisolver.geometry import enclosed_volume, min_angle_deg, total_area, vertex_normals
-from bisolver.helfrich import bending_energy
-from bisolver.timestepping import area_volume_gradients, project_area_volume, relax_tangential
+from bisolver.dynamics.stepper import SolverSettings, Stepper
+from bisolver.surface.geometry import enclosed_volume, min_angle_deg, total_area, vertex_normals
+from bisolver.surface.helfrich import bending_energy
+from bisolver.dynamics.timestepping import area_volume_gradients, project_area_volume, relax_tangential
 
 
 def _ellipsoid(level=2):

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import bisolver
-from bisolver.trajectory import Trajectory, TrajectoryWriter, read_checkpoint
+from bisolver.dynamics.trajectory import Trajectory, TrajectoryWriter, read_checkpoint
 
 
 def _ellipsoid(ax, ay, az, level=2):
@@ -68,7 +68,7 @@ def test_a_killed_writer_leaves_a_readable_file(tmp_path):
     path = tmp_path / "killed.h5"
     code = f"""
 import os, numpy as np, bisolver
-from bisolver.trajectory import TrajectoryWriter
+from bisolver.dynamics.trajectory import TrajectoryWriter
 v, f = bisolver.icosphere(1)
 w = TrajectoryWriter({str(path)!r}, {{"nu": 1.0}}, f)
 for k in range(7):

@@ -5,8 +5,9 @@ import numpy as np
 import pytest
 
 import bisolver
-from bisolver import shapes as S
-from bisolver.vesicle import Vesicle, make_vesicle
+from bisolver.surface import shapes as S
+from bisolver.surface.construction import make_vesicle
+from bisolver.surface.vesicle import Vesicle
 
 
 @pytest.mark.parametrize("nu", [0.65, 0.8, 0.95])

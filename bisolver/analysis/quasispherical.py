@@ -158,7 +158,7 @@ class QuasiSphericalVesicle:
 
     def surface(self, level: int = 3) -> tuple[np.ndarray, np.ndarray]:
         """A triangle mesh of r(n) = 1 + n.Q.n on the icosphere of ``level``."""
-        from ..mesh import icosphere
+        from ..surface.mesh import icosphere
         n, f = icosphere(level)
         return n * self.radius(n)[:, None], f
 

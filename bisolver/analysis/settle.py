@@ -159,8 +159,8 @@ def settle_limit_cycle(vesicle: Any, flow: Any, lam: float = 1.0, block_cycles: 
     that a long run killed midway loses at most one block).
     """
     import bisolver
-    from ..geometry import enclosed_volume, face_vectors, total_area
-    from ..timestepping import project_area_volume
+    from ..surface.geometry import enclosed_volume, face_vectors, total_area
+    from ..dynamics.timestepping import project_area_volume
 
     period = float(getattr(flow, "period", 0.0) or 0.0)
     if not period > 0:

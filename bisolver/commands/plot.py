@@ -13,7 +13,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from ..analysis.plots import plot_snapshots, plot_trajectory
-    from ..trajectory import Trajectory
+    from ..dynamics.trajectory import Trajectory
 
     src = Path(args.path)
     if not src.is_file():

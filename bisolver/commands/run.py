@@ -67,8 +67,8 @@ def run(args: argparse.Namespace) -> int:
     import numpy as np
 
     import bisolver
-    from bisolver.dynamics import SolverSettings
-    from bisolver.trajectory import read_checkpoint
+    from bisolver.dynamics.stepper import SolverSettings
+    from bisolver.dynamics.trajectory import read_checkpoint
 
     flow = bisolver.LAOE(Ca=args.ca, De=args.de) if args.flow == "laoe" else bisolver.PlanarExtension(Ca=args.ca)
     t_end = args.cycles / args.de

@@ -19,9 +19,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..equilibrium import relax
-    from ..mesh_export import FORMATS, write_mesh
-    from ..vesicle import spheroid_vesicle
+    from ..surface.equilibrium import relax
+    from ..surface.export import FORMATS, write_mesh
+    from ..surface.construction import spheroid_vesicle
 
     if args.out is not None:
         from pathlib import Path
@@ -52,7 +52,7 @@ def run(args: argparse.Namespace) -> int:
     for k, val in rows:
         print(f"{k:>11}: {val}")
     if args.out is not None:
-        from ..curvature import mean_curvature
+        from ..surface.curvature import mean_curvature
 
         write_mesh(ves, args.out, point_data={"H": mean_curvature(ves.vertices, ves.faces)})
     dt = time.perf_counter() - t0

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..errors import SimulationError
 from .curvature import FittedCurvature, fitted_curvature, k_ring
 from .geometry import area_volume_and_gradients, face_vectors, vertex_normals
 
@@ -29,14 +30,6 @@ from .geometry import area_volume_and_gradients, face_vectors, vertex_normals
 FIT_NORMAL_TOLERANCE_DEG = 25.0
 #: deviation (as a fraction of the tolerance) from which the 1-ring fit is blended in
 FIT_BLEND_START = 0.6
-
-
-class SimulationError(RuntimeError):
-    """A run that cannot continue: time t, the step dt that failed and the reason."""
-
-    def __init__(self, t: float, dt: float, reason: str) -> None:
-        self.t, self.dt, self.reason = float(t), float(dt), reason
-        super().__init__(f"simulation stopped at t = {t:.6g} (dt = {dt:.3g}): {reason}")
 
 
 def fit_normal_deviation_deg(v: np.ndarray, f: np.ndarray, fit: FittedCurvature) -> np.ndarray:

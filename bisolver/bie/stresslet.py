@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .geometry import area_centroid
+from ..surface.geometry import area_centroid
 
 
 def stresslet_tensor(vertices: np.ndarray, weights: np.ndarray, traction: np.ndarray, velocity: np.ndarray,

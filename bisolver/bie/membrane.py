@@ -37,11 +37,11 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from . import krylov
-from .blas_threads import blas_threads, factorisation_threads
-from .geometry import area_volume_and_gradients
-from .mesh_quality import guarded_curvature
-from .operator_patterns import div_grad_adjoint, gradient_and_laplacian, surface_pattern
-from .operators import rigid_modes
+from ..blas_threads import blas_threads, factorisation_threads
+from ..surface.geometry import area_volume_and_gradients
+from ..surface.mesh_quality import guarded_curvature
+from ..surface.differential_operators import div_grad_adjoint, gradient_and_laplacian, surface_pattern
+from .layer_potentials import rigid_modes
 
 
 @dataclass

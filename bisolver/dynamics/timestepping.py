@@ -45,13 +45,14 @@ from typing import Any, Callable
 
 import numpy as np
 
-from .curvature import topology
-from .geometry import area_centroid, area_volume_and_gradients, min_angle_deg
-from .helfrich import bending_force_density
-from .mesh_quality import SimulationError, check_new_mesh
-from .membrane import MembraneOperators, MembraneSolution, MembraneSolver, membrane_operators
-from .operators import QuadratureConfig, assemble_layers
-from .stresslet import stresslet_tensor
+from ..surface.curvature import topology
+from ..surface.geometry import area_centroid, area_volume_and_gradients, min_angle_deg
+from ..surface.helfrich import bending_force_density
+from ..errors import SimulationError
+from ..surface.mesh_quality import check_new_mesh
+from ..bie.membrane import MembraneOperators, MembraneSolution, MembraneSolver, membrane_operators
+from ..bie.layer_potentials import QuadratureConfig, assemble_layers
+from ..bie.stresslet import stresslet_tensor
 
 
 @dataclass

@@ -29,7 +29,7 @@ import numba as nb
 import numpy as np
 import scipy.sparse.linalg as spla
 
-from .geometry import area_centroid, face_vectors, vertex_areas, vertex_normals
+from ..surface.geometry import area_centroid, face_vectors, vertex_areas, vertex_normals
 from .kernels import stokeslet_nb, stresslet_n_nb
 from .quadrature import duffy_rule, subdivided_rule, triangle_rule
 

@@ -13,10 +13,10 @@ from typing import Any, Callable
 
 import numpy as np
 
-from .geometry import enclosed_volume, min_angle_deg, total_area
-from .operators import QuadratureConfig
-from .stresslet import stresslet_coefficient
-from .blas_threads import single_threaded_blas
+from ..surface.geometry import enclosed_volume, min_angle_deg, total_area
+from ..bie.layer_potentials import QuadratureConfig
+from ..bie.stresslet import stresslet_coefficient
+from ..blas_threads import single_threaded_blas
 from .timestepping import ShapeOperators, StepperState, take_step
 
 SCHEMES = ("semi-implicit", "explicit", "sbdf2")
@@ -194,7 +194,7 @@ class Stepper:
 
     @property
     def vesicle(self):
-        from .vesicle import Vesicle
+        from ..surface.vesicle import Vesicle
         return Vesicle(vertices=self.state.vertices.copy(), faces=self.faces.copy())
 
     def evaluate(self, grad_u: Any, t: float | None = None):
@@ -291,7 +291,7 @@ def simulate(vesicle: Any, flow: Any, lam: float = 1.0, t_end: float = 1.0, dt: 
     stepper = Stepper(vesicle, lam, s)
     if s.dt_initial is None:
         stepper.state.dt = 1e-4 / (1.0 + Ca)
-    from .vesicle import Vesicle
+    from ..surface.vesicle import Vesicle
     traj = Trajectory.empty(attrs, faces)
     writer = None
     next_snap = 0.0

@@ -15,8 +15,8 @@ from typing import Any
 
 import numpy as np
 
-from . import geometry
-from .extents import surface_lengths
+from ..surface import geometry
+from ..surface.extents import surface_lengths
 
 SERIES = ("t", "D", "lx", "ly", "lz", "area", "volume", "Ca_x", "N1", "N2")
 
@@ -109,7 +109,7 @@ class Trajectory:
     @property
     def final(self):
         """The vesicle at the last recorded time."""
-        from .vesicle import Vesicle  # surface layer; imported only when asked for
+        from ..surface.vesicle import Vesicle  # surface layer; imported only when asked for
         if self.final_vertices is None or self.faces is None:
             raise ValueError("empty trajectory has no final shape")
         return Vesicle(vertices=self.final_vertices.copy(), faces=np.asarray(self.faces).copy())
@@ -165,7 +165,7 @@ class TrajectoryWriter:
     def __init__(self, path: str | Path, attrs: dict[str, Any] | None = None, faces: np.ndarray | None = None,
                  mode: str = "w") -> None:
         import h5py
-        from . import __version__
+        from .. import __version__
         if mode not in ("w", "a"):
             raise ValueError(f"mode must be 'w' or 'a', got {mode!r}")
         self.path = Path(path)
