@@ -239,15 +239,13 @@ class BoundaryIntegralModel(DeformableVesicle):
             return
         grad = self.history.gradient_function(self.tau_b_s)
         st = self.stepper.state
-        while st.t + st.dt <= tau:
-            prev = (st.t, st.vertices.copy())
-            self.stepper.step(grad, st.t + st.dt)
+        while st.t + st.dt_next <= tau:
+            prev = (st.t, np.array(st.vertices))
+            self.stepper.step(grad, st.t + st.dt_next)
             st = self.stepper.state
             self._prev = prev
-            ev = self.stepper.last_evaluation
-            if ev is not None and getattr(ev, "S_tilde", None) is not None:
-                import bisolver
-                self.last_stresslet_per_volume = ev.S_tilde / bisolver.Vesicle(st.vertices, self.stepper.faces).volume
+            if st.stresslet_per_volume is not None:
+                self.last_stresslet_per_volume = st.stresslet_per_volume
         # keep the realised gradient from the solver's time on (the next step needs it)
         keep = np.asarray(self.history.t_s) >= st.t * self.tau_b_s - 1e-12
         if not keep.all():

@@ -161,9 +161,8 @@ def test_level4_tip_through_the_flow_reversal():
     v = np.load(Path(__file__).parent / "data" / "level4_tip_before_reversal.npy")
     f = bisolver.icosphere(4)[1]
     flow = bisolver.LAOE(Ca=3.55, De=1.0)
-    st = Stepper(bisolver.Vesicle(v, f), 1.0, SolverSettings(scheme="semi-implicit", fit_ridge=1e-3))
-    st.state.t = 1.47
-    un_max, area0, volume0 = 0.0, st.state.area0, st.state.volume0
+    st = Stepper(bisolver.Vesicle(v, f), 1.0, SolverSettings(scheme="semi-implicit", fit_ridge=1e-3), t0=1.47)
+    un_max, area0, volume0 = 0.0, bisolver.Vesicle(v, f).area, bisolver.Vesicle(v, f).volume
     while st.state.t < 1.53:
         res = st.step(flow.grad, 1.53)
         un_max = max(un_max, float(np.abs(res.evaluation.normal_velocity).max()))
@@ -171,5 +170,5 @@ def test_level4_tip_through_the_flow_reversal():
     assert un_max < 4.0, f"|u_n| reached {un_max:.3g}"
     assert st.state.steps < 40 and st.state.rejected <= 3, f"{st.state.steps} steps, {st.state.rejected} rejected"
     assert st.state.min_angle_deg > MIN_ANGLE_DEG
-    assert abs(bisolver.surface.geometry.total_area(x, f) / area0 - 1) < DRIFT
-    assert abs(bisolver.surface.geometry.enclosed_volume(x, f) / volume0 - 1) < DRIFT
+    assert abs(bisolver.Vesicle(x, f).area / area0 - 1) < DRIFT
+    assert abs(bisolver.Vesicle(x, f).volume / volume0 - 1) < DRIFT

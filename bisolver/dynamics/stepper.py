@@ -171,46 +171,90 @@ class StepOutput:
     min_angle_deg: float
 
 
+@dataclass(frozen=True)
+class StepperView:
+    """Read-only state of a ``Stepper`` (CONTRACT.md).
+
+    t: time of the current shape; vertices (N, 3) and faces (M, 3): the current mesh (read-only
+    arrays); dt_next: the step the error control proposes next; steps, rejected: accepted and
+    rejected steps so far; min_angle_deg: smallest triangle angle of the mesh (nan before the
+    first step); stresslet_per_volume: S~/V (3, 3) of the last velocity solve, over the current
+    volume (None before the first solve; divide by the strain-rate scale to get S).
+    """
+
+    t: float
+    vertices: np.ndarray
+    faces: np.ndarray
+    dt_next: float
+    steps: int
+    rejected: int
+    min_angle_deg: float
+    stresslet_per_volume: np.ndarray | None
+
+
+def _read_only(a: np.ndarray) -> np.ndarray:
+    view = a.view()
+    view.flags.writeable = False
+    return view
+
+
 class Stepper:
     """Advance a vesicle under any velocity gradient, step by step (closed-loop use).
 
     ``Stepper(vesicle, lam, settings).advance(grad_u_fn, t0, t1)`` integrates from t0 to t1
     with the adaptive scheme (grad_u_fn: t -> (3, 3), or a constant array) and returns a
-    ``StepOutput``. The step size proposed at the end of one call carries into the next, so
+    ``StepOutput``; ``step(grad_u, t_stop)`` takes one accepted step; ``state`` is a read-only
+    ``StepperView``. The step size proposed at the end of one call carries into the next, so
     many short calls (a control loop) cost about as much as one long one.
     """
 
-    def __init__(self, vesicle: Any, lam: float = 1.0, settings: SolverSettings | None = None) -> None:
+    def __init__(self, vesicle: Any, lam: float = 1.0, settings: SolverSettings | None = None,
+                 t0: float = 0.0) -> None:
         if not (np.isfinite(lam) and lam >= 0):
             raise ValueError(f"lam must be a finite number >= 0, got {lam}")
+        if not np.isfinite(t0):
+            raise ValueError(f"t0 must be a finite number, got {t0}")
         self.settings = settings or SolverSettings()
         self.lam = float(lam)
         self.faces = np.asarray(vesicle.faces, dtype=np.int64)
         v = np.asarray(vesicle.vertices, dtype=float).copy()
         dt0 = self.settings.dt_initial or 1e-4
-        self.state = StepperState(t=0.0, vertices=v, dt=dt0, area0=total_area(v, self.faces),
-                                  volume0=enclosed_volume(v, self.faces))
-        self.last_evaluation = None
+        self._state = StepperState(t=float(t0), vertices=v, dt=dt0, area0=total_area(v, self.faces),
+                                   volume0=enclosed_volume(v, self.faces))
+        self._last_evaluation = None
+
+    @property
+    def state(self) -> StepperView:
+        """The current state, read-only (``StepperView``)."""
+        st, ev = self._state, self._last_evaluation
+        stresslet = None if ev is None else ev.S_tilde / enclosed_volume(st.vertices, self.faces)
+        return StepperView(st.t, _read_only(st.vertices), _read_only(self.faces), st.dt, st.steps, st.rejected,
+                           st.min_angle_deg, stresslet)
+
+    @property
+    def last_evaluation(self):
+        """The ``Evaluation`` of the last velocity solve (None before the first)."""
+        return self._last_evaluation
 
     @property
     def vesicle(self):
         from ..surface.vesicle import Vesicle
-        return Vesicle(vertices=self.state.vertices.copy(), faces=self.faces.copy())
+        return Vesicle(vertices=self._state.vertices.copy(), faces=self.faces.copy())
 
     def evaluate(self, grad_u: Any, t: float | None = None):
         """Velocity solve at the current shape (no step): ``timestepping.Evaluation``."""
-        t = self.state.t if t is None else t
+        t = self._state.t if t is None else t
         with single_threaded_blas():
-            ev = ShapeOperators.for_settings(self.state.vertices, self.faces, self.lam, self.settings).evaluate(
+            ev = ShapeOperators.for_settings(self._state.vertices, self.faces, self.lam, self.settings).evaluate(
                 _as_grad_fn(grad_u)(t), 0.0, self.settings.deflate, self.settings.gmres_rtol)
-        self.last_evaluation = ev
+        self._last_evaluation = ev
         return ev
 
     def step(self, grad_u: Any, t_stop: float):
         """One accepted step (not beyond t_stop); returns ``timestepping.StepResult``."""
         with single_threaded_blas():
-            self.state, res = take_step(self.state, self.faces, _as_grad_fn(grad_u), self.lam, self.settings, t_stop)
-        self.last_evaluation = res.evaluation
+            self._state, res = take_step(self._state, self.faces, _as_grad_fn(grad_u), self.lam, self.settings, t_stop)
+        self._last_evaluation = res.evaluation
         return res
 
     def advance(self, grad_u_fn: Any, t0: float, t1: float) -> StepOutput:
@@ -218,14 +262,14 @@ class Stepper:
         if not (np.isfinite(t0) and np.isfinite(t1) and t1 > t0):
             raise ValueError(f"need finite t1 > t0, got t0 = {t0}, t1 = {t1}")
         fn = _as_grad_fn(grad_u_fn)
-        self.state.t = float(t0)
-        n0 = self.state.steps
-        while self.state.t < t1 - 1e-14 * max(1.0, abs(t1)):
+        self._state.t = float(t0)
+        n0 = self._state.steps
+        while self._state.t < t1 - 1e-14 * max(1.0, abs(t1)):
             self.step(fn, t1)
-        ev = self.last_evaluation
-        vol = enclosed_volume(self.state.vertices, self.faces)
-        return StepOutput(self.vesicle, self.state.t, ev.S_tilde / vol, self.state.steps - n0,
-                          min_angle_deg(self.state.vertices, self.faces))
+        ev = self._last_evaluation
+        vol = enclosed_volume(self._state.vertices, self.faces)
+        return StepOutput(self.vesicle, self._state.t, ev.S_tilde / vol, self._state.steps - n0,
+                          min_angle_deg(self._state.vertices, self.faces))
 
 
 def _checkpoint_state(writer, state: StepperState, next_snap: float) -> None:
@@ -290,7 +334,7 @@ def simulate(vesicle: Any, flow: Any, lam: float = 1.0, t_end: float = 1.0, dt: 
 
     stepper = Stepper(vesicle, lam, s)
     if s.dt_initial is None:
-        stepper.state.dt = 1e-4 / (1.0 + Ca)
+        stepper._state.dt = 1e-4 / (1.0 + Ca)
     from ..surface.vesicle import Vesicle
     traj = Trajectory.empty(attrs, faces)
     writer = None
@@ -306,7 +350,7 @@ def simulate(vesicle: Any, flow: Any, lam: float = 1.0, t_end: float = 1.0, dt: 
                 old = Trajectory.from_hdf5(output)
                 traj.rows = old.rows
                 traj.shape_t, traj.shape_vertices = old.shape_t, old.shape_vertices
-                st = stepper.state
+                st = stepper._state
                 st.t, st.vertices = float(ck["t"]), np.asarray(ck["vertices"], dtype=float)
                 st.dt, st.dt_prev = float(ck["dt"]), float(ck["dt_prev"])
                 st.area0, st.volume0 = float(ck["area0"]), float(ck["volume0"])
@@ -337,20 +381,20 @@ def simulate(vesicle: Any, flow: Any, lam: float = 1.0, t_end: float = 1.0, dt: 
     if progress:
         from tqdm import tqdm
         bar = tqdm(total=float(t_end), unit="t", bar_format="{l_bar}{bar}| {n:.4g}/{total:.4g} [{elapsed}<{remaining}]{postfix}")
-        bar.update(stepper.state.t)
-    min_angle = min_angle_deg(stepper.state.vertices, faces)
+        bar.update(stepper._state.t)
+    min_angle = min_angle_deg(stepper._state.vertices, faces)
     try:
         if not resumed and writer is not None:
-            _checkpoint_state(writer, stepper.state, next_snap)  # a run killed at once resumes from t = 0
+            _checkpoint_state(writer, stepper._state, next_snap)  # a run killed at once resumes from t = 0
         steps_here = 0
-        while stepper.state.t < t_end - 1e-12 * t_end:
+        while stepper._state.t < t_end - 1e-12 * t_end:
             if max_steps is not None and steps_here >= max_steps:
                 return traj
-            t, x = stepper.state.t, stepper.state.vertices
+            t, x = stepper._state.t, stepper._state.vertices
             res = stepper.step(grad_fn, t_end)
             steps_here += 1
             if res.t_eval > t:   # sbdf2: the evaluation belongs to the end of the step
-                record(stepper.state.t, stepper.state.vertices, res.evaluation)
+                record(stepper._state.t, stepper._state.vertices, res.evaluation)
             else:
                 record(t, x, res.evaluation)
             if snapshot_every is not None and t >= next_snap - 1e-12:
@@ -358,7 +402,7 @@ def simulate(vesicle: Any, flow: Any, lam: float = 1.0, t_end: float = 1.0, dt: 
                 next_snap = t + snapshot_every
             elif snapshot_every is None and t == 0.0:
                 snapshot(t, x)
-            st = stepper.state
+            st = stepper._state
             min_angle = min(min_angle, st.min_angle_deg)   # measured by the step
             if writer is not None and st.steps % s.checkpoint_every == 0:
                 _checkpoint_state(writer, st, next_snap)
@@ -371,19 +415,19 @@ def simulate(vesicle: Any, flow: Any, lam: float = 1.0, t_end: float = 1.0, dt: 
         # final state: a velocity solve at t_end for its stresslet (checkpoint first, so that
         # resuming a finished run rewrites the same last row instead of adding one)
         if writer is not None:
-            _checkpoint_state(writer, stepper.state, next_snap)
+            _checkpoint_state(writer, stepper._state, next_snap)
         if not (traj.rows and traj.rows[-1]["t"] >= t_end):   # sbdf2 has recorded t_end already
             ev = stepper.evaluate(grad_fn, t_end)
-            record(t_end, stepper.state.vertices, ev)
-        snapshot(t_end, stepper.state.vertices)
+            record(t_end, stepper._state.vertices, ev)
+        snapshot(t_end, stepper._state.vertices)
         traj.attrs["min_angle_deg"] = float(min_angle)
-        traj.attrs["steps"] = int(stepper.state.steps)
-        traj.attrs["rejected_steps"] = int(stepper.state.rejected)
+        traj.attrs["steps"] = int(stepper._state.steps)
+        traj.attrs["rejected_steps"] = int(stepper._state.rejected)
         if writer is not None:
-            writer.write_final(stepper.state.vertices)
+            writer.write_final(stepper._state.vertices)
             writer.h.attrs["min_angle_deg"] = float(min_angle)
-            writer.h.attrs["steps"] = int(stepper.state.steps)
-            writer.h.attrs["rejected_steps"] = int(stepper.state.rejected)
+            writer.h.attrs["steps"] = int(stepper._state.steps)
+            writer.h.attrs["rejected_steps"] = int(stepper._state.rejected)
     finally:
         if bar is not None:
             bar.close()
