@@ -99,6 +99,25 @@ def bisolver_cases(out: dict, tmp: Path) -> None:
         out.update(_arrays_of(f"stepper_{k}", {"vertices": o.vesicle.vertices, "stresslet": o.stresslet_per_volume}))
     out["stepper/steps"] = np.asarray(steps)
 
+    # a step that tangles the mesh is retried shorter (error control made blind)
+    for scheme in ("semi-implicit", "sbdf2"):
+        st = bisolver.Stepper(bisolver.make_vesicle(0.9, level=2, relax=False), 1.0,
+                              bisolver.SolverSettings(scheme=scheme, tol=10.0, dt_initial=0.01))
+        dts = [st.step(bisolver.LAOE(Ca=1000.0, De=1.0).grad, 1e9).dt for _ in range(4)]
+        out.update(_arrays_of(f"mesh_retry_{scheme}", {"dts": dts, "vertices": st.state.vertices,
+                                                       "rejected": st.state.rejected}))
+    # the settings' other branches, briefly at level 2
+    variants = {"normal_motion": dict(mesh_motion="normal"), "variational": dict(bending_force="variational"),
+                "refactor_every_step": dict(refactor_every=1), "float64_S": dict(single_layer_dtype="float64"),
+                "fixed_dt_sbdf2": dict(dt_initial=2e-3, adaptive=False), "ridge": dict(fit_ridge=1e-3),
+                "explicit_adaptive": dict(scheme="explicit", tol=1e-5, dt_initial=1e-5)}
+    for name, kw in variants.items():
+        t_end = 2e-4 if name == "explicit_adaptive" else 0.04
+        traj = bisolver.simulate(v2, bisolver.LAOE(Ca=10.0, De=2.0), t_end=t_end, settings=bisolver.SolverSettings(**kw))
+        out.update(_arrays_of(f"variant_{name}", _trajectory(traj)))
+    traj = bisolver.simulate(v2, bisolver.LAOE(Ca=10.0, De=2.0), lam=0.1, t_end=0.04)
+    out.update(_arrays_of("variant_lam0.1", _trajectory(traj)))
+
     for shape, nu in (("oblate", 0.7), ("prolate", 0.65)):
         v = bisolver.make_vesicle(nu=nu, level=2, shape=shape, relax=True)
         out.update(_arrays_of(f"equilibrium_{shape}", {"vertices": v.vertices, "energy": v.bending_energy(),
