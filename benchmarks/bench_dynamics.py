@@ -16,9 +16,10 @@ import time
 import numpy as np
 
 import bisolver
-from bisolver.dynamics.stepper import SolverSettings, Stepper, simulate
+from bisolver import SolverSettings, Stepper, simulate
 from bisolver.surface.helfrich import bending_energy, bending_force_density
-from bisolver.bie.membrane import MembraneSolver, membrane_operators
+from bisolver.bie.membrane_operators import membrane_operators
+from bisolver.bie.membrane_solver import MembraneSolver, membrane_solver
 from bisolver.bie.layer_potentials import assemble_layers
 from bisolver.blas_threads import single_threaded_blas
 
@@ -109,7 +110,7 @@ def gmres_iterations(level=3):
         its = []
         for defl in (True, False):
             try:
-                its.append(MembraneSolver(S, K, lam, ops, x, deflate=defl, volume_border=False).solve(u, fb).iterations)
+                its.append(membrane_solver(S, K, lam, ops, x, deflate=defl, volume_border=False).solve(u, fb).iterations)
             except RuntimeError:
                 its.append(">100")
         print(f"{lam:>6} {its[0]:>9} {its[1]:>6}")

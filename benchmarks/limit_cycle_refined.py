@@ -30,7 +30,7 @@ import numpy as np
 import bisolver
 from bisolver.surface import geometry as geo
 from bisolver.analysis.settle import cycle_extremes, settle_limit_cycle
-from bisolver.dynamics.stepper import SolverSettings
+from bisolver import SolverSettings
 
 
 def signed_asymmetry(traj, De: float, n: int) -> list[float]:

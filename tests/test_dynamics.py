@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import bisolver
-from bisolver.dynamics.stepper import SolverSettings, Stepper, simulate
+from bisolver import SolverSettings, Stepper, simulate
 from bisolver.surface.vesicle import Vesicle
 
 

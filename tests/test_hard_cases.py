@@ -67,7 +67,7 @@ def test_a_step_that_tangles_the_mesh_is_retried_shorter(scheme):
     """With the error control made blind (tol = 10) and dt = 0.01 at Ca = 1000, steps flip
     triangles; an adaptive run must not accept them but retry with a quarter of the step
     (the fixed-dt run above raises instead)."""
-    from bisolver.dynamics.stepper import SolverSettings, Stepper
+    from bisolver import SolverSettings, Stepper
     from bisolver.surface.geometry import min_angle_deg
     v = bisolver.make_vesicle(0.9, level=2, relax=False)
     st = Stepper(v, 1.0, SolverSettings(scheme=scheme, tol=10.0, dt_initial=0.01))
@@ -156,7 +156,7 @@ def test_level4_tip_through_the_flow_reversal():
     fit_ridge = 1e-3 passes with dt ~4e-3 and |u_n| <= 2.3 (measured up to t = 1.6)."""
     from pathlib import Path
 
-    from bisolver.dynamics.stepper import SolverSettings, Stepper
+    from bisolver import SolverSettings, Stepper
 
     v = np.load(Path(__file__).parent / "data" / "level4_tip_before_reversal.npy")
     f = bisolver.icosphere(4)[1]

@@ -4,7 +4,10 @@ import numpy as np
 import pytest
 
 from bisolver import icosphere
-from bisolver.bie.membrane import LAGGED_RTOL, MembraneSolver, dense_times_sparse, membrane_operators, tension_traction
+from bisolver.bie.dense import dense_times_sparse
+from bisolver.bie.factorization import LAGGED_RTOL
+from bisolver.bie.membrane_operators import membrane_operators, tension_traction
+from bisolver.bie.membrane_solver import MembraneSolver, membrane_solver
 from bisolver.bie.layer_potentials import assemble_layers, rigid_modes
 
 E = np.diag([1.0, -1.0, 0.0])
@@ -61,7 +64,7 @@ def test_sphere_deformation_rate_matches_quasi_spherical_theory(sphere3, lam):
     The constraint must hold after the solve."""
     v, f, S, K, ops = sphere3
     Ca = 2.0
-    solver = MembraneSolver(S, K if lam != 1.0 else None, lam, ops, v)
+    solver = membrane_solver(S, K if lam != 1.0 else None, lam, ops, v)
     sol = solver.solve(v @ (Ca * E).T, np.zeros_like(v))
     ix, iy = np.argmax(v[:, 0]), np.argmax(v[:, 1])
     rate = 0.5 * (sol.u[ix, 0] - sol.u[iy, 1])
@@ -88,18 +91,19 @@ def test_gmres_agrees_with_direct_solve(ellipsoid3, lam):
     A = np.block([[L, S @ ops.T.toarray()], [ops.div.toarray(), np.zeros((N, N))]])
     b = np.concatenate([uinf.reshape(-1) - S @ fb.reshape(-1), np.zeros(N)])
     u_direct = np.linalg.solve(A, b)[:3 * N].reshape(-1, 3)
-    plain = MembraneSolver(S, K, lam, ops, v, deflate=False, volume_border=False).solve(uinf, fb)
+    plain = membrane_solver(S, K, lam, ops, v, deflate=False, volume_border=False).solve(uinf, fb)
     assert np.abs(plain.u - u_direct).max() < 1e-6 * np.abs(u_direct).max()
     assert plain.iterations <= 20
-    ms = MembraneSolver(S, K, lam, ops, v, deflate=True, volume_border=False)
+    ms = membrane_solver(S, K, lam, ops, v, deflate=True, volume_border=False)
     defl = ms.solve(uinf, fb)
     mu = ms.mu
-    w3 = ms.w3
-    D = (mu - 1) * ms.Psi @ (ms.Psi.T * w3) + (mu - lam) * np.outer(ms.nu, ms.nu * w3)
+    dfl = ms.deflation
+    w3 = dfl.w3
+    D = (mu - 1) * dfl.Psi @ (dfl.Psi.T * w3) + (mu - lam) * np.outer(dfl.nu, dfl.nu * w3)
     A2 = A.copy()
     A2[:3 * N, :3 * N] += D
     up = np.linalg.solve(A2, b)[:3 * N]
-    u2 = (up + (mu - 1) * ms.Psi @ (ms.Psi.T @ (w3 * up))).reshape(-1, 3)
+    u2 = (up + (mu - 1) * dfl.Psi @ (dfl.Psi.T @ (w3 * up))).reshape(-1, 3)
     assert np.abs(defl.u - u2).max() < 1e-6 * np.abs(u2).max()
     assert defl.iterations <= 20
     assert np.abs(defl.u - plain.u).max() < 0.06 * np.abs(u_direct).max()
@@ -128,7 +132,6 @@ def test_bordered_solve_equals_raw_solve_plus_flux_response(ellipsoid3, dt):
     the velocity of the two-solve construction u = u_raw + c u_1 (u_1: response to mu n), both
     with a fresh LU and with the LU of another shape preconditioning GMRES."""
     from bisolver.surface.helfrich import bending_force_density
-    from bisolver.bie.membrane import membrane_operators
     from bisolver.bie.layer_potentials import single_layer_matrix
     v, f, S, _, ops = ellipsoid3
     fb = bending_force_density(v, f)
@@ -165,15 +168,17 @@ def test_bordered_solve_equals_raw_solve_plus_flux_response(ellipsoid3, dt):
 def test_bad_parameters(sphere3):
     v, f, S, K, ops = sphere3
     with pytest.raises(ValueError, match="lam"):
-        MembraneSolver(S, K, -1.0, ops, v)
+        membrane_solver(S, K, -1.0, ops, v)
     with pytest.raises(ValueError, match="double layer"):
-        MembraneSolver(S, None, 2.0, ops, v)
+        membrane_solver(S, None, 2.0, ops, v)
+    with pytest.raises(ValueError, match="lam = 1"):
+        MembraneSolver(S, K, 2.0, ops, v)   # the lam = 1 solver refuses a contrast
     with pytest.raises(ValueError, match="dt_implicit"):
         MembraneSolver(S, None, 1.0, ops, v, dt_implicit=-1.0)
 
 
 def test_first_guess_extrapolates_the_last_solves_and_forgets_superseded_attempts():
-    from bisolver.bie.membrane import Factorization
+    from bisolver.bie.factorization import Factorization
     fac = Factorization(lu=(None, None), dt=1e-3, mu=1.0, N=1)
     assert fac.first_guess(0.1, 2) is None
     fac.remember(np.array([1.0, 2.0]), 0.1)
@@ -194,7 +199,7 @@ def test_first_guess_extrapolates_the_last_solves_and_forgets_superseded_attempt
 @pytest.mark.parametrize("dtype", [np.float64, np.float32])
 def test_dense_products_match_numpy(ellipsoid3, dtype):
     """The numba products used on S (double sums, vectorised) equal numpy's up to rounding."""
-    from bisolver.bie.membrane import dense_matvec, dense_matvec_rmatvec
+    from bisolver.bie.dense import dense_matvec, dense_matvec_rmatvec
     S = np.ascontiguousarray(ellipsoid3[2], dtype=dtype)
     x, q = np.random.default_rng(3).normal(size=(2, S.shape[0]))
     ref, ref_t = S.astype(np.float64) @ x, S.astype(np.float64).T @ q

@@ -6,7 +6,7 @@ import pytest
 
 import bisolver
 from bisolver.surface.curvature import fitted_curvature
-from bisolver.dynamics.stepper import SolverSettings, Stepper, simulate
+from bisolver import SolverSettings, Stepper, simulate
 from bisolver import SimulationError
 from bisolver.surface.mesh_quality import fit_normal_deviation_deg, guarded_curvature
 
@@ -116,7 +116,7 @@ def test_fixed_step_that_tangles_the_mesh_raises():
 
 
 def test_check_new_mesh_detects_a_flipped_triangle():
-    from bisolver.surface.mesh_quality import check_new_mesh
+    from bisolver.dynamics.mesh_motion import check_new_mesh
     from bisolver.surface.geometry import enclosed_volume, total_area
     v, f = bisolver.icosphere(2)
     A, V = total_area(v, f), enclosed_volume(v, f)

@@ -4,7 +4,7 @@ import scipy.sparse as sp
 
 from bisolver.surface.curvature import laplace_beltrami_matrix, surface_gradient_matrices
 from bisolver.surface.geometry import vertex_areas
-from bisolver.bie.membrane import membrane_operators
+from bisolver.bie.membrane_operators import membrane_operators
 from bisolver.surface.mesh import icosphere
 from bisolver.surface.differential_operators import surface_pattern
 

@@ -5,10 +5,11 @@ import pytest
 
 import bisolver
 from bisolver import icosphere
-from bisolver.dynamics.stepper import SolverSettings, Stepper
+from bisolver import SolverSettings, Stepper
 from bisolver.surface.geometry import enclosed_volume, min_angle_deg, total_area, vertex_normals
 from bisolver.surface.helfrich import bending_energy
-from bisolver.dynamics.timestepping import area_volume_gradients, project_area_volume, relax_tangential
+from bisolver.dynamics.mesh_motion import project_area_volume, relax_tangential
+from bisolver.surface.geometry import area_volume_and_gradients
 
 
 def _ellipsoid(level=2):
@@ -18,7 +19,7 @@ def _ellipsoid(level=2):
 
 def test_constraint_gradients_match_finite_differences():
     v, f = _ellipsoid()
-    gA, gV = area_volume_gradients(v, f)
+    _, _, gA, gV = area_volume_and_gradients(v, f)
     h = 1e-6
     for i, d in [(3, 0), (40, 1), (100, 2)]:
         w = v.copy()

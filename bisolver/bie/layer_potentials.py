@@ -406,10 +406,43 @@ def rigid_modes(v: np.ndarray, weights: np.ndarray) -> np.ndarray:
     return np.linalg.solve(Lc, P.T).T
 
 
+@dataclass(frozen=True)
+class Deflation:
+    """Wielandt deflation of L = (1+lam)/2 I - (1-lam) K: adds (mu - 1) Psi <Psi, u> +
+    (mu - lam) nu <nu, u>, which moves the rigid-body eigenvalue (1) and the normal-mode
+    eigenvalue (lam) to mu = (1+lam)/2; <a, b> = sum_i w_i a_i . b_i with vertex weights w,
+    Psi the orthonormal rigid modes and nu the normalised normal field (3N,)."""
+
+    Psi: np.ndarray   # (3N, 6)
+    nu: np.ndarray    # (3N,)
+    w3: np.ndarray    # (3N,) the weights repeated per component
+    mu: float
+    lam: float
+
+    @classmethod
+    def at(cls, v: np.ndarray, weights: np.ndarray, normals: np.ndarray, lam: float) -> "Deflation":
+        """The deflation at shape v with vertex weights (N,) and unit normals (N, 3)."""
+        w3 = np.repeat(weights, 3)
+        nrm = normals.reshape(-1)
+        return cls(rigid_modes(v, weights), nrm / np.sqrt(np.sum(w3 * nrm * nrm)), w3, 0.5 * (1.0 + float(lam)),
+                   float(lam))
+
+    def add_to(self, out: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """out += (mu - 1) Psi <Psi, u> + (mu - lam) nu <nu, u>, in place; returns out."""
+        out += (self.mu - 1.0) * (self.Psi @ (self.Psi.T @ (self.w3 * u)))
+        out += (self.mu - self.lam) * self.nu * np.dot(self.nu, self.w3 * u)
+        return out
+
+    def recover(self, u_prime: np.ndarray) -> np.ndarray:
+        """The solution of the undeflated equation from the deflated one's: u' + (mu - 1) Psi <Psi, u'>
+        (the normal-mode shift leaves it unchanged)."""
+        return u_prime + (self.mu - 1.0) * (self.Psi @ (self.Psi.T @ (self.w3 * u_prime)))
+
+
 class DeflatedDoubleLayer:
     """L' u = mu^-1 [ (1+lam)/2 u - (1-lam) K u + (mu-1) Psi <Psi, u> + (mu-lam) nu <nu, u> ],
     mu = (1+lam)/2: the second-kind operator with its rigid-body eigenvalue (1) and
-    normal-mode eigenvalue (lam) moved to mu, scaled to have spectrum near 1.
+    normal-mode eigenvalue (lam) moved to mu (``Deflation``), scaled to have spectrum near 1.
 
     A solution u' of L' u' = b / mu (b with zero flux) gives the solution of L u = b as
     u = u' + (mu - 1) Psi <Psi, u'> (``recover``); the normal-mode shift leaves it unchanged.
@@ -422,28 +455,20 @@ class DeflatedDoubleLayer:
         self.lam = float(lam)
         self.mu = 0.5 * (1.0 + self.lam)
         self.deflate = deflate
-        w = vertex_areas(v, f)
-        self.w3 = np.repeat(w, 3)
-        self.Psi = rigid_modes(v, w)
-        nrm = vertex_normals(v, f).reshape(-1)
-        self.nu = nrm / np.sqrt(np.sum(self.w3 * nrm * nrm))
-
-    def _dot(self, A: np.ndarray, u: np.ndarray) -> np.ndarray:
-        return A.T @ (self.w3 * u)
+        self.deflation = Deflation.at(v, vertex_areas(v, f), vertex_normals(v, f), self.lam)
 
     def matvec(self, u: np.ndarray) -> np.ndarray:
         """Apply L' (scaled by 1/mu) to a (3N,) vector."""
         out = 0.5 * (1.0 + self.lam) * u - (1.0 - self.lam) * (self.K @ u)
         if self.deflate:
-            out += (self.mu - 1.0) * (self.Psi @ self._dot(self.Psi, u))
-            out += (self.mu - self.lam) * self.nu * np.dot(self.nu, self.w3 * u)
+            self.deflation.add_to(out, u)
         return out / self.mu
 
     def recover(self, u_prime: np.ndarray) -> np.ndarray:
         """Solution of the undeflated equation from that of the deflated one."""
         if not self.deflate:
             return u_prime
-        return u_prime + (self.mu - 1.0) * (self.Psi @ self._dot(self.Psi, u_prime))
+        return self.deflation.recover(u_prime)
 
     def solve(self, b: np.ndarray, rtol: float = 1e-10, maxiter: int = 200) -> tuple[np.ndarray, int]:
         """Solve (1+lam)/2 u - (1-lam) K u = b by GMRES on the deflated operator.

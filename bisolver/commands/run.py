@@ -67,7 +67,7 @@ def run(args: argparse.Namespace) -> int:
     import numpy as np
 
     import bisolver
-    from bisolver.dynamics.stepper import SolverSettings
+    from ..dynamics.settings import SolverSettings
     from bisolver.dynamics.trajectory import read_checkpoint
 
     flow = bisolver.LAOE(Ca=args.ca, De=args.de) if args.flow == "laoe" else bisolver.PlanarExtension(Ca=args.ca)

@@ -102,6 +102,12 @@ def energy_gradient(v: np.ndarray, f: np.ndarray) -> np.ndarray:
     return energy_and_gradient(v, f)[1]
 
 
+def bending_force_from_fit(fit) -> np.ndarray:
+    """[[f]]_b = (4KH - 4H^3 - 2 Delta_s H) n (N, 3) from a ``curvature.FittedCurvature``
+    (its H, K, Delta_s H and normals); units kappa/a^3."""
+    return (4.0 * fit.K * fit.H - 4.0 * fit.H ** 3 - 2.0 * fit.laplacian_H)[:, None] * fit.normals
+
+
 def bending_force_density(v: np.ndarray, f: np.ndarray, method: str = "fit") -> np.ndarray:
     """Bending traction jump [[f]]_b = (4KH - 4H^3 - 2 Delta_s H) n at the vertices (N, 3).
 
@@ -110,8 +116,7 @@ def bending_force_density(v: np.ndarray, f: np.ndarray, method: str = "fit") -> 
     vertex area).
     """
     if method == "fit":
-        fc = fitted_curvature(v, f)
-        return (4.0 * fc.K * fc.H - 4.0 * fc.H ** 3 - 2.0 * fc.laplacian_H)[:, None] * fc.normals
+        return bending_force_from_fit(fitted_curvature(v, f))
     if method == "variational":
         _, g = energy_and_gradient(v, f)
         return g / vertex_area_weights(v, f)[:, None]

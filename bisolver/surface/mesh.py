@@ -110,3 +110,11 @@ def vertex_neighbours(n_vertices: int, faces: np.ndarray) -> list[np.ndarray]:
         nb[i].append(j)
         nb[j].append(i)
     return [np.array(x, dtype=np.int64) for x in nb]
+
+
+def icosphere_level(n_vertices: int) -> int:
+    """The icosphere level with 10 4^L + 2 vertices (-1 if none)."""
+    for L in range(10):
+        if 10 * 4 ** L + 2 == n_vertices:
+            return L
+    return -1

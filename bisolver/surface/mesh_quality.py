@@ -13,18 +13,14 @@
   crossed the tolerance, and the error control then cut dt to ~4e-4 (measured: a relaxed
   nu = 0.8 vesicle at level 2, no flow, its fallback set toggling between 4 and 8 vertices
   with |u_n| jumping by 0.67 between steps).
-* ``SimulationError``: raised instead of returning a state the error control no longer
-  vouches for (a rejected step at dt_min, a non-finite velocity) or whose new mesh is
-  invalid (``check_new_mesh``: a triangle flipped within one step, or area/volume that the
-  projection could not restore, i.e. a tangled surface).
+(The checks that reject a tangled step are ``dynamics.mesh_motion``'s.)
 """
 from __future__ import annotations
 
 import numpy as np
 
-from ..errors import SimulationError
 from .curvature import FittedCurvature, fitted_curvature, k_ring
-from .geometry import area_volume_and_gradients, face_vectors, vertex_normals
+from .geometry import vertex_normals
 
 #: fitted normal vs area-weighted normal (degrees) above which the 2-ring fit is rejected
 FIT_NORMAL_TOLERANCE_DEG = 25.0
@@ -68,21 +64,3 @@ def guarded_curvature(v: np.ndarray, f: np.ndarray, tolerance_deg: float = FIT_N
     nb = (1 - wn)[:, None] * n[near] + wn[:, None] * local.normals[near]
     n[near] = nb / np.linalg.norm(nb, axis=1)[:, None]
     return FittedCurvature(H=H, K=K, normals=n, laplacian_H=lap), nbad
-
-
-def check_new_mesh(v_old: np.ndarray, v_new: np.ndarray, f: np.ndarray, area0: float, volume0: float,
-                   t: float, dt: float, rel_tol: float = 1e-4) -> None:
-    """Raise ``SimulationError`` if the step v_old -> v_new tangled the mesh: a non-finite
-    vertex, a triangle whose normal reversed (n_old . n_new <= 0), or a relative area/volume
-    error above ``rel_tol`` after the projection (it restores them to ~1e-15 on a valid mesh;
-    the bound is loose because near nu = 1 the projection is only least squares)."""
-    if not np.all(np.isfinite(v_new)):
-        raise SimulationError(t, dt, "non-finite vertex positions")
-    flipped = int(np.sum(np.einsum("ij,ij->i", face_vectors(v_old, f), face_vectors(v_new, f)) <= 0.0))
-    if flipped:
-        raise SimulationError(t, dt, f"{flipped} triangle(s) flipped in one step (step too large or shape unresolved)")
-    area, volume, _, _ = area_volume_and_gradients(v_new, f)
-    dA = abs(area / area0 - 1.0)
-    dV = abs(volume / volume0 - 1.0)
-    if dA > rel_tol or dV > rel_tol:
-        raise SimulationError(t, dt, f"area/volume not restorable (relative errors {dA:.2g}, {dV:.2g}): tangled mesh")

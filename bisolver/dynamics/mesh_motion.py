@@ -1,0 +1,91 @@
+"""Moving the mesh through a step: tangential relaxation, the area/volume projection and the
+checks that reject a tangled result.
+
+After the displacement of a scheme (``schemes``), X^{n+1} is relaxed tangentially (umbrella
+operator projected on the tangent plane, a fraction relax_rate dt (1 + |E|) per step, at most
+1/2) and projected onto the initial area and volume (Newton along their exact gradients; it
+removes the O(dt^2) per-step error the linearised constraint leaves). A step whose new mesh
+is tangled raises ``SimulationError`` and is retried shorter by the step loop.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import SimulationError
+from ..surface.curvature import topology
+from ..surface.geometry import area_volume_and_gradients, face_vectors, min_angle_deg
+
+
+def project_area_volume(v: np.ndarray, f: np.ndarray, area0: float, volume0: float, iters: int = 3) -> np.ndarray:
+    """Smallest displacement along the constraint gradients restoring area and volume (Newton)."""
+    x = np.array(v, dtype=float)
+    for _ in range(iters):
+        area, vol, gA, gV = area_volume_and_gradients(x, f)   # one pass for all four
+        dA = area0 - area
+        dV = volume0 - vol
+        if abs(dA) < 1e-15 * area0 and abs(dV) < 1e-15 * volume0:
+            break
+        M = np.array([[np.sum(gA * gA), np.sum(gA * gV)], [np.sum(gV * gA), np.sum(gV * gV)]])
+        # least squares: near a sphere the two gradients are almost parallel (nu -> 1)
+        a, b = np.linalg.lstsq(M, np.array([dA, dV]), rcond=1e-10)[0]
+        x = x + a * gA + b * gV
+    return x
+
+
+def relax_tangential(v: np.ndarray, f: np.ndarray, normals: np.ndarray, fraction: float) -> np.ndarray:
+    """Move each vertex a ``fraction`` of the way to its neighbours' mean, tangentially."""
+    if fraction <= 0:
+        return v
+    topo = topology(len(v), f)
+    N = len(v)
+    deg = np.bincount(topo.i, minlength=N) + np.bincount(topo.j, minlength=N)
+    s = np.zeros_like(v)
+    for d in range(3):
+        s[:, d] = np.bincount(topo.i, v[topo.j, d], N) + np.bincount(topo.j, v[topo.i, d], N)
+    disp = s / deg[:, None] - v
+    disp -= np.einsum("ij,ij->i", disp, normals)[:, None] * normals
+    return v + fraction * disp
+
+
+def check_new_mesh(v_old: np.ndarray, v_new: np.ndarray, f: np.ndarray, area0: float, volume0: float,
+                   t: float, dt: float, rel_tol: float = 1e-4) -> None:
+    """Raise ``SimulationError`` if the step v_old -> v_new tangled the mesh: a non-finite
+    vertex, a triangle whose normal reversed (n_old . n_new <= 0), or a relative area/volume
+    error above ``rel_tol`` after the projection (it restores them to ~1e-15 on a valid mesh;
+    the bound is loose because near nu = 1 the projection is only least squares)."""
+    if not np.all(np.isfinite(v_new)):
+        raise SimulationError(t, dt, "non-finite vertex positions")
+    flipped = int(np.sum(np.einsum("ij,ij->i", face_vectors(v_old, f), face_vectors(v_new, f)) <= 0.0))
+    if flipped:
+        raise SimulationError(t, dt, f"{flipped} triangle(s) flipped in one step (step too large or shape unresolved)")
+    area, volume, _, _ = area_volume_and_gradients(v_new, f)
+    dA = abs(area / area0 - 1.0)
+    dV = abs(volume / volume0 - 1.0)
+    if dA > rel_tol or dV > rel_tol:
+        raise SimulationError(t, dt, f"area/volume not restorable (relative errors {dA:.2g}, {dV:.2g}): tangled mesh")
+
+
+def move_vertices(v: np.ndarray, f: np.ndarray, displacement: np.ndarray, normals: np.ndarray, grad: np.ndarray,
+                  dt: float, area0: float, volume0: float, t: float, relax_rate: float) -> tuple[np.ndarray, np.ndarray]:
+    """v + displacement, then the tangential relaxation and the area/volume projection;
+    returns (new vertices, the history shift v + (x - (v + displacement))) or raises
+    SimulationError if the new mesh is tangled (``check_new_mesh``)."""
+    x_moved = v + displacement
+    x = x_moved
+    if relax_rate > 0:
+        rate = np.abs(grad).max()
+        x = relax_tangential(x, f, normals, min(0.5, relax_rate * dt * (1.0 + rate)))
+    x = project_area_volume(x, f, area0, volume0)
+    check_new_mesh(v, x, f, area0, volume0, t, dt)
+    return x, v + (x - x_moved)
+
+
+def checked_min_angle(x: np.ndarray, f: np.ndarray, t: float, dt: float, stop_below_deg: float) -> float:
+    """The accepted mesh's smallest angle (deg); SimulationError below ``stop_below_deg``, where
+    the quadrature no longer holds (an unresolved shape would otherwise crawl on with ever
+    shorter, retried steps: docs/solver.md)."""
+    angle = min_angle_deg(x, f)
+    if angle < stop_below_deg:
+        raise SimulationError(t, dt, f"mesh degenerated: min angle {angle:.3g} deg < {stop_below_deg:g} "
+                              f"deg (the mesh does not resolve the shape; a finer level may)")
+    return angle

@@ -1,0 +1,109 @@
+"""Numerical settings of a run (``SolverSettings``), non-dimensional; every field is stored as
+an HDF5 attribute of the run (``solver_<name>``). Measurements behind the defaults:
+docs/solver.md.
+"""
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+
+from ..bie.layer_potentials import QuadratureConfig
+
+SCHEMES = ("semi-implicit", "explicit", "sbdf2")
+FIRST_DT_SCALE = 1e-4   # default first step: FIRST_DT_SCALE / (1 + Ca), before the error control takes over
+
+
+@dataclass
+class SolverSettings:
+    """All numerical settings of a run (lengths in a, time in mu_out a^3 / kappa).
+
+    scheme: "sbdf2" (second-order semi-implicit BDF, variable step), "semi-implicit" (Euler, bending implicit) or "explicit" (Euler).
+    implicit_factor: alpha >= 1 in f_b(X + dt u) ~ f_b(X) + alpha dt B u; None: 2 for sbdf2, 1 for the Euler schemes.
+    bending_force: "fit" (pointwise-convergent curvature fits) or "variational" (exact gradient of the discrete energy).
+    fit_ridge: ridge on the degree-4 coefficients of the fit of H that gives Delta_s H (0: plain fits).
+    tol: local error per step, largest normal displacement error (units of a); adaptive runs only.
+    dt_initial: first step (None: FIRST_DT_SCALE / (1 + Ca)); with adaptive=False, every step.
+    dt_min, dt_max: bounds of the step.
+    min_angle_stop_deg: stop with SimulationError when a triangle angle falls below this (0: never).
+    adaptive: error-controlled dt (False: every step is dt_initial).
+    mesh_motion: vertices move with the membrane velocity u ("material") or with (u . n) n only ("normal").
+    relax_rate: tangential mesh relaxation, a fraction relax_rate dt (1 + |E|) per step (at most 1/2).
+    deflate: Wielandt deflation of the double layer (lam != 1).
+    gmres_rtol: GMRES tolerance of the lam != 1 solve.
+    n_duffy, near_levels, near_factor, mid_factor: quadrature zones (``bie.layer_potentials.QuadratureConfig``).
+    checkpoint_every: steps between HDF5 checkpoints (resume points).
+    refactor_every: most steps between LU factorisations (``bie.factorization``); must divide checkpoint_every.
+    single_layer_dtype: storage of the dense single layer S, "float32" or "float64" (products sum in double).
+    """
+
+    scheme: str = "sbdf2"
+    implicit_factor: float | None = None
+    bending_force: str = "fit"
+    fit_ridge: float = 0.0
+    tol: float = 2e-4
+    dt_initial: float | None = None
+    dt_min: float = 1e-9
+    dt_max: float = 0.05
+    min_angle_stop_deg: float = 2.0
+    adaptive: bool = True
+    mesh_motion: str = "material"
+    relax_rate: float = 2.0
+    deflate: bool = True
+    gmres_rtol: float = 1e-9
+    n_duffy: int = 6
+    near_levels: int = 0
+    near_factor: float = 1.5
+    mid_factor: float = 3.0
+    checkpoint_every: int = 25
+    refactor_every: int = 25
+    single_layer_dtype: str = "float32"
+
+    def __post_init__(self) -> None:
+        if self.scheme not in SCHEMES:
+            raise ValueError(f"scheme must be one of {SCHEMES}, got {self.scheme!r}")
+        if self.mesh_motion not in ("normal", "material"):
+            raise ValueError(f"mesh_motion must be 'normal' or 'material', got {self.mesh_motion!r}")
+        if not (np.isfinite(self.tol) and self.tol > 0):
+            raise ValueError(f"tol must be a positive number, got {self.tol}")
+        if self.dt_initial is not None and not (np.isfinite(self.dt_initial) and self.dt_initial > 0):
+            raise ValueError(f"dt must be a positive number, got {self.dt_initial}")
+        if not 0 < self.dt_min <= self.dt_max:
+            raise ValueError(f"need 0 < dt_min <= dt_max, got {self.dt_min}, {self.dt_max}")
+        if self.bending_force not in ("fit", "variational"):
+            raise ValueError(f"bending_force must be 'fit' or 'variational', got {self.bending_force!r}")
+        if not (np.isfinite(self.fit_ridge) and 0.0 <= self.fit_ridge <= 1.0):
+            raise ValueError(f"fit_ridge must be in [0, 1], got {self.fit_ridge}")
+        if self.implicit_factor is not None and not (np.isfinite(self.implicit_factor) and self.implicit_factor >= 1.0):
+            raise ValueError(f"implicit_factor must be >= 1, got {self.implicit_factor}")
+        if not (np.isfinite(self.min_angle_stop_deg) and 0 <= self.min_angle_stop_deg < 60):
+            raise ValueError(f"min_angle_stop_deg must be in [0, 60), got {self.min_angle_stop_deg}")
+        if self.relax_rate < 0:
+            raise ValueError(f"relax_rate must be >= 0, got {self.relax_rate}")
+        if int(self.checkpoint_every) < 1:
+            raise ValueError(f"checkpoint_every must be >= 1, got {self.checkpoint_every}")
+        if int(self.refactor_every) < 1 or int(self.checkpoint_every) % int(self.refactor_every):
+            raise ValueError(f"refactor_every must be >= 1 and divide checkpoint_every ({self.checkpoint_every}), "
+                             f"got {self.refactor_every}")
+        if self.single_layer_dtype not in ("float32", "float64"):
+            raise ValueError(f"single_layer_dtype must be 'float32' or 'float64', got {self.single_layer_dtype!r}")
+        self.quadrature()  # validates the quadrature fields
+
+    def alpha(self) -> float:
+        """The implicit factor in use (``implicit_factor`` or the scheme's default)."""
+        if self.implicit_factor is not None:
+            return float(self.implicit_factor)
+        return 2.0 if self.scheme == "sbdf2" else 1.0
+
+    def quadrature(self) -> QuadratureConfig:
+        """The quadrature zones of the layer potentials."""
+        return QuadratureConfig(self.n_duffy, self.near_levels, self.near_factor, self.mid_factor)
+
+    def first_dt(self, Ca: float = 0.0) -> float:
+        """The first step: dt_initial, or FIRST_DT_SCALE / (1 + Ca) (Ca: the flow's strength, 0 if unknown)."""
+        return self.dt_initial if self.dt_initial is not None else FIRST_DT_SCALE / (1.0 + Ca)
+
+    def as_attrs(self) -> dict[str, Any]:
+        """The settings as HDF5 attributes, ``solver_<field>`` (None as "None")."""
+        return {f"solver_{k}": ("None" if v is None else v) for k, v in asdict(self).items()}

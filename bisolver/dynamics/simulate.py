@@ -1,0 +1,219 @@
+"""``simulate``: a vesicle in an imposed linear flow from t = 0 to t_end, as a ``Trajectory``.
+
+The run is a ``Stepper`` driven to t_end; its steps are recorded by sinks that share one
+interface (``append`` a row, ``add_shape`` a snapshot): the in-memory ``Trajectory`` and, with
+``output``, the incremental HDF5 ``TrajectoryWriter``, which also keeps the checkpoints that
+``resume`` continues from (a resumed run repeats an uninterrupted one exactly). Units: lengths
+by a, time by mu_out a^3 / kappa.
+"""
+from __future__ import annotations
+
+from dataclasses import fields
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..bie.stresslet import stresslet_coefficient
+from ..surface.geometry import enclosed_volume, min_angle_deg, reduced_volume, total_area
+from ..surface.mesh import icosphere_level
+from ..surface.vesicle import Vesicle
+from .settings import SolverSettings
+from .stepper import Stepper, as_grad_fn
+from .trajectory import Trajectory, TrajectoryWriter, read_checkpoint
+
+
+def _settings(settings: SolverSettings | None, scheme: str | None, tol: float | None,
+              dt: float | None) -> SolverSettings:
+    """``settings`` with simulate's shortcuts applied: dt alone fixes the step, with tol it is the first."""
+    kw = {k.name: getattr(settings or SolverSettings(), k.name) for k in fields(SolverSettings)}
+    if scheme is not None:
+        kw["scheme"] = scheme
+    if tol is not None:
+        kw["tol"] = tol
+    if dt is not None:
+        kw["dt_initial"] = dt
+        if tol is None:
+            kw["adaptive"] = False
+    return SolverSettings(**kw)
+
+
+def _check_arguments(t_end: float, lam: float, snapshot_every: float | None, resume: bool, output: Any) -> None:
+    if not (np.isfinite(t_end) and t_end > 0):
+        raise ValueError(f"t_end must be a positive number, got {t_end}")
+    if not (np.isfinite(lam) and lam >= 0):
+        raise ValueError(f"lam must be a finite number >= 0, got {lam}")
+    if snapshot_every is not None and not (np.isfinite(snapshot_every) and snapshot_every > 0):
+        raise ValueError(f"snapshot_every must be a positive number, got {snapshot_every}")
+    if resume and output is None:
+        raise ValueError("resume=True needs the output path of the run to continue")
+
+
+def _run_attributes(vesicle: Any, flow: Any, Ca: float, lam: float, t_end: float, s: SolverSettings) -> dict[str, Any]:
+    """The physics and settings of the run (root attributes of its file, CONTRACT.md)."""
+    faces, v0 = np.asarray(vesicle.faces, dtype=np.int64), np.asarray(vesicle.vertices, dtype=float)
+    desc = flow.describe() if hasattr(flow, "describe") else {"flow": "LinearFlow", "Ca": Ca, "De": 0.0}
+    attrs = {"nu": reduced_volume(total_area(v0, faces), enclosed_volume(v0, faces)), "Ca": desc.get("Ca", Ca),
+             "De": desc.get("De", 0.0), "lam": float(lam), "level": icosphere_level(len(v0)),
+             "flow": desc.get("flow", "LinearFlow"), "t_end": float(t_end)}
+    attrs.update(s.as_attrs())
+    return attrs
+
+
+class _Recorder:
+    """Rows and snapshots of the run into every sink (the Trajectory, the HDF5 writer)."""
+
+    def __init__(self, sinks: list, faces: np.ndarray, Ca: float, ca_x: Any, snapshot_every: float | None,
+                 next_snapshot: float) -> None:
+        self.sinks, self.faces, self.Ca, self.ca_x = sinks, faces, Ca, ca_x
+        self.snapshot_every, self.next_snapshot = snapshot_every, next_snapshot
+
+    def row(self, t: float, x: np.ndarray, ev: Any) -> None:
+        """The shape x at time t and the stresslet coefficient of the evaluation ev."""
+        S = stresslet_coefficient(ev.S_tilde, self.Ca, enclosed_volume(x, self.faces))
+        ves = Vesicle(vertices=x, faces=self.faces)
+        for sink in self.sinks:
+            sink.append(t, vesicle=ves, S=S, Ca_x=self.ca_x(t))
+
+    def snapshot(self, t: float, x: np.ndarray) -> None:
+        for sink in self.sinks:
+            sink.add_shape(t, x)
+
+    def after_step(self, t: float, x: np.ndarray) -> None:
+        """Snapshot the shape x at t (the start of the step just taken) when one is due."""
+        if self.snapshot_every is not None and t >= self.next_snapshot - 1e-12:
+            self.snapshot(t, x)
+            self.next_snapshot = t + self.snapshot_every
+        elif self.snapshot_every is None and t == 0.0:
+            self.snapshot(t, x)
+
+
+class _Progress:
+    """tqdm bar over simulated time with t, dt, D and the area/volume drift."""
+
+    def __init__(self, t_end: float, t0: float) -> None:
+        from tqdm import tqdm
+        self.bar = tqdm(total=float(t_end), unit="t",
+                        bar_format="{l_bar}{bar}| {n:.4g}/{total:.4g} [{elapsed}<{remaining}]{postfix}")
+        self.bar.update(t0)
+
+    def update(self, st: Any, faces: np.ndarray, t_before: float, dt: float, D: float, area0: float,
+               volume0: float) -> None:
+        A, V = total_area(st.vertices, faces), enclosed_volume(st.vertices, faces)
+        self.bar.set_postfix_str(f"t={st.t:.4g} dt={dt:.2e} D={D:+.4f} "
+                                 f"dA={A / area0 - 1:+.1e} dV={V / volume0 - 1:+.1e}", refresh=False)
+        self.bar.update(st.t - t_before)
+
+    def close(self) -> None:
+        self.bar.close()
+
+
+def _open_output(output: Path, resume: bool, attrs: dict, faces: np.ndarray, stepper: Stepper,
+                 traj: Trajectory) -> tuple[TrajectoryWriter, float | None]:
+    """The run's writer; on resume, the stepper and traj restored from the file's checkpoint.
+    Returns (writer, the next snapshot time if resumed, else None)."""
+    ck = read_checkpoint(output) if resume and output.exists() else None
+    if ck is None:
+        return TrajectoryWriter(output, attrs, faces, mode="w"), None
+    writer, _ = TrajectoryWriter.resume(output)
+    writer.truncate(int(ck["n_rows"]), int(ck["n_shapes"]))
+    old = Trajectory.from_hdf5(output)
+    traj.rows, traj.shape_t, traj.shape_vertices = old.rows, old.shape_t, old.shape_vertices
+    stepper.restore(ck)
+    return writer, float(ck["next_snapshot"])
+
+
+def _write_checkpoint(writer: TrajectoryWriter, stepper: Stepper, next_snapshot: float) -> None:
+    ck = stepper.checkpoint()
+    writer.write_checkpoint(ck.pop("t"), ck.pop("vertices"), next_snapshot=next_snapshot, **ck)
+
+
+def simulate(vesicle: Any, flow: Any, lam: float = 1.0, t_end: float = 1.0, dt: float | None = None,
+             scheme: str | None = None, tol: float | None = None, output: str | Path | None = None,
+             snapshot_every: float | None = None, progress: bool = False, settings: SolverSettings | None = None,
+             resume: bool = False, max_steps: int | None = None) -> Trajectory:
+    """Simulate ``vesicle`` in ``flow`` (a ``flows.LinearFlow``) from t = 0 to t_end.
+
+    lam: viscosity ratio mu_in / mu_out (>= 0). dt: fixed step (turns adaptivity off) or,
+    with ``tol``, only the first step. scheme/tol override ``settings``. output: HDF5 path,
+    written incrementally with a checkpoint every ``settings.checkpoint_every`` steps;
+    resume=True continues a killed run from its last checkpoint (same result as an
+    uninterrupted run). snapshot_every: time between shape snapshots (None: first and last).
+    max_steps: stop after this many steps (as if killed; for tests of resume).
+    Returns a ``Trajectory`` with one row per accepted step plus t = 0 and t_end.
+    """
+    s = _settings(settings, scheme, tol, dt)
+    _check_arguments(t_end, lam, snapshot_every, resume, output)
+    faces = np.asarray(vesicle.faces, dtype=np.int64)
+    Ca = float(getattr(flow, "Ca", 1.0)) or 1.0
+    grad_fn = as_grad_fn(flow)
+    ca_x = flow.Ca_x if hasattr(flow, "Ca_x") else (lambda t: float(grad_fn(t)[0, 0]))
+    attrs = _run_attributes(vesicle, flow, Ca, lam, t_end, s)
+    stepper = Stepper(vesicle, lam, s, Ca=Ca)
+    traj = Trajectory.empty(attrs, faces)
+    writer, next_snapshot = (None, None) if output is None else _open_output(Path(output), resume, attrs, faces,
+                                                                             stepper, traj)
+    resumed = next_snapshot is not None
+    rec = _Recorder([traj] + ([writer] if writer is not None else []), faces, Ca, ca_x, snapshot_every,
+                    next_snapshot or 0.0)
+    bar = _Progress(t_end, stepper.state.t) if progress else None
+    try:
+        if writer is not None and not resumed:
+            _write_checkpoint(writer, stepper, rec.next_snapshot)   # a run killed at once resumes from t = 0
+        min_angle = _run_steps(stepper, grad_fn, t_end, rec, writer, bar, traj, max_steps)
+        if min_angle is None:   # stopped at max_steps
+            return traj
+        _finish(stepper, grad_fn, t_end, rec, writer, traj, min_angle)
+    finally:
+        if bar is not None:
+            bar.close()
+        if writer is not None:
+            writer.close()
+    return traj
+
+
+def _run_steps(stepper: Stepper, grad_fn: Any, t_end: float, rec: _Recorder, writer: TrajectoryWriter | None,
+               bar: _Progress | None, traj: Trajectory, max_steps: int | None) -> float | None:
+    """Step to t_end, recording each step; returns the smallest mesh angle met (None: max_steps hit)."""
+    faces = stepper.faces
+    min_angle = min_angle_deg(stepper.state.vertices, faces)
+    every = stepper.settings.checkpoint_every
+    steps_here = 0
+    while stepper.state.t < t_end - 1e-12 * t_end:
+        if max_steps is not None and steps_here >= max_steps:
+            return None
+        before = stepper.state
+        res = stepper.step(grad_fn, t_end)
+        steps_here += 1
+        st = stepper.state
+        if res.t_eval > before.t:   # sbdf2: the evaluation belongs to the end of the step
+            rec.row(st.t, st.vertices, res.evaluation)
+        else:
+            rec.row(before.t, before.vertices, res.evaluation)
+        rec.after_step(before.t, before.vertices)
+        min_angle = min(min_angle, st.min_angle_deg)   # measured by the step
+        if writer is not None and st.steps % every == 0:
+            _write_checkpoint(writer, stepper, rec.next_snapshot)
+        if bar is not None:
+            bar.update(st, faces, before.t, res.dt, traj.rows[-1]["D"], st.area0, st.volume0)
+    return min_angle
+
+
+def _finish(stepper: Stepper, grad_fn: Any, t_end: float, rec: _Recorder, writer: TrajectoryWriter | None,
+            traj: Trajectory, min_angle: float) -> None:
+    """The last row at t_end (a velocity solve for its stresslet unless sbdf2 recorded it), the
+    final snapshot and the run's summary attributes. The checkpoint comes first, so that
+    resuming a finished run rewrites the same last row instead of adding one."""
+    if writer is not None:
+        _write_checkpoint(writer, stepper, rec.next_snapshot)
+    x = stepper.state.vertices
+    if not (traj.rows and traj.rows[-1]["t"] >= t_end):
+        rec.row(t_end, x, stepper.evaluate(grad_fn, t_end))
+    rec.snapshot(t_end, x)
+    summary = {"min_angle_deg": float(min_angle), "steps": int(stepper.state.steps),
+               "rejected_steps": int(stepper.state.rejected)}
+    traj.attrs.update(summary)
+    if writer is not None:
+        writer.write_final(x)
+        for k, v in summary.items():
+            writer.h.attrs[k] = v

@@ -1,0 +1,154 @@
+"""One time step of the vesicle shape: propose -> evaluate -> accept or reject -> move.
+
+Every scheme (``schemes``) goes through the one loop of ``take_step``: a proposed dt; the
+velocity solved where the scheme says (``bie.velocity.ShapeSystem``, built once per shape and
+reused by retries at that shape); the step rejected and retried shorter when its error
+estimate exceeds tol; the mesh moved (``mesh_motion``), and the step retried with
+MESH_RETRY_FACTOR dt when that tangles the mesh; the new state returned, the input state
+left as it was. Factorisations of the reduced system are reused across steps by the policy
+of ``bie.factorization``. Failures raise ``SimulationError``.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+import numpy as np
+
+from ..bie.factorization import reusable_factorization
+from ..bie.velocity import Evaluation, ShapeSystem
+from ..errors import SimulationError
+from ..surface.geometry import min_angle_deg
+from .mesh_motion import checked_min_angle, move_vertices
+from .schemes import scheme_for, step_factor
+from .settings import SolverSettings
+
+MESH_RETRY_FACTOR = 0.25   # a step that tangles the mesh is retried with this fraction of dt
+
+
+@dataclass
+class StepperState:
+    """Everything the time stepper carries from one step to the next (checkpointed)."""
+
+    t: float
+    vertices: np.ndarray
+    dt: float                       # proposed next step
+    area0: float
+    volume0: float
+    un_prev: np.ndarray | None = None
+    dt_prev: float = 0.0
+    vertices_prev: np.ndarray | None = None   # X^{n-1} (sbdf2)
+    un_prev2: np.ndarray | None = None        # normal velocity of the step before (sbdf2)
+    dt_prev2: float = 0.0
+    steps: int = 0
+    rejected: int = 0
+    factorization: Any = field(default=None, repr=False)   # transient: the last LU (``bie.factorization``)
+    lagged_iterations: int = 0      # GMRES iterations of the last step's lagged solve (0: fresh LU)
+    min_angle_deg: float = float("nan")   # smallest triangle angle of ``vertices`` (after a step)
+
+    def checkpoint(self) -> dict[str, Any]:
+        """What a resumed run needs to repeat this one exactly (the LU is rebuilt: checkpoints
+        fall on steps that refactorise)."""
+        out: dict[str, Any] = {"t": self.t, "vertices": self.vertices, "dt": self.dt, "dt_prev": self.dt_prev,
+                               "area0": self.area0, "volume0": self.volume0, "steps": self.steps,
+                               "rejected": self.rejected}
+        if self.un_prev is not None:
+            out["un_prev"] = self.un_prev
+        if self.vertices_prev is not None:   # sbdf2 history
+            out["vertices_prev"] = self.vertices_prev
+            out["dt_prev2"] = self.dt_prev2
+            if self.un_prev2 is not None:
+                out["un_prev2"] = self.un_prev2
+        return out
+
+    @classmethod
+    def from_checkpoint(cls, ck: dict[str, Any]) -> "StepperState":
+        """The state ``checkpoint`` wrote."""
+        def opt(name: str, dtype: Any = None) -> np.ndarray | None:
+            return np.asarray(ck[name], dtype=dtype) if name in ck else None
+        return cls(t=float(ck["t"]), vertices=np.asarray(ck["vertices"], dtype=float), dt=float(ck["dt"]),
+                   area0=float(ck["area0"]), volume0=float(ck["volume0"]), un_prev=opt("un_prev"),
+                   dt_prev=float(ck["dt_prev"]), vertices_prev=opt("vertices_prev", float), un_prev2=opt("un_prev2"),
+                   dt_prev2=float(ck["dt_prev2"]) if "dt_prev2" in ck else 0.0, steps=int(ck["steps"]),
+                   rejected=int(ck["rejected"]))
+
+
+@dataclass
+class StepResult:
+    """An accepted step: the evaluation it used (at time ``t_eval``: the start of an Euler
+    step, the end of an sbdf2 step), the step taken and its error estimate."""
+
+    evaluation: Evaluation
+    dt: float
+    error: float
+    t_eval: float = 0.0
+
+
+def shape_system(v: np.ndarray, f: np.ndarray, lam: float, settings: SolverSettings) -> ShapeSystem:
+    """The boundary-integral system at (v, f) with the settings' quadrature, bending force,
+    fit ridge and storage of S."""
+    return ShapeSystem(v, f, lam, settings.quadrature(), settings.bending_force, settings.fit_ridge,
+                       settings.single_layer_dtype)
+
+
+def _unresolved(s: StepperState, dt: float, err: float, un: np.ndarray, f: np.ndarray, tol: float) -> SimulationError:
+    """The error control can no longer vouch for a step at dt_min: the step collapse of an
+    unresolved shape (docs/solver.md)."""
+    return SimulationError(s.t, dt, f"local error {err:.3g} > tol {tol:.3g} at dt_min "
+                           f"(max |u_n| = {np.abs(un).max():.3g}, "
+                           f"min angle {min_angle_deg(s.vertices, f):.3g} deg); the mesh does not resolve the shape")
+
+
+def take_step(s: StepperState, f: np.ndarray, grad_fn: Callable[[float], np.ndarray], lam: float,
+              settings: SolverSettings, t_stop: float) -> tuple[StepperState, StepResult]:
+    """One accepted step from ``s`` (not beyond t_stop): (the new state, the step)."""
+    scheme = scheme_for(settings, s)
+    dt, last, shortened = scheme.propose(s, t_stop - s.t)
+    lagged = reusable_factorization(s.factorization, s.steps, int(settings.refactor_every), s.lagged_iterations)
+    rejected, err, judge = s.rejected, 0.0, True
+    system, system_at, new_dt = None, None, s.dt
+    while True:
+        x_eval = scheme.shape_at(s, dt)
+        if x_eval is not system_at:   # (an Euler retry solves at the same shape again)
+            system, system_at = shape_system(x_eval, f, lam, settings), x_eval
+        t_eval = scheme.time_at(s, dt)
+        grad = grad_fn(t_eval)
+        ev = system.evaluate(grad, scheme.implicit_dt(s, dt), settings.deflate, settings.gmres_rtol, lagged,
+                             scheme.extra_traction(system, s, dt), t_eval=t_eval)
+        un = ev.normal_velocity
+        if not np.all(np.isfinite(un)):
+            raise SimulationError(s.t, dt, "non-finite velocity (the solve broke down)")
+        if judge:
+            estimate = scheme.error(s, un, dt) if settings.adaptive else None
+            if estimate is not None and estimate > settings.tol:   # reject: retry shorter
+                if dt <= settings.dt_min:
+                    raise _unresolved(s, dt, estimate, un, f, settings.tol)
+                dt = max(settings.dt_min, dt * step_factor(settings.tol, estimate, scheme.order, scheme.safety,
+                                                           scheme.max_growth))
+                last = shortened = False
+                rejected += 1
+                continue
+            err = 0.0 if estimate is None else estimate
+            new_dt = scheme.next_dt(s, dt, estimate, last and shortened)
+        try:
+            x, v_hist = move_vertices(s.vertices, f, scheme.displacement(s, ev, un, dt), ev.ops.normals, grad, dt,
+                                      s.area0, s.volume0, s.t, settings.relax_rate)
+            break
+        except SimulationError:   # the step tangles the mesh: not accepted, retried shorter (adaptive runs)
+            if not settings.adaptive or dt <= settings.dt_min:
+                raise
+            dt = max(settings.dt_min, MESH_RETRY_FACTOR * dt)
+            last = shortened = False
+            rejected += 1
+            judge = scheme.judges_retried_steps
+            if not judge:
+                new_dt = min(new_dt, dt)
+    angle = checked_min_angle(x, f, s.t, dt, settings.min_angle_stop_deg)
+    t_new = t_stop if last else s.t + dt
+    solver, hist = system.last_solver, scheme.keeps_history
+    new = StepperState(t=t_new, vertices=x, dt=new_dt, area0=s.area0, volume0=s.volume0, un_prev=un, dt_prev=dt,
+                       vertices_prev=v_hist if hist else None, un_prev2=s.un_prev if hist else None,
+                       dt_prev2=s.dt_prev if hist else 0.0, steps=s.steps + 1, rejected=rejected,
+                       factorization=solver.factorization,
+                       lagged_iterations=int(solver.lagged_iterations) if solver.lagged else 0, min_angle_deg=angle)
+    return new, StepResult(ev, dt, err, t_new if scheme.evaluates_at_end else s.t)
