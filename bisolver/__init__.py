@@ -19,6 +19,7 @@ __version__ = "0.1.0"
 
 __getattr__, __dir__, __all__ = lazy_loader.attach(__name__, submod_attrs={
     "errors": ["SimulationError"],
+    "subcommands": ["CLIError", "run_subcommands"],   # the command-line dispatcher both packages use
     "surface.vesicle": ["Vesicle"],
     "surface.construction": ["make_vesicle"],
     "surface.mesh": ["icosphere"],

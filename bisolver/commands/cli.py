@@ -5,9 +5,9 @@ reported as ``bisolver <cmd>: error: <parameter>: <reason>`` with exit code 2.
 """
 from __future__ import annotations
 
-import argparse
-import importlib
 import sys
+
+from ..subcommands import run_subcommands
 
 # subcommand -> (module under bisolver.commands, one-line help)
 COMMANDS: dict[str, tuple[str, str]] = {
@@ -19,35 +19,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
 }
 
 
-class CLIError(ValueError):
-    """Bad command-line input; the message names the parameter."""
-
-
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="bisolver", description="bisolver: boundary-integral vesicle solver (non-dimensional units).")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    available = {}
-    for name, (mod_name, help_text) in COMMANDS.items():
-        try:
-            mod = importlib.import_module(f"bisolver.commands.{mod_name}")
-        except ModuleNotFoundError as exc:
-            if exc.name == f"bisolver.commands.{mod_name}":
-                continue  # not built yet
-            raise
-        p = sub.add_parser(name, help=help_text, description=help_text)
-        mod.add_arguments(p)
-        available[name] = (mod, p)
-    args = parser.parse_args(argv)
-    if args.command is None:
-        parser.print_help()
-        return 2
-    mod, p = available[args.command]
-    try:
-        return int(mod.run(args) or 0)
-    except (CLIError, ValueError, TypeError) as exc:
-        p.print_usage(sys.stderr)
-        print(f"bisolver {args.command}: error: {exc}", file=sys.stderr)
-        return 2
+    return run_subcommands("bisolver", "bisolver: boundary-integral vesicle solver (non-dimensional units).", "bisolver.commands", COMMANDS, argv)
 
 
 if __name__ == "__main__":

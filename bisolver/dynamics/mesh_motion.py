@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import SimulationError
-from ..surface.curvature import topology
+from ..surface.curvature import neighbour_mean, topology
 from ..surface.geometry import area_volume_and_gradients, face_vectors, min_angle_deg
 
 
@@ -36,13 +36,7 @@ def relax_tangential(v: np.ndarray, f: np.ndarray, normals: np.ndarray, fraction
     """Move each vertex a ``fraction`` of the way to its neighbours' mean, tangentially."""
     if fraction <= 0:
         return v
-    topo = topology(len(v), f)
-    N = len(v)
-    deg = np.bincount(topo.i, minlength=N) + np.bincount(topo.j, minlength=N)
-    s = np.zeros_like(v)
-    for d in range(3):
-        s[:, d] = np.bincount(topo.i, v[topo.j, d], N) + np.bincount(topo.j, v[topo.i, d], N)
-    disp = s / deg[:, None] - v
+    disp = neighbour_mean(v, topology(len(v), f)) - v
     disp -= np.einsum("ij,ij->i", disp, normals)[:, None] * normals
     return v + fraction * disp
 

@@ -76,6 +76,17 @@ def _build_topology(n_vertices: int, f: np.ndarray) -> Topology:
     return Topology(n_vertices, src[idx_f], dst[idx_f], opp[idx_f], opp[idx_b], face[idx_f], face[idx_b])
 
 
+def neighbour_mean(x: np.ndarray, topo: Topology) -> np.ndarray:
+    """The mean position of each vertex's 1-ring neighbours (N, 3): the umbrella operator's
+    target, towards which tangential smoothing moves a vertex."""
+    n = len(x)
+    deg = np.bincount(topo.i, minlength=n) + np.bincount(topo.j, minlength=n)
+    c = np.empty_like(x)
+    for d in range(3):
+        c[:, d] = np.bincount(topo.i, x[topo.j, d], n) + np.bincount(topo.j, x[topo.i, d], n)
+    return c / deg[:, None]
+
+
 def corner_cotangents(v: np.ndarray, f: np.ndarray) -> np.ndarray:
     """cot of the interior angle at each corner (M, 3); corner q sits at vertex f[:, q]."""
     out = np.empty((len(f), 3))

@@ -35,7 +35,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from . import geometry as geo
-from .curvature import cotangent_weights, topology, vertex_area_weights
+from .curvature import cotangent_weights, neighbour_mean, topology, vertex_area_weights
 from .helfrich import energy_and_gradient
 from .vesicle import Vesicle
 
@@ -127,16 +127,10 @@ def _constraints(v: np.ndarray, f: np.ndarray, nu0: float, axis: int | None) -> 
 def smooth_tangentially(v: np.ndarray, f: np.ndarray, sweeps: int = 1, beta: float = 0.5) -> np.ndarray:
     """Move each vertex in its tangent plane towards the centroid of its 1-ring neighbours."""
     topo = topology(len(v), f)
-    n = len(v)
-    deg = np.bincount(topo.i, minlength=n) + np.bincount(topo.j, minlength=n)
     x = v.copy()
     for _ in range(sweeps):
-        c = np.empty_like(x)
-        for d in range(3):
-            c[:, d] = np.bincount(topo.i, x[topo.j, d], n) + np.bincount(topo.j, x[topo.i, d], n)
-        c /= deg[:, None]
         nrm = geo.vertex_normals(x, f)
-        dx = c - x
+        dx = neighbour_mean(x, topo) - x
         dx -= np.sum(dx * nrm, axis=1)[:, None] * nrm
         x += beta * dx
     return x
@@ -149,15 +143,10 @@ def smooth_on_surface(v: np.ndarray, f: np.ndarray, sweeps: int = 1, beta: float
     from .curvature import local_fits
 
     topo = topology(len(v), f)
-    n = len(v)
-    deg = np.bincount(topo.i, minlength=n) + np.bincount(topo.j, minlength=n)
     x = v.copy()
     for _ in range(sweeps):
         fits = local_fits(x, f)
-        c = np.empty_like(x)
-        for d in range(3):
-            c[:, d] = np.bincount(topo.i, x[topo.j, d], n) + np.bincount(topo.j, x[topo.i, d], n)
-        dx = beta * (c / deg[:, None] - x)
+        dx = beta * (neighbour_mean(x, topo) - x)
         u = np.sum(dx * fits.t1, axis=1)
         w = np.sum(dx * fits.t2, axis=1)
         z = fits.evaluate_height(u, w) - fits.height[:, 0]

@@ -53,12 +53,18 @@ def principal_axis_angle(J: np.ndarray) -> float:
     return 0.5 * math.atan2(2.0 * float(J[0, 1]), float(J[0, 0] - J[1, 1]))
 
 
+def frustum_terms(u: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per segment (u0, w0) -> (u1, w1) of a profile revolved about the u axis, along the last
+    axis: (du (w0^2 + w0 w1 + w1^2), (|w0| + |w1|) |segment|), whose sums times pi/3 and pi
+    are the swept volume and area (module docstring)."""
+    du = np.diff(u, axis=-1)
+    w0, w1 = w[..., :-1], w[..., 1:]
+    return du * (w0 * w0 + w0 * w1 + w1 * w1), (np.abs(w0) + np.abs(w1)) * np.hypot(du, np.diff(w, axis=-1))
+
+
 def _half(u: np.ndarray, w: np.ndarray) -> tuple[float, float]:
-    du = np.diff(u)
-    w0, w1 = w[:-1], w[1:]
-    vol = math.pi * abs(float(np.sum(du * (w0 * w0 + w0 * w1 + w1 * w1)))) / 3.0
-    area = math.pi * float(np.sum((np.abs(w0) + np.abs(w1)) * np.hypot(du, np.diff(w))))
-    return vol, area
+    fv, fa = frustum_terms(u, w)
+    return math.pi * abs(float(np.sum(fv))) / 3.0, math.pi * float(np.sum(fa))
 
 
 def revolve_contour(x, y, axis_angle_rad: float | None = None,

@@ -25,7 +25,7 @@ from dataclasses import dataclass, field, replace
 import cv2
 import numpy as np
 
-from .axisymmetric import polygon_moments, principal_axis_angle, revolve_contour
+from .axisymmetric import frustum_terms, polygon_moments, principal_axis_angle, revolve_contour
 from .contour import RingContour, fast_median, fourier_design, ring_contour, uniform_design
 
 COARSE_SIZE = 128
@@ -148,11 +148,7 @@ def _nu_a_sigma(c: RingContour, cov: np.ndarray, phi: float | None = None, n: in
     h = 1e-3 * max(float(np.sqrt(np.diag(cov)).max()), 1e-6)
     coefs = c.coef[None, :] + np.vstack([np.zeros(p), h * np.eye(p)])
     r = coefs @ X.T                                              # (p+1, n+1)
-    u, w = r * np.cos(t - phi), r * np.sin(t - phi)
-    du, dw = np.diff(u, axis=1), np.diff(w, axis=1)
-    w0, w1 = w[:, :-1], w[:, 1:]
-    fv = du * (w0 * w0 + w0 * w1 + w1 * w1)
-    fa = (np.abs(w0) + np.abs(w1)) * np.hypot(du, dw)
+    fv, fa = frustum_terms(r * np.cos(t - phi), r * np.sin(t - phi))
     half = n // 2
     V = math.pi / 3.0 * 0.5 * (np.abs(fv[:, :half].sum(1)) + np.abs(fv[:, half:].sum(1)))
     A = math.pi * 0.5 * (fa[:, :half].sum(1) + fa[:, half:].sum(1))
