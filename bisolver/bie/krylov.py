@@ -1,4 +1,5 @@
-"""Right-preconditioned GMRES for the lagged solves of the time stepper.
+"""Right-preconditioned GMRES: the one Krylov solver of bisolver (lagged-LU solves of the time
+stepper, the lam != 1 membrane solve, the deflated double layer).
 
 Solves A x = b for x = x0 + M y, minimising the true residual ||b - A x||_2 over the Krylov
 space of A M (Saad, Iterative Methods for Sparse Linear Systems, 2nd ed., Alg. 9.5):
@@ -38,11 +39,12 @@ class GmresResult:
     weights: np.ndarray
 
 
-def gmres(matvec: Callable[[np.ndarray], np.ndarray], b: np.ndarray, precondition: Callable[[np.ndarray], np.ndarray],
-          x0: np.ndarray | None = None, rtol: float = 1e-6, maxiter: int = 20) -> GmresResult:
+def gmres(matvec: Callable[[np.ndarray], np.ndarray], b: np.ndarray,
+          precondition: Callable[[np.ndarray], np.ndarray] | None = None, x0: np.ndarray | None = None,
+          rtol: float = 1e-6, maxiter: int = 20) -> GmresResult:
     """Solve matvec(x) = b by GMRES preconditioned from the right, without restarts.
 
-    precondition: y -> M y, M ~ A^-1; x0: first guess (zero if None); stops at
+    precondition: y -> M y, M ~ A^-1 (None: M = I); x0: first guess (zero if None); stops at
     ||b - A x|| <= rtol ||b|| or after maxiter iterations (``converged`` False)."""
     if not (rtol > 0 and np.isfinite(rtol)):
         raise ValueError(f"rtol must be a positive finite number, got {rtol}")
@@ -66,7 +68,7 @@ def gmres(matvec: Callable[[np.ndarray], np.ndarray], b: np.ndarray, preconditio
     V[0] = r / beta
     k = 0
     for k in range(maxiter):
-        Z[k] = precondition(V[k])
+        Z[k] = V[k] if precondition is None else precondition(V[k])
         w = matvec(Z[k])
         h = V[:k + 1] @ w
         w -= h @ V[:k + 1]

@@ -27,9 +27,9 @@ from functools import lru_cache
 
 import numba as nb
 import numpy as np
-import scipy.sparse.linalg as spla
 
 from ..surface.geometry import area_centroid, face_vectors, vertex_areas, vertex_normals
+from . import krylov
 from .kernels import stokeslet_nb, stresslet_n_nb
 from .quadrature import duffy_rule, subdivided_rule, triangle_rule
 
@@ -474,15 +474,7 @@ class DeflatedDoubleLayer:
         """Solve (1+lam)/2 u - (1-lam) K u = b by GMRES on the deflated operator.
 
         Returns (u, iterations)."""
-        n = b.shape[0]
-        op = spla.LinearOperator((n, n), matvec=self.matvec, dtype=float)
-        its = [0]
-
-        def cb(_):
-            its[0] += 1
-
-        x, info = spla.gmres(op, b / self.mu, rtol=rtol, atol=0.0, restart=maxiter, maxiter=maxiter,
-                             callback=cb, callback_type="pr_norm")
-        if info != 0:
+        res = krylov.gmres(self.matvec, b / self.mu, rtol=rtol, maxiter=maxiter)
+        if not res.converged:
             raise RuntimeError(f"GMRES did not converge in {maxiter} iterations (lam = {self.lam})")
-        return self.recover(x), its[0]
+        return self.recover(res.x), res.iterations

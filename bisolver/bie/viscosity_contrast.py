@@ -11,8 +11,8 @@ discrete volume rate vanishes.
 from __future__ import annotations
 
 import numpy as np
-import scipy.sparse.linalg as spla
 
+from . import krylov
 from .dense import dense_matvec
 from .layer_potentials import Deflation
 from .membrane_operators import MembraneOperators
@@ -48,21 +48,14 @@ class ContrastMembraneSolver(MembraneSolver):
             out[:n3] += self._extra(u_)
             return out
 
-        op = spla.LinearOperator((4 * self.N, 4 * self.N), matvec=matvec, dtype=float)
-        counter = [0]
-
-        def cb(_):
-            counter[0] += 1
-
-        b = np.concatenate([r1, r2])
-        y, info = spla.gmres(op, b, rtol=self.gmres_rtol, atol=0.0, restart=self.gmres_maxiter,
-                             maxiter=self.gmres_maxiter, callback=cb, callback_type="pr_norm")
-        if info != 0:
+        res = krylov.gmres(matvec, np.concatenate([r1, r2]), rtol=self.gmres_rtol, maxiter=self.gmres_maxiter)
+        if not res.converged:
             raise RuntimeError(f"GMRES did not converge in {self.gmres_maxiter} iterations (lam = {self.lam})")
+        y = res.x
         u, sigma, w = self._solve_P(y[:n3], y[n3:])
         if self.deflate:
             u = self.deflation.recover(u)
-        return u, sigma, counter[0]
+        return u, sigma, res.iterations
 
     def _flux_response(self) -> tuple[np.ndarray, np.ndarray]:
         """(u1, sigma1) solving the system with right-hand side mu n (no traction), cached."""
