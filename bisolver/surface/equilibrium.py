@@ -62,27 +62,11 @@ SMOOTH_BETA = 0.5
 Constraint = Callable[[np.ndarray], tuple[float, np.ndarray]]
 
 
-def area_volume_gradients(v: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """dA/dx and dV/dx (N, 3)."""
-    fv = geo.face_vectors(v, f)
-    fn = fv / np.linalg.norm(fv, axis=1)[:, None]
-    n = len(v)
-    gA = np.zeros((n, 3))
-    gV = np.zeros((n, 3))
-    dV = fv / 6.0
-    for q in range(3):
-        dA = 0.5 * np.cross(fn, v[f[:, (q + 2) % 3]] - v[f[:, (q + 1) % 3]])
-        for d in range(3):
-            gA[:, d] += np.bincount(f[:, q], dA[:, d], n)
-            gV[:, d] += np.bincount(f[:, q], dV[:, d], n)
-    return gA, gV
-
-
 def _nu_constraint(f: np.ndarray, nu0: float) -> Constraint:
     def c(v: np.ndarray) -> tuple[float, np.ndarray]:
         A, V = geo.total_area(v, f), geo.enclosed_volume(v, f)
         nu = geo.reduced_volume(A, V)
-        gA, gV = area_volume_gradients(v, f)
+        _, _, gA, gV = geo.area_volume_and_gradients(v, f)
         return nu - nu0, nu * (gV / V - 1.5 * gA / A)
     return c
 
