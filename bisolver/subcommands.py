@@ -1,17 +1,29 @@
-"""A command line of subcommands, one module each (``add_arguments(parser)``, ``run(args) -> int``).
+"""A command line of subcommands, one module each (``add_arguments(parser)``, ``run(args) -> int``,
+optionally ``interrupted(args) -> str``: what an interrupted run kept and how to continue).
 
-Both ``bisolver`` and ``stokestrap`` are built this way. Bad input is reported as
-``<prog> <cmd>: error: <parameter>: <reason>`` with exit code 2.
+Both ``bisolver`` and ``stokestrap`` are built this way, with one set of exit codes (README):
+0 done; 2 bad input, reported as ``<prog> <cmd>: error: <parameter>: <reason>``; 3 a
+simulation that stopped for a numerical reason (the command says what it kept); 130 Ctrl-C
+and 143 SIGTERM, with a one-line note of what was kept, never a traceback.
 """
 from __future__ import annotations
 
 import argparse
 import importlib
+import signal
 import sys
 
 
 class CLIError(ValueError):
     """Bad command-line input; the message names the parameter."""
+
+
+class Terminated(BaseException):
+    """SIGTERM, raised in the main thread so that ``finally`` blocks close what is open."""
+
+
+def _raise_terminated(signum, frame):   # noqa: ARG001 (signal handler signature)
+    raise Terminated()
 
 
 def run_subcommands(prog: str, description: str, package: str, commands: dict[str, tuple[str, str]],
@@ -38,9 +50,37 @@ def run_subcommands(prog: str, description: str, package: str, commands: dict[st
         parser.print_help()
         return 2
     mod, p = available[args.command]
+    previous = signal.signal(signal.SIGTERM, _raise_terminated)
     try:
         return int(mod.run(args) or 0)
     except (CLIError, ValueError, TypeError) as exc:
         p.print_usage(sys.stderr)
-        print(f"{prog} {args.command}: error: {exc}", file=sys.stderr)
+        print(f"{prog} {args.command}: error: {_short(exc)}", file=sys.stderr)
         return 2
+    except (KeyboardInterrupt, Terminated, SystemError) as exc:
+        signal_exc = _interruption(exc)
+        if signal_exc is None:
+            raise
+        note = mod.interrupted(args) if hasattr(mod, "interrupted") else "nothing is left half-written"
+        what = "interrupted (Ctrl-C)" if isinstance(signal_exc, KeyboardInterrupt) else "terminated (SIGTERM)"
+        print(f"{prog} {args.command}: {what}; {note}", file=sys.stderr)
+        return 130 if isinstance(signal_exc, KeyboardInterrupt) else 143
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _interruption(exc: BaseException | None) -> BaseException | None:
+    """The KeyboardInterrupt or Terminated behind exc: a signal that arrives while a compiled
+    (numba) function runs surfaces as a SystemError caused by it."""
+    seen = 0
+    while exc is not None and seen < 10:
+        if isinstance(exc, (KeyboardInterrupt, Terminated)):
+            return exc
+        exc, seen = exc.__cause__ or exc.__context__, seen + 1
+    return None
+
+
+def _short(exc: BaseException, limit: int = 400) -> str:
+    """The message, cut to ``limit`` characters (a huge value must not fill the terminal)."""
+    text = str(exc)
+    return text if len(text) <= limit else text[:limit] + f" ... ({len(text) - limit} more characters)"

@@ -53,7 +53,8 @@ def test_resume_truncates_rows_after_checkpoint(tmp_path):
             w.append(k, vertices=v)
         w.write_checkpoint(2, v)
         w.append(3, vertices=v)
-    w2, tr = TrajectoryWriter.resume(path)
+    tr = Trajectory.from_hdf5(path)
+    w2 = TrajectoryWriter(path, mode="a")
     assert len(tr) == 4
     w2.truncate(read_checkpoint(path)["n_rows"])
     w2.append(3.5, vertices=v)

@@ -71,14 +71,15 @@ def write_accuracy_outputs(table: "Any", out_dir: str | Path, case: AccuracyCase
     import matplotlib.pyplot as plt
 
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    if not out.is_dir():
+        raise FileNotFoundError(f"folder {out} does not exist (create it first)")
     paths = {"csv": out / "accuracy.csv", "md": out / "accuracy.md", "png": out / "accuracy.png"}
     table.to_csv(paths["csv"], index=False)
     head = (f"Accuracy versus cost: LAOE nu = {case.nu}, Ca = {case.Ca}, De = {case.De}, lambda = {case.lam}, "
             f"{case.cycles} cycle(s). Errors against the finest run (marked reference).\n\n"
             f"Regenerate: `bisolver accuracy --nu {case.nu:g} --ca {case.Ca:g} --de {case.De:g} --lam {case.lam:g} "
             f"--cycles {case.cycles:g} --levels {','.join(str(int(x)) for x in sorted(set(table['level'])))} "
-            f"--tols {','.join(f'{x:g}' for x in sorted(set(table['tol']), reverse=True))} --out docs`\n\n")
+            f"--tols {','.join(f'{x:g}' for x in sorted(set(table['tol']), reverse=True))} --out docs --overwrite`\n\n")
     cols = ["level", "tol", "steps", "wall_s", "D_err", "N1_rel_err", "area_drift", "volume_drift", "reference"]
     lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
     for _, r in table.iterrows():

@@ -24,24 +24,34 @@ DEFAULT_TOL = 2e-4           # the solver's default step tolerance (``SolverSett
 SETTLE_CYCLES = 5            # flow periods per settle block (``analysis.settle``)
 
 
+MAX_GRID_POINTS = 10_000   # per axis; a sweep of more points would not finish (a BI point takes minutes)
+
+
 def parse_grid(text: str, name: str) -> np.ndarray:
-    """Grid from 'start:stop:count' (inclusive linspace), 'start:stop:count:log', or 'a,b,c'."""
+    """Grid from 'start:stop:count' (inclusive linspace), 'start:stop:count:log', or 'a,b,c':
+    finite positive values, at most MAX_GRID_POINTS of them."""
+    shown = text if len(text) <= 60 else text[:60] + "..."
     try:
         if ":" in text:
             parts = text.split(":")
             if len(parts) not in (3, 4) or (len(parts) == 4 and parts[3] != "log"):
                 raise ValueError
             a, b, n = float(parts[0]), float(parts[1]), int(parts[2])
-            if n < 1 or a <= 0 or b < a:
+            if not (np.isfinite(a) and np.isfinite(b) and n >= 1 and 0 < a <= b):
                 raise ValueError
-            return np.geomspace(a, b, n) if len(parts) == 4 else np.linspace(a, b, n)
-        vals = np.array([float(x) for x in text.split(",")])
-        if (vals <= 0).any():
-            raise ValueError
-        return vals
+        else:
+            vals = np.array([float(x) for x in text.split(",")])
+            n = len(vals)
+            if not (np.all(np.isfinite(vals)) and np.all(vals > 0)):
+                raise ValueError
     except ValueError:
-        raise ValueError(f"{name}: expected 'start:stop:count[:log]' with 0 < start <= stop and count >= 1, "
-                         f"or a comma-separated list of positive numbers; got {text!r}") from None
+        raise ValueError(f"{name}: expected 'start:stop:count[:log]' with finite 0 < start <= stop and count >= 1, "
+                         f"or a comma-separated list of finite positive numbers; got {shown!r}") from None
+    if n > MAX_GRID_POINTS:
+        raise ValueError(f"{name}: {n} points is more than {MAX_GRID_POINTS} per axis; got {shown!r}")
+    if ":" not in text:
+        return vals
+    return np.geomspace(a, b, n) if len(parts) == 4 else np.linspace(a, b, n)
 
 
 @dataclass(frozen=True)
@@ -97,8 +107,25 @@ class SweepSpec:
             raise ValueError(f"settle_blocks applies to the BI model only, got model {self.model!r}")
         self.Ca = [float(x) for x in self.Ca]
         self.De = [float(x) for x in self.De]
+        for name, vals in (("Ca", self.Ca), ("De", self.De)):
+            if not vals or not all(np.isfinite(x) and x > 0 for x in vals):
+                raise ValueError(f"{name}: every grid value must be a finite number > 0, got {vals[:8]}")
+        if self.model == "bi" and not (isinstance(self.level, (int, np.integer)) and 1 <= int(self.level) <= 5):
+            raise ValueError(f"level must be an integer in 1..5 for the BI model, got {self.level!r}")
         self.points = [SweepPoint(self.nu, self.lam, c, d, self.model, self.level, self.cycles, self.A0, self.tol,
                                   int(self.settle_blocks)) for d in self.De for c in self.Ca]
+
+
+SCHEDULER_TIMEOUT_S = 10.0
+
+
+def _connect(client_class: Any, address: str) -> Any:
+    """A Dask client of the scheduler at ``address``, or a clear error within SCHEDULER_TIMEOUT_S."""
+    try:
+        return client_class(address, timeout=SCHEDULER_TIMEOUT_S)
+    except (OSError, TimeoutError) as exc:
+        raise ValueError(f"--scheduler: no Dask scheduler answered at {address!r} within "
+                         f"{SCHEDULER_TIMEOUT_S:g} s ({type(exc).__name__})") from None
 
 
 def run_point(p: SweepPoint) -> dict[str, Any]:
@@ -208,7 +235,7 @@ def run_sweep(spec: SweepSpec, out: str | Path, workers: int | None = None, sche
     try:
         if scheduler is not None:
             from distributed import Client, as_completed as dask_completed
-            client = scheduler if isinstance(scheduler, Client) else Client(scheduler)
+            client = scheduler if isinstance(scheduler, Client) else _connect(Client, scheduler)
             try:
                 futures = client.map(run_point, todo, pure=False)
                 for fut in dask_completed(futures):

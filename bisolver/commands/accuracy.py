@@ -13,7 +13,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--cycles", type=float, default=1.0)
     p.add_argument("--levels", default="2,3,4", help="mesh levels, comma separated (2..5)")
     p.add_argument("--tols", default="1e-2,1e-3,1e-4", help="step tolerances, comma separated")
-    p.add_argument("--out", default="docs", help="folder for accuracy.csv, accuracy.md, accuracy.png")
+    p.add_argument("--out", default=".", help="existing folder for accuracy.csv, accuracy.md, accuracy.png "
+                                                "(default: the current one; docs/accuracy.md is made with --out docs)")
+    p.add_argument("--overwrite", action="store_true", help="replace existing accuracy.* files in --out")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -28,6 +31,13 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError(f"--levels must lie in 1..5, got {args.levels}")
     if any(not 0 < t < 1 for t in tols):
         raise ValueError(f"--tols must lie in (0, 1), got {args.tols}")
+    from pathlib import Path
+
+    from ..files import OutputError, check_output_path
+    if not Path(args.out).is_dir():
+        raise OutputError(f"--out: folder {args.out} does not exist (create it first)")
+    for name in ("accuracy.csv", "accuracy.md", "accuracy.png"):
+        check_output_path(Path(args.out) / name, "--out", overwrite=args.overwrite)
     case = AccuracyCase(nu=args.nu, Ca=args.ca, De=args.de, lam=args.lam, cycles=args.cycles)
     t0 = time.perf_counter()
     table = accuracy_table(case, levels, tols)

@@ -9,6 +9,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("path", help="trajectory HDF5 file written by bisolver run")
     p.add_argument("--out", default=None, help="PNG to write (default: beside the input)")
     p.add_argument("--snapshots", default=None, help="also write shape snapshots over the last cycle here")
+    p.add_argument("--overwrite", action="store_true", help="replace existing --out / --snapshots files")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -24,7 +25,12 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError(f"path: {src} is not a trajectory file ({exc})") from None
     if len(traj) < 2:
         raise ValueError(f"path: {src} holds {len(traj)} row(s); nothing to plot")
+    from ..files import check_output_path
     out = Path(args.out) if args.out else src.with_suffix(".png")
+    figures = (".png", ".pdf", ".svg")
+    check_output_path(out, "--out", overwrite=args.overwrite, suffixes=figures)
+    if args.snapshots:
+        check_output_path(args.snapshots, "--snapshots", overwrite=args.overwrite, suffixes=figures)
     plot_trajectory(traj, out)
     msg = f"plot: {len(traj)} rows, t = {traj.t[0]:.4g}..{traj.t[-1]:.4g} -> {out}"
     if args.snapshots:

@@ -1,7 +1,9 @@
 """``bisolver run``: simulate one vesicle in LAOE (or steady planar extension) and write HDF5.
 
 Example: bisolver run --nu 0.85 --ca 28.8 --de 6.4 --lam 1 --cycles 10 --level 3 --out run.h5
-Exit codes: 0 done, 2 bad parameters, 3 the run could not continue (``SimulationError``).
+Exit codes: 0 done, 2 bad parameters, 3 the run could not continue (``SimulationError``; the
+file keeps the run up to its last checkpoint), 130/143 interrupted (likewise; continue it with
+the same command and ``--resume``). An existing --out is refused unless --overwrite or --resume.
 """
 from __future__ import annotations
 
@@ -22,7 +24,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="laoe (default) or planar (steady extension; runs cycles/De time units)")
     p.add_argument("--shape", choices=("prolate", "oblate"), default="prolate", help="initial shape family")
     p.add_argument("--out", type=Path, required=True, help="output HDF5 file")
-    p.add_argument("--resume", action="store_true", help="continue a killed run from its last checkpoint")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--resume", action="store_true",
+                   help="continue a killed run from its last checkpoint (the same command line plus --resume)")
+    g.add_argument("--overwrite", action="store_true", help="replace an existing --out file")
     p.add_argument("--dt", type=float, default=None, help="fixed time step (turns adaptivity off unless --tol)")
     p.add_argument("--tol", type=float, default=None, help="local error tolerance per step (default 2e-4)")
     p.add_argument("--scheme", choices=("sbdf2", "semi-implicit", "explicit"), default="sbdf2",
@@ -58,26 +63,54 @@ def _check(args: argparse.Namespace) -> None:
         bad("fit-ridge", "in [0, 1]", args.fit_ridge)
     if args.snapshot_every is not None and not (math.isfinite(args.snapshot_every) and args.snapshot_every > 0):
         bad("snapshot-every", "> 0", args.snapshot_every)
-    if args.resume and not args.out.exists():
-        raise ValueError(f"--resume: {args.out} does not exist")
+    from ..files import check_output_path
+    check_output_path(args.out, "--out", overwrite=args.overwrite, resume=args.resume, suffixes=(".h5", ".hdf5"))
+    if args.dt is not None:
+        from ..dynamics.settings import SolverSettings
+        dt_min = SolverSettings().dt_min
+        if args.dt < dt_min:
+            bad("dt", f">= dt_min = {dt_min:g} (the smallest step the solver takes)", args.dt)
+
+
+def interrupted(args: argparse.Namespace) -> str:
+    return (f"{args.out} keeps the run up to its last checkpoint; continue it with the same command "
+            f"and --resume")
+
+
+def _resumed_vesicle(args: argparse.Namespace):
+    """The vesicle at the last checkpoint of --out, after checking --nu against the run's."""
+    import h5py
+    import numpy as np
+
+    import bisolver
+    from ..dynamics.trajectory import checkpoint_of
+    with h5py.File(args.out, "r") as h:
+        ck = checkpoint_of(h)
+        if ck is None:
+            raise ValueError(f"--resume: {args.out} has no checkpoint (not a run written by bisolver run); "
+                             "refusing to overwrite it")
+        nu_file = float(h.attrs.get("nu", float("nan")))
+        level_file = int(h.attrs.get("level", -1))
+        faces = h["shapes/faces"][:]
+    # the vesicle comes from the file, so these two would otherwise be ignored silently
+    if not abs(nu_file - args.nu) <= 1e-6:
+        raise ValueError(f"--nu {args.nu} differs from the run in {args.out} (nu = {nu_file:.6g}); "
+                         f"resume with the run's own parameters")
+    if level_file != args.level:
+        raise ValueError(f"--level {args.level} differs from the run in {args.out} (level = {level_file}); "
+                         f"resume with the run's own parameters")
+    return bisolver.Vesicle(vertices=np.asarray(ck["vertices"]), faces=faces)
 
 
 def run(args: argparse.Namespace) -> int:
     _check(args)
-    import numpy as np
-
     import bisolver
     from ..dynamics.settings import SolverSettings
-    from bisolver.dynamics.trajectory import read_checkpoint
 
     flow = bisolver.LAOE(Ca=args.ca, De=args.de) if args.flow == "laoe" else bisolver.PlanarExtension(Ca=args.ca)
     t_end = args.cycles / args.de
-    ck = read_checkpoint(args.out) if args.resume else None
-    if ck is not None:
-        import h5py
-        with h5py.File(args.out, "r") as h:
-            faces = h["shapes/faces"][:]
-        v = bisolver.Vesicle(vertices=np.asarray(ck["vertices"]), faces=faces)
+    if args.resume:
+        v = _resumed_vesicle(args)
     else:
         nu = args.nu
         shape = "sphere" if nu == 1.0 else args.shape
@@ -89,7 +122,7 @@ def run(args: argparse.Namespace) -> int:
                                  resume=args.resume, settings=SolverSettings(fit_ridge=args.fit_ridge))
     except bisolver.SimulationError as exc:
         import sys
-        print(f"bisolver run: {exc}; {args.out} holds the run up to its last checkpoint "
+        print(f"bisolver run: {exc}; {args.out} keeps the run up to its last checkpoint "
               f"(try a finer --level or a smaller --tol)", file=sys.stderr)
         return 3
     wall = time.perf_counter() - t0

@@ -15,7 +15,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--tol", type=float, default=1e-4, help="relaxation tolerance (relative predicted energy decrease)")
     p.add_argument("--max-iter", type=int, default=2000, help="maximum relaxation iterations")
     p.add_argument("--out", default=None, help="mesh file to write: .vtk, .vtu, .ply or .obj")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing --out file")
+    p.add_argument("--no-progress", "--quiet", dest="no_progress", action="store_true", help="no progress bar")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -23,11 +24,9 @@ def run(args: argparse.Namespace) -> int:
     from ..surface.export import FORMATS, write_mesh
     from ..surface.construction import spheroid_vesicle
 
+    from ..files import check_output_path
     if args.out is not None:
-        from pathlib import Path
-
-        if Path(args.out).suffix.lower() not in FORMATS:
-            raise ValueError(f"out: unsupported mesh format {Path(args.out).suffix!r}; use one of {sorted(FORMATS)}")
+        check_output_path(args.out, "--out", overwrite=args.overwrite, suffixes=tuple(sorted(FORMATS)))
     if not args.tol > 0:
         raise ValueError(f"tol must be > 0, got {args.tol}")
     if args.max_iter < 1:
@@ -36,7 +35,7 @@ def run(args: argparse.Namespace) -> int:
     ves = spheroid_vesicle(args.nu, args.level, args.shape)
     rep = None
     if not args.no_relax and args.shape != "sphere":
-        ves, rep = relax(ves, tol=args.tol, max_iter=args.max_iter, progress=not args.quiet, return_report=True)
+        ves, rep = relax(ves, tol=args.tol, max_iter=args.max_iter, progress=not args.no_progress, return_report=True)
     lx, ly, lz = ves.lengths()
     W = ves.bending_energy()
     rows = [

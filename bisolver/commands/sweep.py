@@ -24,8 +24,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         "(bisolver.settle_limit_cycle; default 0)")
     p.add_argument("--model", choices=("bi", "qs"), default="bi",
                    help="bi: boundary integral (default); qs: quasi-spherical theory (seconds)")
-    p.add_argument("--out", required=True, help="CSV table; finished points in it are skipped")
+    p.add_argument("--out", required=True, help="CSV table; finished points in it are skipped (the sweep resumes)")
     p.add_argument("--plot", default=None, help="also write the phase diagram PNG here")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing --plot file")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--workers", type=int, default=None, help="local processes (default: all cores)")
     g.add_argument("--scheduler", default=None, help="Dask scheduler address, e.g. tcp://host:8786")
@@ -35,8 +36,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from ..analysis.sweep import SweepSpec, parse_grid, plot_phase_diagram, run_sweep
 
+    from ..files import check_output_path
     if args.workers is not None and args.workers < 1:
         raise ValueError(f"--workers must be >= 1, got {args.workers}")
+    check_output_path(args.out, "--out", overwrite=True, suffixes=(".csv",))   # an existing table is resumed
+    if args.plot:
+        check_output_path(args.plot, "--plot", overwrite=args.overwrite, suffixes=(".png", ".pdf", ".svg"))
     spec = SweepSpec(nu=args.nu, Ca=parse_grid(args.ca, "--ca"), De=parse_grid(args.de, "--de"), lam=args.lam,
                      model=args.model, level=args.level, cycles=args.cycles, tol=args.tol,
                      settle_blocks=args.settle_blocks)

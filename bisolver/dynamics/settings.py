@@ -71,6 +71,9 @@ class SolverSettings:
             raise ValueError(f"dt must be a positive number, got {self.dt_initial}")
         if not 0 < self.dt_min <= self.dt_max:
             raise ValueError(f"need 0 < dt_min <= dt_max, got {self.dt_min}, {self.dt_max}")
+        if self.dt_initial is not None and self.dt_initial < self.dt_min:
+            raise ValueError(f"dt must be >= dt_min = {self.dt_min:g} (the smallest step the solver takes), "
+                             f"got {self.dt_initial:g}")
         if self.bending_force not in ("fit", "variational"):
             raise ValueError(f"bending_force must be 'fit' or 'variational', got {self.bending_force!r}")
         if not (np.isfinite(self.fit_ridge) and 0.0 <= self.fit_ridge <= 1.0):

@@ -20,7 +20,7 @@ from ..surface.mesh import icosphere_level
 from ..surface.vesicle import Vesicle
 from .settings import SolverSettings
 from .stepper import Stepper, as_grad_fn
-from .trajectory import Trajectory, TrajectoryWriter, read_checkpoint
+from .trajectory import Trajectory, TrajectoryWriter, checkpoint_of
 
 
 def _settings(settings: SolverSettings | None, scheme: str | None, tol: float | None,
@@ -108,14 +108,57 @@ class _Progress:
         self.bar.close()
 
 
+RESUME_MUST_MATCH = ("flow", "Ca", "De", "lam", "level", "nu")   # and every solver_* setting
+
+
+def _plain(a: Any) -> Any:
+    """An HDF5 attribute as a plain Python value (for comparison and messages)."""
+    if isinstance(a, (bytes, np.bytes_)):
+        return a.decode()
+    return a.item() if isinstance(a, np.generic) else a
+
+
+def _same_value(a: Any, b: Any) -> bool:
+    a, b = _plain(a), _plain(b)
+    if isinstance(a, (int, float, np.integer, np.floating)) and isinstance(b, (int, float, np.integer, np.floating)):
+        return bool(np.isclose(float(a), float(b), rtol=1e-9, atol=1e-12))
+    return str(a) == str(b)
+
+
+def _verify_resume(output: Path, h: Any, attrs: dict, ck: dict, faces: np.ndarray) -> None:
+    """Refuse to continue the run in ``output`` (open as h) with other physics or settings than
+    it was started with (a resumed run must repeat the uninterrupted one), naming the difference."""
+    old = dict(h.attrs)
+    for key in RESUME_MUST_MATCH + tuple(sorted(k for k in attrs if k.startswith("solver_"))):
+        if key not in old or not _same_value(old[key], attrs[key]):
+            raise ValueError(f"resume: {key} = {_plain(attrs[key])!r} differs from the run in {output} "
+                             f"({key} = {_plain(old.get(key, 'missing'))!r}); resume with the run's own parameters "
+                             f"or start a new file")
+    old_faces = h["shapes/faces"][:] if "shapes/faces" in h else None
+    if old_faces is None or old_faces.shape != faces.shape or not np.array_equal(old_faces, faces):
+        raise ValueError(f"resume: the vesicle's mesh differs from the run's in {output}")
+    if float(ck["t"]) > attrs["t_end"] * (1 + 1e-12):
+        raise ValueError(f"resume: {output} is already at t = {float(ck['t']):.6g}, beyond t_end = "
+                         f"{attrs['t_end']:.6g}; ask for at least as long a run")
+
+
 def _open_output(output: Path, resume: bool, attrs: dict, faces: np.ndarray, stepper: Stepper,
                  traj: Trajectory) -> tuple[TrajectoryWriter, float | None]:
     """The run's writer; on resume, the stepper and traj restored from the file's checkpoint.
     Returns (writer, the next snapshot time if resumed, else None)."""
-    ck = read_checkpoint(output) if resume and output.exists() else None
-    if ck is None:
+    if not (resume and output.exists()):
         return TrajectoryWriter(output, attrs, faces, mode="w"), None
-    writer, _ = TrajectoryWriter.resume(output)
+    writer = TrajectoryWriter(output, mode="a")   # the lock first: nobody else writes it meanwhile
+    try:
+        ck = checkpoint_of(writer.h)
+        if ck is None:
+            raise ValueError(f"resume: {output} has no checkpoint (not a run written by bisolver.simulate); "
+                             "refusing to overwrite it")
+        _verify_resume(output, writer.h, attrs, ck, faces)
+    except BaseException:
+        writer.close()
+        raise
+    writer.h.attrs["t_end"] = attrs["t_end"]   # the run may be extended
     writer.truncate(int(ck["n_rows"]), int(ck["n_shapes"]))
     old = Trajectory.from_hdf5(output)
     traj.rows, traj.shape_t, traj.shape_vertices = old.rows, old.shape_t, old.shape_vertices

@@ -4,7 +4,8 @@ HDF5 layout (CONTRACT.md): root datasets ``t, D, lx, ly, lz, area, volume, Ca_x,
 and ``S`` (n, 3, 3); group ``shapes/`` with ``t`` (k,), ``vertices`` (k, N, 3), ``faces`` (M, 3);
 root attributes ``nu, Ca, De, lam, level`` and every solver setting, plus the package version.
 ``TrajectoryWriter`` appends and flushes row by row, so a run that dies keeps what it wrote;
-a ``checkpoint/`` group holds the latest full state for ``--resume``.
+a ``checkpoint/`` group holds the latest full state for ``--resume``; one writer at a time
+(``bisolver.files``: a second one is refused before it touches the file).
 """
 from __future__ import annotations
 
@@ -159,17 +160,15 @@ class Trajectory:
 class TrajectoryWriter:
     """Append-only HDF5 writer with the contract layout; flushes after every row.
 
-    ``mode="w"`` starts a new file; ``mode="a"`` continues one (``TrajectoryWriter.resume``).
+    ``mode="w"`` starts a new file; ``mode="a"`` continues one (``simulate(resume=True)``).
     """
 
     def __init__(self, path: str | Path, attrs: dict[str, Any] | None = None, faces: np.ndarray | None = None,
                  mode: str = "w") -> None:
-        import h5py
         from .. import __version__
-        if mode not in ("w", "a"):
-            raise ValueError(f"mode must be 'w' or 'a', got {mode!r}")
+        from ..files import open_hdf5_for_writing
         self.path = Path(path)
-        self.h = h5py.File(self.path, mode)
+        self.h, self._lock = open_hdf5_for_writing(self.path, mode)   # refuses a file another process writes
         h = self.h
         if mode == "w" or "t" not in h:
             for k in SERIES:
@@ -277,6 +276,7 @@ class TrajectoryWriter:
         if self.h.id.valid:
             self.h.flush()
             self.h.close()
+        self._lock.release()
 
     def __enter__(self) -> "TrajectoryWriter":
         return self
@@ -285,14 +285,19 @@ class TrajectoryWriter:
         self.close()
 
 
+def checkpoint_of(h: Any) -> dict[str, Any] | None:
+    """The ``checkpoint/`` group of an open run file as a dict (None when there is none)."""
+    if "checkpoint" not in h:
+        return None
+    g = h["checkpoint"]
+    out: dict[str, Any] = {k: (v.item() if hasattr(v, "item") else v) for k, v in g.attrs.items()}
+    for k in g:
+        out[k] = g[k][:]
+    return out
+
+
 def read_checkpoint(path: str | Path) -> dict[str, Any] | None:
     """The ``checkpoint/`` group of a run file as a dict (None when there is none)."""
     import h5py
     with h5py.File(path, "r") as h:
-        if "checkpoint" not in h:
-            return None
-        g = h["checkpoint"]
-        out: dict[str, Any] = {k: (v.item() if hasattr(v, "item") else v) for k, v in g.attrs.items()}
-        for k in g:
-            out[k] = g[k][:]
-        return out
+        return checkpoint_of(h)

@@ -25,7 +25,7 @@ def write_mesh(vesicle, path: str | Path, point_data: dict[str, np.ndarray] | No
         pd = {k: np.asarray(val, dtype=float) for k, val in point_data.items()}
     mesh = meshio.Mesh(np.asarray(vesicle.vertices, dtype=float), [("triangle", np.asarray(vesicle.faces, dtype=np.int64))],
                        point_data=pd)
-    if p.parent and not p.parent.exists():
-        p.parent.mkdir(parents=True, exist_ok=True)
+    if not p.parent.exists():
+        raise FileNotFoundError(f"folder {p.parent} does not exist (create it first)")
     meshio.write(p, mesh, file_format=fmt)
     return p

@@ -1,0 +1,151 @@
+"""Output files that are safe against a second writer, an accidental overwrite and a crash.
+
+Rules (README, "Files and exit codes"), shared by both packages' writers and commands:
+
+* ``check_output_path``: before any work, an output's folder must exist, the path must not be a
+  folder, and an existing file is refused unless the caller allows overwriting (or resuming).
+* ``WriteLock``: one writer per file. An exclusive ``flock`` on ``<file>.lock``, held while the
+  file is written and released when the process ends however it ends; a second writer is
+  refused with the first one's process id. ``open_hdf5_for_writing`` also refuses a file that
+  any other HDF5 program holds open: ``h5py.File(path, "w")`` would truncate it before HDF5
+  notices its lock (measured: the first writer's file is left 0 bytes long).
+* ``atomic_write``: a whole-file output (CSV, PNG) is written to a temporary file in the same
+  folder and renamed into place, so that a reader never sees half a file and a crash leaves
+  the old file (or none).
+"""
+from __future__ import annotations
+
+import contextlib
+import os
+from pathlib import Path
+from typing import Any, Iterator
+
+try:   # POSIX; elsewhere the lock degrades to nothing (the project runs on Linux)
+    import fcntl
+except ImportError:   # pragma: no cover
+    fcntl = None
+
+
+class OutputError(ValueError):
+    """An output path that cannot be written as asked; the message names the option."""
+
+
+class FileBusyError(OutputError):
+    """The file is being written by another process."""
+
+
+def check_output_path(path: str | os.PathLike, option: str = "--out", overwrite: bool = False,
+                      resume: bool = False, suffixes: tuple[str, ...] | None = None) -> Path:
+    """The output path, checked before any work starts: its folder exists, it is not a folder,
+    its suffix is one of ``suffixes`` (if given), and it does not exist yet unless ``overwrite``
+    or ``resume`` (which requires that it exists)."""
+    p = Path(path)
+    if p.is_dir():
+        raise OutputError(f"{option}: {p} is a folder, not a file")
+    if not p.parent.exists():
+        raise OutputError(f"{option}: folder {p.parent} does not exist (create it first)")
+    if suffixes is not None and p.suffix.lower() not in suffixes:
+        raise OutputError(f"{option}: {p.name} must end in one of {', '.join(suffixes)}")
+    if resume:
+        if not p.exists():
+            raise OutputError(f"{option}: {p} does not exist, nothing to --resume")
+    elif p.exists() and not overwrite:
+        raise OutputError(f"{option}: {p} exists; pass --overwrite to replace it"
+                          + (" or --resume to continue it" if p.suffix.lower() in (".h5", ".hdf5") else ""))
+    return p
+
+
+def same_file(a: str | os.PathLike, b: str | os.PathLike) -> bool:
+    """Whether two paths name the same file (an output must not be its own input)."""
+    try:
+        return os.path.samefile(a, b)
+    except OSError:
+        return Path(a).resolve() == Path(b).resolve()
+
+
+class WriteLock:
+    """Exclusive lock of one writer on ``path`` (the file ``<path>.lock``, removed on release)."""
+
+    def __init__(self, path: str | os.PathLike) -> None:
+        self.path = Path(path)
+        self.lock_path = self.path.with_name(self.path.name + ".lock")
+        self._fd: int | None = None
+
+    def acquire(self) -> "WriteLock":
+        if fcntl is None or self._fd is not None:
+            return self
+        while True:
+            fd = os.open(self.lock_path, os.O_RDWR | os.O_CREAT, 0o644)
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                holder = os.read(fd, 64).decode(errors="replace").strip() or "?"
+                os.close(fd)
+                raise FileBusyError(f"{self.path} is being written by another process (pid {holder}); "
+                                    f"wait for it to finish or write elsewhere") from None
+            # the holder before us may have removed the lock file after we opened it: then ours
+            # is a lock on a deleted file, and the next writer would not see it; start over
+            try:
+                same = os.fstat(fd).st_ino == os.stat(self.lock_path).st_ino
+            except FileNotFoundError:
+                same = False
+            if same:
+                break
+            os.close(fd)
+        os.ftruncate(fd, 0)
+        os.write(fd, str(os.getpid()).encode())
+        self._fd = fd
+        return self
+
+    def release(self) -> None:
+        if self._fd is None:
+            return
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(self.lock_path)
+        os.close(self._fd)   # (closing releases the flock)
+        self._fd = None
+
+    def __enter__(self) -> "WriteLock":
+        return self.acquire()
+
+    def __exit__(self, *exc: Any) -> None:
+        self.release()
+
+
+def open_hdf5_for_writing(path: str | os.PathLike, mode: str) -> tuple[Any, WriteLock]:
+    """(h5py.File, its WriteLock) for writing ``path``: mode "w" (a new file, replacing an old
+    one) or "a" (continue one). Raises FileBusyError if another process writes it or any other
+    HDF5 program holds it open, before anything in it is touched."""
+    import h5py
+    if mode not in ("w", "a"):
+        raise ValueError(f"mode must be 'w' or 'a', got {mode!r}")
+    lock = WriteLock(path).acquire()
+    try:
+        p = Path(path)
+        if p.exists():
+            try:   # r+ takes HDF5's lock without truncating: it fails if anyone holds the file
+                h5py.File(p, "r+").close()
+            except OSError as exc:
+                if "lock" in str(exc).lower():
+                    raise FileBusyError(f"{p} is open in another program (HDF5 file lock); close it "
+                                        "there or write elsewhere") from None
+                if mode == "a":
+                    raise OutputError(f"{p} is not a readable HDF5 file ({exc})") from None
+        return h5py.File(p, mode), lock
+    except BaseException:
+        lock.release()
+        raise
+
+
+@contextlib.contextmanager
+def atomic_write(path: str | os.PathLike) -> Iterator[Path]:
+    """Yield a temporary path in the folder of ``path``; on success it is renamed onto ``path``
+    (atomically), on failure removed."""
+    p = Path(path)
+    tmp = p.with_name(f".{p.stem}.{os.getpid()}.partial{p.suffix}")
+    try:
+        yield tmp
+        os.replace(tmp, p)
+    finally:
+        with contextlib.suppress(FileNotFoundError):
+            tmp.unlink()
