@@ -14,8 +14,8 @@ import scipy.sparse as sp
 @nb.njit(cache=True, parallel=True)
 def _dense_times_csc(A, indptr, indices, data, ncols):
     """A (n, m) dense times C (m, ncols) in CSC form: out[r, j] = sum_p A[r, row_p] c_p.
-    Rows in blocks of four, so that each (row_p, c_p) loaded serves four rows (measured:
-    2.5x faster than row by row at level 3); the same sums in the same order per entry."""
+    Rows in blocks of four, so that each (row_p, c_p) loaded serves four rows; the same sums
+    in the same order per entry."""
     n = A.shape[0]
     out = np.empty((n, ncols))
     for blk in nb.prange((n + 3) // 4):
@@ -62,8 +62,8 @@ def _csr_times_dense(indptr, indices, data, B):
     return out
 
 
-# reassociation lets LLVM vectorise the sums (without it they run scalar: measured at level 3,
-# 1.3 ms per S product, compute-bound); no nnan/ninf, so non-finite values still propagate
+# reassociation lets LLVM vectorise the sums (they run scalar without it); no nnan/ninf, so
+# non-finite values still propagate
 _SUM_FLAGS = {"reassoc", "contract", "nsz"}
 
 
@@ -125,9 +125,9 @@ def _dense_matvec_rmatvec(A, x, q, n_chunks):
 
 
 def dense_matvec(A: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """A @ x for a dense C-ordered A on numba's threads (measured at level 3, S 1926 x 1926:
-    1.33 ms in float64 and 0.81 ms in float32, against 1.59 ms for single-threaded OpenBLAS,
-    which the steps run with)."""
+    """A @ x for a dense C-ordered A on numba's threads, faster than the single-threaded
+    OpenBLAS the steps run with, and without OpenBLAS's copy of a float32 S to double
+    (timings in docs/history.md)."""
     return _dense_matvec(A, np.ascontiguousarray(x, dtype=np.float64))
 
 

@@ -14,11 +14,9 @@ import numpy as np
 import scipy.linalg as sla
 
 LAGGED_MAXITER = 20
-LAGGED_RTOL = 1e-6    # true relative residual of the lagged-LU preconditioned GMRES (``krylov``; measured, strong LAOE
-                      # cycle: D within 4e-8 and N1 within 5e-7 of rtol 1e-8, 1.5 fewer iterations)
-LAGGED_DT_RATIO = 2.5  # a factorisation preconditions solves whose implicit dt is within this factor
-                       # (measured, strong LAOE cycle: 1.5 -> 2.5 refactorises 29 -> 20 times in 138
-                       # solves for 7.8 -> 8.5 GMRES iterations)
+LAGGED_RTOL = 1e-6     # true relative residual of the lagged solves: D and N1 as with 1e-8, fewer iterations
+LAGGED_DT_RATIO = 2.5  # an LU preconditions solves whose implicit dt is within this factor of its own
+                       # (fewer LUs for slightly more iterations; both measured in docs/history.md)
 
 
 @dataclass
@@ -29,8 +27,7 @@ class Factorization:
     ``lu`` (LAPACK's packed factors and pivots, double) solves directly; ``lu_single``, the
     same factors rounded to float32, preconditions: a lagged LU is an approximation of the
     current matrix anyway, and the single-precision triangular solves stream half the
-    memory (measured on the strong LAOE cycle at level 3: 80.5 -> 75.8 ms per step, the
-    same steps, D within 7e-8)."""
+    memory (docs/solver.md, "Precision")."""
 
     lu: tuple
     dt: float
@@ -63,9 +60,8 @@ class Factorization:
 
     def first_guess(self, t: float | None, size: int) -> np.ndarray | None:
         """Extrapolation in time of the last solutions to t: quadratic through the last three
-        (the reduced unknowns are smooth in time: O(dt^3) off; measured on the strong LAOE
-        cycle, 6.65 -> 6.32 GMRES iterations per step against linear), linear through two,
-        else the last one."""
+        (the reduced unknowns are smooth in time: O(dt^3) off, fewer GMRES iterations than
+        linear), linear through two, else the last one."""
         h = [(s, y) for s, y in self.history if y.shape == (size,)]
         if not h:
             return None

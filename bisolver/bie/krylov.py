@@ -13,9 +13,7 @@ as stable as modified Gram-Schmidt and two matrix-vector products with the basis
 
 Why not ``scipy.sparse.linalg.gmres``: it preconditions from the left, applies M to b and
 checks the true residual once more after converging, i.e. one or two products and M
-applications more per solve, where each costs ~1 ms at level 3 (measured on 12 lagged
-solves of the strong LAOE cycle: 24.8 ms per solve with scipy, 16.6 ms here, 8.7 against
-7.9 iterations, the same 1e-6 true relative residual).
+applications more per solve, each ~1 ms at level 3 (measured in docs/history.md).
 """
 from __future__ import annotations
 
