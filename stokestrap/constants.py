@@ -1,14 +1,32 @@
-"""Physical constants and the paper's material values, in SI units.
+"""Physical constants, unit conversions and the paper's material values, in SI units.
 
 Seed paper (Methods): DOPC GUVs with kappa = 22.3 k_B T at 22 C, outer viscosity
 mu_out = 0.030 Pa s, radii a = 5-25 um, periods T >= 2 s.
+
+Unit conversions are named "<to>_PER_<from>": a length in um is ``x_m * UM_PER_M``, one in m
+``x_um * M_PER_UM``. Every module converts through these names, never through a bare 1e-6.
 """
 from __future__ import annotations
 
 import math
 
+# --- unit conversions -------------------------------------------------------------------------
+M_PER_UM = 1e-6                 # metres in one micrometre
+UM_PER_M = 1e6                  # micrometres in one metre
+UM2_PER_M2 = 1e12               # square micrometres in one square metre
+PA_PER_KPA = 1000.0             # pascals in one kilopascal
+MS_PER_S = 1e3                  # milliseconds in one second
+ZERO_CELSIUS_K = 273.15         # 0 degrees Celsius in kelvin
+
+
+def celsius_to_kelvin(temperature_c: float) -> float:
+    """T (K) = t (degrees C) + 273.15."""
+    return temperature_c + ZERO_CELSIUS_K
+
+
+# --- physical constants and the paper's material values ----------------------------------------
 K_BOLTZMANN_J_PER_K = 1.380649e-23
-TEMPERATURE_K = 295.15                      # 22 C
+TEMPERATURE_K = celsius_to_kelvin(22.0)     # the paper's 22 C (295.15 K)
 KT_J = K_BOLTZMANN_J_PER_K * TEMPERATURE_K  # thermal energy, J
 KAPPA_J = 22.3 * KT_J                       # bending modulus, J  (~9.1e-20 J)
 MU_OUT_PA_S = 0.030                         # suspending-medium viscosity, Pa s

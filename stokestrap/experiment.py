@@ -18,9 +18,9 @@ from typing import Any
 
 import numpy as np
 
+from .constants import M_PER_UM, MS_PER_S
 from .scene import Scene
 
-UM = 1e-6
 
 
 class ComponentTimer:
@@ -43,7 +43,7 @@ def build_vesicle(scene: Scene):
     v = scene.vesicle
     centre = PointVesicle(radius_um=v.radius_um, viscosity_pa_s=scene.fluid.viscosity_pa_s,
                           kT_j=scene.kt_j, brownian=scene.effects.brownian,
-                          position_m=np.array([v.x0_um, v.y0_um]) * UM)
+                          position_m=np.array([v.x0_um, v.y0_um]) * M_PER_UM)
     common = dict(centre=centre, tau_b_s=scene.bending_time_s)
     if v.model == "tracer":
         return TracerVesicle(centre=centre)
@@ -98,7 +98,7 @@ class SceneMeasurement:
         if self.camera is None or (self.k - 1) % self.scene.imaging.frame_every:
             if self.camera is None:
                 z = np.asarray(vesicle.position_m, float)[:2] + \
-                    self.scene.effects.centroid_noise_um * UM * rng.standard_normal(2)
+                    self.scene.effects.centroid_noise_um * M_PER_UM * rng.standard_normal(2)
             else:
                 z = None   # no frame this period: the estimator predicts
         else:
@@ -115,7 +115,7 @@ class SceneMeasurement:
         else:   # a tracer is drawn as a sphere of its radius so the camera has something to see
             import bisolver
             s, f = bisolver.icosphere(3)
-            v_um = s * vesicle.radius_um + np.array([*(np.asarray(vesicle.position_m) / UM), 0.0])
+            v_um = s * vesicle.radius_um + np.array([*(np.asarray(vesicle.position_m) / M_PER_UM), 0.0])
         since_start_s = max(t_s + self.scene.protocol.equilibration_s, 0.0)
         drift = self.scene.effects.out_of_plane_drift_um_per_s * since_start_s
         # illumination so far: one exposure per rendered control period
@@ -131,7 +131,7 @@ class SceneMeasurement:
         if not m.ok:
             return None, {"D": math.nan, "nu": math.nan, "a_um": math.nan}
         self.previous = m
-        return np.array([m.x_um, m.y_um]) * UM, {"D": m.D, "nu": m.nu, "a_um": m.a_um}
+        return np.array([m.x_um, m.y_um]) * M_PER_UM, {"D": m.D, "nu": m.nu, "a_um": m.a_um}
 
 
 # --- recorder ---------------------------------------------------------------------------------------
@@ -317,7 +317,7 @@ def run_experiment(scene: Scene, out: str | Path | None = None, progress: bool =
     metrics["simulated_s"] = scene.duration_s
     metrics["realtime_factor"] = scene.duration_s / total
     timings = dict(timer.seconds)
-    timings["controller"] = float(np.nansum(trap.solve_ms)) / 1e3
+    timings["controller"] = float(np.nansum(trap.solve_ms)) / MS_PER_S
     timings["loop_and_device"] = max(total - sum(timings.values()), 0.0)
     timings["total"] = total
     effects = dict(scene.needs())

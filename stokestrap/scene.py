@@ -179,15 +179,15 @@ class Scene:
     # -- derived quantities (SI) ----------------------------------------------------------------
     @property
     def radius_m(self) -> float:
-        return self.vesicle.radius_um * 1e-6
+        return self.vesicle.radius_um * C.M_PER_UM
 
     @property
     def kappa_j(self) -> float:
-        return self.fluid.kappa_kt * C.K_BOLTZMANN_J_PER_K * (self.fluid.temperature_c + 273.15)
+        return self.fluid.kappa_kt * C.K_BOLTZMANN_J_PER_K * C.celsius_to_kelvin(self.fluid.temperature_c)
 
     @property
     def kt_j(self) -> float:
-        return C.K_BOLTZMANN_J_PER_K * (self.fluid.temperature_c + 273.15)
+        return C.K_BOLTZMANN_J_PER_K * C.celsius_to_kelvin(self.fluid.temperature_c)
 
     @property
     def bending_time_s(self) -> float:

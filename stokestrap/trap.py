@@ -15,11 +15,11 @@ from typing import Callable, Optional
 
 import numpy as np
 
-from .constants import PSI_PA
+from .constants import KT_J, M_PER_UM, MS_PER_S, MU_OUT_PA_S, PSI_PA, UM2_PER_M2
 from .control.base import LAOEReference, Observation
 from .control.metrics import compute_metrics
 from .control.estimator import EstimatorConfig, TrapEstimator
-from .control.model import KPA, UM, TrapModel
+from .control.model import KPA, TrapModel
 from .control.mpc import MPCConfig, MPCController
 from .control.pi import FeedforwardController, PIConfig, PIController, PressureLimits
 from .device.crossslot import CrossSlot
@@ -43,7 +43,7 @@ class NoisyCentroid:
     noise_um: float = 0.02
 
     def __call__(self, t_s: float, vesicle: VesicleCentreModel, rng: np.random.Generator) -> np.ndarray:
-        return np.asarray(vesicle.position_m, dtype=float)[:2] + self.noise_um * UM * rng.standard_normal(2)
+        return np.asarray(vesicle.position_m, dtype=float)[:2] + self.noise_um * M_PER_UM * rng.standard_normal(2)
 
 
 @dataclass
@@ -81,7 +81,7 @@ class TrapConfig:
     escape_radius_um: float = 5.0
     settle_s: float = 0.3
     brownian: bool = True
-    viscosity_pa_s: float = 0.030
+    viscosity_pa_s: float = MU_OUT_PA_S
     mpc: MPCConfig = field(default_factory=MPCConfig)
     pi: PIConfig = field(default_factory=PIConfig)
     estimator: Optional[EstimatorConfig] = None
@@ -116,8 +116,7 @@ class TrapConfig:
              f"< {eps_max:.3g} 1/s, the largest strain rate the pressure bounds allow")
         if self.estimator is None:
             # position diffusion: Stokes-Einstein 2D (um^2/s) with a 50 % margin for model error
-            from .constants import KT_J
-            two_d = 2 * KT_J / (6 * math.pi * self.viscosity_pa_s * self.radius_um * 1e-6) * 1e12
+            two_d = 2 * KT_J / (6 * math.pi * self.viscosity_pa_s * self.radius_um * M_PER_UM) * UM2_PER_M2
             self.estimator = EstimatorConfig(measurement_noise_um=max(self.centroid_noise_um, 1e-3),
                                              position_noise_um2_per_s=1.5 * two_d)
 
@@ -182,10 +181,10 @@ def run_trap(period_s: float = 2.0, eps0_per_s: float = 1.0, cycles: float = 3, 
     lim = cfg.limits
     if vesicle is None:
         vesicle = PointVesicle(radius_um=cfg.radius_um, viscosity_pa_s=cfg.viscosity_pa_s, brownian=cfg.brownian,
-                               position_m=np.asarray(cfg.initial_position_um) * UM)
+                               position_m=np.asarray(cfg.initial_position_um) * M_PER_UM)
     measure = measure or NoisyCentroid(cfg.centroid_noise_um)
 
-    plant = DevicePlant(cs, reg, dt, cfg.latency_s, lim.base_pa, np.asarray(cfg.drift_um_per_s, dtype=float) * UM)
+    plant = DevicePlant(cs, reg, dt, cfg.latency_s, lim.base_pa, np.asarray(cfg.drift_um_per_s, dtype=float) * M_PER_UM)
     model = TrapModel(cs, reg, Ts, cfg.latency_s)
     s0 = model.rest_state(np.full(4, lim.base_pa), np.asarray(cfg.initial_position_um))
     est = TrapEstimator(model, s0, cfg.estimator)
@@ -209,14 +208,14 @@ def run_trap(period_s: float = 2.0, eps0_per_s: float = 1.0, cycles: float = 3, 
     for k in range(n_steps):
         t = (k - n_pre) * Ts
         z = measure(t, vesicle, rng)
-        z_um = None if z is None else np.asarray(z, dtype=float)[:2] / UM
+        z_um = None if z is None else np.asarray(z, dtype=float)[:2] / M_PER_UM
         est.update(z_um)
         obs = Observation(t, z_um, est.state.copy(), est.position_um)
         t0 = time.perf_counter()
         u = np.asarray(ctrl.command(t, obs), dtype=float)
-        ms = (time.perf_counter() - t0) * 1e3
+        ms = (time.perf_counter() - t0) * MS_PER_S
         est.predict(u / KPA)
-        rec_t.append(t); rec_pos.append(np.asarray(vesicle.position_m)[:2] / UM); rec_meas.append(z_um if z_um is not None else [np.nan] * 2)
+        rec_t.append(t); rec_pos.append(np.asarray(vesicle.position_m)[:2] / M_PER_UM); rec_meas.append(z_um if z_um is not None else [np.nan] * 2)
         rec_est.append(obs.position_um); rec_u.append(u); rec_ms.append(getattr(ctrl, "last_solve_ms", ms))
         noise = cfg.pressure_noise_pa * rng.standard_normal(4) if cfg.pressure_noise_pa > 0 else 0.0
         if batched:   # the whole control period at once (identical to the per-step loop)
@@ -224,20 +223,20 @@ def run_trap(period_s: float = 2.0, eps0_per_s: float = 1.0, cycles: float = 3, 
             f_t[j:j + sub] = t + dt * np.arange(sub)
             f_eps[j:j + sub] = eps
             f_p[j:j + sub] = pbar
-            f_pos[j:j + sub] = vesicle.advance_many(t, dt, eps, U, rng) / UM
+            f_pos[j:j + sub] = vesicle.advance_many(t, dt, eps, U, rng) / M_PER_UM
             j += sub
         else:
             for i in range(sub):
                 tf = t + i * dt
                 pbar, flow = plant.step(u, noise)
-                f_t[j] = tf; f_eps[j] = flow.eps_x_per_s; f_p[j] = pbar; f_pos[j] = np.asarray(vesicle.position_m)[:2] / UM
+                f_t[j] = tf; f_eps[j] = flow.eps_x_per_s; f_p[j] = pbar; f_pos[j] = np.asarray(vesicle.position_m)[:2] / M_PER_UM
                 j += 1
                 vesicle.advance(tf, dt, flow, rng)
         if on_step is not None:
             on_step({"t_s": t, "position_um": rec_pos[-1], "measured_um": rec_meas[-1], "estimate_um": rec_est[-1],
                      "command_pa": u, "solve_ms": rec_ms[-1], "pressure_pa": f_p[j - 1],
                      "eps_x_per_s": f_eps[j - 1], "eps_ref_per_s": float(ref.eps_x(f_t[j - 1]))})
-        if escaped_at is None and np.hypot(*(np.asarray(vesicle.position_m)[:2] / UM)) > cfg.escape_radius_um:
+        if escaped_at is None and np.hypot(*(np.asarray(vesicle.position_m)[:2] / M_PER_UM)) > cfg.escape_radius_um:
             escaped_at = t + Ts
             break
     res = TrapResult(cfg, np.array(rec_t), np.array(rec_pos), np.array(rec_meas, dtype=float), np.array(rec_est),

@@ -21,6 +21,7 @@ from typing import Any, Callable
 
 import numpy as np
 
+from .constants import UM_PER_M
 from .device.crossslot import FlowState
 from .vesicle_point import PointVesicle
 
@@ -134,7 +135,7 @@ class ShapedVesicle(TracerVesicle):
     def surface_um(self) -> tuple[np.ndarray, np.ndarray]:
         """Vertices in micrometres, lab frame (centre at position_m, z offset z_um), and faces."""
         v, f = self.unit_surface()
-        c = np.array([self.position_m[0] * 1e6, self.position_m[1] * 1e6, self.z_um])
+        c = np.array([self.position_m[0] * UM_PER_M, self.position_m[1] * UM_PER_M, self.z_um])
         return v * self.radius_um + c, f
 
     def _lengths(self) -> tuple[float, float, float]:

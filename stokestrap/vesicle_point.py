@@ -16,7 +16,7 @@ from typing import Protocol
 
 import numpy as np
 
-from .constants import KT_J, MU_OUT_PA_S
+from .constants import KT_J, M_PER_UM, MU_OUT_PA_S
 from .device.crossslot import FlowState
 
 
@@ -63,7 +63,7 @@ class PointVesicle:
     @property
     def diffusivity_m2_per_s(self) -> float:
         """Stokes-Einstein D = kT / (6 pi mu a) in m^2/s."""
-        return self.kT_j / (6.0 * np.pi * self.viscosity_pa_s * self.radius_um * 1e-6)
+        return self.kT_j / (6.0 * np.pi * self.viscosity_pa_s * self.radius_um * M_PER_UM)
 
     def advance(self, t_s: float, dt_s: float, flow: FlowState, rng: np.random.Generator) -> None:
         g = np.array([flow.eps_x_per_s, -flow.eps_x_per_s])

@@ -66,8 +66,8 @@ def compute_metrics(res, controller) -> dict:
     m["input_total_variation_pa_per_s"] = float(np.sum(np.abs(np.diff(u, axis=0))) / duration) if len(u) > 1 else 0.0
     m["solver_failures"] = int(getattr(controller, "failures", 0))
     # the run's dimensionless groups (seed paper): Ca = mu eps0 a^3 / kappa, De = mu a^3 / (kappa T)
-    from ..constants import capillary_number, deborah_number
-    a_m = cfg.radius_um * 1e-6
+    from ..constants import M_PER_UM, capillary_number, deborah_number
+    a_m = cfg.radius_um * M_PER_UM
     m["Ca"] = float(capillary_number(cfg.eps0_per_s, a_m, cfg.viscosity_pa_s))
     m["De"] = float(deborah_number(cfg.period_s, a_m, cfg.viscosity_pa_s))
     m["duration_s"] = float(duration)

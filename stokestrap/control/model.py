@@ -21,12 +21,13 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.linalg import block_diag
 
+from ..constants import M_PER_UM, PA_PER_KPA
 from ..device.crossslot import CrossSlot
 from ..device.lti import DiscreteLTI
 from ..device.regulator import PressureRegulator
 
-KPA = 1000.0   # Pa per internal pressure unit
-UM = 1e-6      # m per internal length unit
+KPA = PA_PER_KPA   # Pa per internal pressure unit (kPa)
+UM = M_PER_UM      # m per internal length unit (um)
 
 
 @dataclass

@@ -29,6 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..constants import MS_PER_S
 from .base import LAOEReference, Observation
 from .model import KPA, TrapModel
 from .pi import PressureLimits
@@ -219,8 +220,8 @@ class MPCController:
                 ok = bool(self.solver.stats().get("success", True)) and bool(np.all(np.isfinite(w)))
             except RuntimeError:        # casadi rejects an ill-posed QP (e.g. corrupted data)
                 ok = False
-        self.last_solve_ms = (time.perf_counter() - t0) * 1e3
-        self.solve_cpu_ms.append((time.thread_time() - c0) * 1e3)
+        self.last_solve_ms = (time.perf_counter() - t0) * MS_PER_S
+        self.solve_cpu_ms.append((time.thread_time() - c0) * MS_PER_S)
         self.solve_ms.append(self.last_solve_ms)
         if not ok:
             self.failures += 1

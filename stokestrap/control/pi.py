@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..constants import M_PER_UM, UM_PER_M
 from ..device.crossslot import CrossSlot
 from .base import LAOEReference, Observation
 
@@ -92,7 +93,7 @@ class PIController(FeedforwardController):
         self.cfg = cfg
         self.target = np.asarray(target_um, dtype=float)
         self.integral = np.zeros(2)          # um s
-        self._u_max = 0.5 * (limits.p_max_pa - limits.p_min_pa) * np.abs(crossslot.translation_gain[0, 0]) * 1e6
+        self._u_max = 0.5 * (limits.p_max_pa - limits.p_min_pa) * np.abs(crossslot.translation_gain[0, 0]) * UM_PER_M
 
     def desired_translation_m_per_s(self, t_s: float, obs: Observation) -> np.ndarray:
         pos = obs.measured_um if obs.measured_um is not None else obs.position_um
@@ -100,4 +101,4 @@ class PIController(FeedforwardController):
         U = -(self.cfg.k_p_per_s * e + self.cfg.k_i_per_s2 * self.integral)   # um/s
         if np.all(np.abs(U) < self._u_max):
             self.integral += e * self.Ts
-        return U * 1e-6
+        return U * M_PER_UM
