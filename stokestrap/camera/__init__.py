@@ -7,6 +7,7 @@ the image centre at lab (x, y) = ``center_um``; the focal plane is z = ``focal_z
 from __future__ import annotations
 
 from .config import Camera
-from .render import pixel_to_lab_um, lab_to_pixel, render_frame
+from ..image_coordinates import lab_to_pixel, pixel_to_lab_um
+from .render import render_frame
 
 __all__ = ["Camera", "render_frame", "pixel_to_lab_um", "lab_to_pixel"]

@@ -1,10 +1,7 @@
 """render_frame: a triangulated membrane (um) -> one synthetic fluorescence camera frame.
 
-Image <-> lab mapping (used by the imaging pipeline too): column index = lab x, row index =
-lab y (rows grow downward), pixel centres at
-    x_um = center_x_um + (col - (W - 1) / 2) * pixel_um,  y_um = center_y_um + (row - (H - 1) / 2) * pixel_um,
-so a vesicle at lab (0, 0) with the flow x axis along x is imaged centred with its x extent
-along the columns, and D = (lx - ly)/(lx + ly) of the image is the solver's D.
+Image <-> lab mapping: stokestrap.image_coordinates (column = lab x, row = lab y, the image
+centre at ``center_um``), the same as the imaging pipeline's.
 
 Model: the membrane is a thin fluorescent shell (photons per um^2), the mesh first smoothed by
 point-normal subdivision (Camera.mesh_subdivisions). Samples within 4 sigma_z
@@ -20,6 +17,7 @@ import math
 import cv2
 import numpy as np
 
+from ..image_coordinates import lab_to_pixel
 from .config import Camera
 from .psf import apply_psf
 from .sensor import add_noise, auto_frame, digitise, expected_electrons
@@ -37,20 +35,6 @@ def sample_spacing_px(cam: Camera) -> float:
     ripple of a sampled line after smoothing, 2 exp(-2 pi^2 s^2 / h^2), stays below 1e-3."""
     s2 = (cam.lateral_sigma_um / cam.pixel_size_um) ** 2 - 1.0 / 12.0 + 1.0 / 6.0
     return float(min(MAX_SAMPLE_SPACING_PX, 1.6 * math.sqrt(max(s2, 1.0 / 6.0))))
-
-
-def pixel_to_lab_um(col, row, shape, pixel_size_um, center_um=(0.0, 0.0)):
-    """Pixel (col, row) -> lab (x_um, y_um), image centre at center_um."""
-    H, W = shape
-    return (center_um[0] + (np.asarray(col) - (W - 1) / 2.0) * pixel_size_um,
-            center_um[1] + (np.asarray(row) - (H - 1) / 2.0) * pixel_size_um)
-
-
-def lab_to_pixel(x_um, y_um, shape, pixel_size_um, center_um=(0.0, 0.0)):
-    """Lab (x_um, y_um) -> pixel (col, row), the inverse of pixel_to_lab_um."""
-    H, W = shape
-    return ((np.asarray(x_um) - center_um[0]) / pixel_size_um + (W - 1) / 2.0,
-            (np.asarray(y_um) - center_um[1]) / pixel_size_um + (H - 1) / 2.0)
 
 
 def _check_mesh(vertices_um, faces) -> tuple[np.ndarray, np.ndarray]:

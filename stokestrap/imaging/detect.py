@@ -35,6 +35,7 @@ import cv2
 import numpy as np
 import pandas as pd
 
+from ..image_coordinates import lab_to_pixel, pixel_to_lab_um
 from .axisymmetric import revolve_contour
 from .contour import ring_contour
 from .measure import _as_image
@@ -106,15 +107,14 @@ def _refine(sm, bg, noise, cx, cy, r_guess, r_lo, r_hi, n_modes, min_cover, p, r
     xs, ys = xs + c0, ys + r0
     if xs.min() < 0 or ys.min() < 0 or xs.max() > W - 1 or ys.max() > H - 1:
         return None
-    X = center_um[0] + (xs - (W - 1) / 2.0) * p
-    Y = center_um[1] + (ys - (H - 1) / 2.0) * p
+    X, Y = pixel_to_lab_um(xs, ys, (H, W), p, center_um)
     try:
         rev = revolve_contour(X, Y)
     except ValueError:
         return None
     lx, ly = float(np.ptp(X)), float(np.ptp(Y))
     xc, yc = rev.centroid
-    xpx, ypx = (xc - center_um[0]) / p + (W - 1) / 2.0, (yc - center_um[1]) / p + (H - 1) / 2.0
+    xpx, ypx = lab_to_pixel(xc, yc, (H, W), p, center_um)
     row = dict(x_um=xc, y_um=yc, a_um=rev.a, radius_um=R * p, lx_um=lx, ly_um=ly,
                D=(lx - ly) / (lx + ly), nu=rev.nu, x_px=xpx, y_px=ypx, r_px=R,
                contrast=ring.peak_contrast, ring_width_um=_ring_width(sm, xpx, ypx, R) * p,
@@ -240,8 +240,8 @@ def detect_field(frame, pixel_size_um: float = 0.24, *, min_radius_um: float = 1
             continue
         if True:
             cxa, cya = bcen[i]
-            aggs.append(dict(x_um=center_um[0] + (cxa - (W - 1) / 2.0) * p,
-                             y_um=center_um[1] + (cya - (H - 1) / 2.0) * p,
+            x_um, y_um = pixel_to_lab_um(cxa, cya, (H, W), p, center_um)
+            aggs.append(dict(x_um=x_um, y_um=y_um,
                              radius_um=math.sqrt(area / math.pi) * p, x_px=cxa, y_px=cya,
                              r_px=math.sqrt(area / math.pi)))
             agg_mask[y:y + h, x:x + w][sub] = 1

@@ -8,7 +8,7 @@ smoothed contour -> centroid (area centroid), lx, ly (extents along x, y), D = (
 -> nu and a as the solid of revolution about the contour's long axis (axisymmetric).
 
 Coordinates: x = columns, y = rows, in um with the image centre at ``center_um`` (the camera's
-convention, stokestrap.camera.pixel_to_lab_um); x_px, y_px are pixel coordinates with (0, 0)
+convention, stokestrap.image_coordinates); x_px, y_px are pixel coordinates with (0, 0)
 the centre of the top-left pixel.
 
 Uncertainties (1 sigma, from the ray residual sigma_r and N_eff = min(N_rays, L / (2 sqrt(pi) s))
@@ -25,6 +25,7 @@ from dataclasses import dataclass, field, replace
 import cv2
 import numpy as np
 
+from ..image_coordinates import lab_to_pixel, pixel_to_lab_um
 from .axisymmetric import polygon_moments, principal_axis_angle, revolve_contour
 from .contour import RingContour, fast_median, fourier_design, ring_contour, uniform_design
 
@@ -283,8 +284,7 @@ def measure(frame, pixel_size_um: float = 0.16, *, center_um: tuple[float, float
         flags.append("filled")
     p = pixel_size_um
     xs_px, ys_px = xs + c0, ys + r0
-    X = center_um[0] + (xs_px - (W - 1) / 2.0) * p
-    Y = center_um[1] + (ys_px - (H - 1) / 2.0) * p
+    X, Y = pixel_to_lab_um(xs_px, ys_px, (H, W), p, center_um)
     try:
         rev = revolve_contour(X, Y)
     except ValueError:
@@ -306,8 +306,7 @@ def measure(frame, pixel_size_um: float = 0.16, *, center_um: tuple[float, float
     cov = sr ** 2 * np.linalg.inv(Xd.T @ Xd) * (n / n_eff)
     s_nu, s_a = _nu_a_sigma(c, cov, rev.axis_angle_rad)
     s_a *= p
-    xpx = (xc - center_um[0]) / p + (W - 1) / 2.0
-    ypx = (yc - center_um[1]) / p + (H - 1) / 2.0
+    xpx, ypx = lab_to_pixel(xc, yc, (H, W), p, center_um)
     return Measurement(
         x_um=xc, y_um=yc, lx_um=lx, ly_um=ly, D=D, nu=rev.nu, a_um=rev.a,
         contour_um=np.column_stack([X, Y]), ok=not flags, flags=tuple(flags),

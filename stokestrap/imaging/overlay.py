@@ -6,6 +6,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from ..image_coordinates import lab_to_pixel
+
 
 def to_display(frame, percentile: float = 99.7) -> np.ndarray:
     """Grey frame -> 8-bit BGR, stretched from its 0.5th to ``percentile``-th percentile."""
@@ -43,8 +45,7 @@ def measurement_overlay(frame, m, pixel_size_um: float, center_um=(0.0, 0.0)) ->
     ov = to_display(frame)
     H, W = np.asarray(frame).shape[:2]
     if m.contour_um.size:
-        col = (m.contour_um[:, 0] - center_um[0]) / pixel_size_um + (W - 1) / 2.0
-        row = (m.contour_um[:, 1] - center_um[1]) / pixel_size_um + (H - 1) / 2.0
+        col, row = lab_to_pixel(m.contour_um[:, 0], m.contour_um[:, 1], (H, W), pixel_size_um, center_um)
         cv2.polylines(ov, [np.round(np.column_stack([col, row])).astype(np.int32)], True, (0, 255, 0), 1, cv2.LINE_AA)
         cv2.drawMarker(ov, (int(round(m.x_px)), int(round(m.y_px))), (0, 0, 255), cv2.MARKER_CROSS, 8, 1)
     return ov
