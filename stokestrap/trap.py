@@ -16,12 +16,12 @@ from typing import Callable, Optional
 import numpy as np
 
 from .constants import KT_J, M_PER_UM, MS_PER_S, MU_OUT_PA_S, PSI_PA, UM2_PER_M2
-from .control.base import LAOEReference, Observation
+from .control.base import LAOEReference, Observation, PressureLimits
 from .control.metrics import compute_metrics
 from .control.estimator import EstimatorConfig, TrapEstimator
 from .control.model import KPA, TrapModel
 from .control.mpc import MPCConfig, MPCController
-from .control.pi import FeedforwardController, PIConfig, PIController, PressureLimits
+from .control.pi import FeedforwardController, PIConfig, PIController
 from .device.crossslot import CrossSlot
 from .device.plant import DevicePlant
 from .device.regulator import PressureRegulator

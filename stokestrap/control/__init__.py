@@ -1,12 +1,13 @@
 """Trap control: prediction model, Kalman estimator, MPC (casadi), PI baseline, metrics.
 
-Every controller offers ``command(t_s, obs) -> pressures_pa`` (see control.base)."""
+Every controller offers ``command(t_s, obs) -> pressures_pa`` within ``PressureLimits``
+(both in control.base)."""
 from __future__ import annotations
 
-from .base import Controller, LAOEReference, Observation
+from .base import Controller, LAOEReference, Observation, PressureLimits
 from .estimator import EstimatorConfig, KalmanFilter, TrapEstimator
 from .model import TrapModel
-from .pi import FeedforwardController, PIConfig, PIController, PressureLimits
+from .pi import FeedforwardController, PIConfig, PIController
 
 __all__ = ["Controller", "LAOEReference", "Observation", "EstimatorConfig", "KalmanFilter", "TrapEstimator",
            "TrapModel", "FeedforwardController", "PIConfig", "PIController", "PressureLimits",

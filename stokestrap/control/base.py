@@ -1,6 +1,8 @@
-"""What every trap controller sees and returns, and the LAOE strain-rate reference.
+"""What every trap controller sees and returns, the bounds it must respect, and the LAOE
+strain-rate reference.
 
-controller.command(t_s, obs) -> four pressure commands in Pa (left, right, bottom, top).
+controller.command(t_s, obs) -> four pressure commands in Pa (left, right, bottom, top),
+within PressureLimits.
 """
 from __future__ import annotations
 
@@ -40,6 +42,32 @@ class LAOEReference:
         w = self.omega
         F = lambda tt: np.cos(w * np.maximum(tt, 0.0)) - 1.0     # (w / eps0) int_0^tt eps_x
         return self.eps0_per_s * (F(t + dt_s) - F(t)) / (w * dt_s)
+
+
+@dataclass
+class PressureLimits:
+    """Port pressure bounds and slew limit (Pa, Pa/s); base_pa is the net positive mean."""
+
+    p_min_pa: float
+    p_max_pa: float
+    base_pa: float
+    rate_limit_pa_per_s: float
+
+    def __post_init__(self) -> None:
+        if not (np.isfinite(self.p_min_pa) and self.p_min_pa > 0):
+            raise ValueError(f"p_min_pa: must be > 0 Pa (net positive pressure), got {self.p_min_pa}")
+        if not (np.isfinite(self.p_max_pa) and self.p_max_pa > self.p_min_pa):
+            raise ValueError(f"p_max_pa: must exceed p_min_pa = {self.p_min_pa} Pa, got {self.p_max_pa}")
+        if not self.p_min_pa < self.base_pa < self.p_max_pa:
+            raise ValueError(f"base_pa: must be in ({self.p_min_pa}, {self.p_max_pa}) Pa, got {self.base_pa}")
+        if not self.rate_limit_pa_per_s > 0:
+            raise ValueError(f"rate_limit_pa_per_s: must be > 0 Pa/s, got {self.rate_limit_pa_per_s}")
+
+    def clip(self, p: np.ndarray, p_prev: np.ndarray, Ts: float) -> np.ndarray:
+        """p (Pa) moved at most rate_limit_pa_per_s * Ts from p_prev, then clipped to [p_min, p_max]."""
+        step = self.rate_limit_pa_per_s * Ts
+        p = np.clip(p, p_prev - step, p_prev + step)
+        return np.clip(p, self.p_min_pa, self.p_max_pa)
 
 
 @dataclass(frozen=True)

@@ -30,9 +30,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..constants import MS_PER_S
-from .base import LAOEReference, Observation
+from .base import LAOEReference, Observation, PressureLimits
 from .model import KPA, TrapModel
-from .pi import PressureLimits
 
 SOLVERS = ("qpoases", "osqp", "qrqp", "proxqp", "highs", "ipopt")
 FORMULATIONS = ("condensed", "sparse")

@@ -14,32 +14,7 @@ import numpy as np
 
 from ..constants import M_PER_UM, UM_PER_M
 from ..device.crossslot import CrossSlot
-from .base import LAOEReference, Observation
-
-
-@dataclass
-class PressureLimits:
-    """Port pressure bounds and slew limit (Pa, Pa/s); base_pa is the net positive mean."""
-
-    p_min_pa: float
-    p_max_pa: float
-    base_pa: float
-    rate_limit_pa_per_s: float
-
-    def __post_init__(self) -> None:
-        if not (np.isfinite(self.p_min_pa) and self.p_min_pa > 0):
-            raise ValueError(f"p_min_pa: must be > 0 Pa (net positive pressure), got {self.p_min_pa}")
-        if not (np.isfinite(self.p_max_pa) and self.p_max_pa > self.p_min_pa):
-            raise ValueError(f"p_max_pa: must exceed p_min_pa = {self.p_min_pa} Pa, got {self.p_max_pa}")
-        if not self.p_min_pa < self.base_pa < self.p_max_pa:
-            raise ValueError(f"base_pa: must be in ({self.p_min_pa}, {self.p_max_pa}) Pa, got {self.base_pa}")
-        if not self.rate_limit_pa_per_s > 0:
-            raise ValueError(f"rate_limit_pa_per_s: must be > 0 Pa/s, got {self.rate_limit_pa_per_s}")
-
-    def clip(self, p: np.ndarray, p_prev: np.ndarray, Ts: float) -> np.ndarray:
-        step = self.rate_limit_pa_per_s * Ts
-        p = np.clip(p, p_prev - step, p_prev + step)
-        return np.clip(p, self.p_min_pa, self.p_max_pa)
+from .base import LAOEReference, Observation, PressureLimits
 
 
 @dataclass
