@@ -33,12 +33,15 @@ CONTROLLERS = ("mpc", "pi", "none")
 LARGEST_EPS0_PER_S = 2.5
 REGULATORS = ("lagged", "ideal")
 
-Measurement = Callable[[float, VesicleCentreModel, np.random.Generator], Optional[np.ndarray]]
+Sensor = Callable[[float, VesicleCentreModel, np.random.Generator], Optional[np.ndarray]]
+"""What the loop measures every control period: sensor(t_s, vesicle, rng) -> the vesicle centre
+(m, (2,)) or None for a missed frame (the estimator then predicts)."""
+Measurement = Sensor   # the old name of Sensor, kept working (imaging.Measurement is a result)
 
 
 @dataclass
 class NoisyCentroid:
-    """Default measurement: the true centre (m) plus Gaussian noise of sigma noise_um per axis."""
+    """Default sensor: the true centre (m) plus Gaussian noise of sigma noise_um per axis."""
 
     noise_um: float = 0.02
 
@@ -153,13 +156,13 @@ def _make_regulator(cfg: TrapConfig) -> PressureRegulator:
 def run_trap(period_s: float = 2.0, eps0_per_s: float = 1.0, cycles: float = 3, radius_um: float = 10.0,
              controller: str = "mpc", regulators: str = "lagged", centroid_noise_um: float = 0.02,
              seed: int = 0, *, vesicle: Optional[VesicleCentreModel] = None,
-             measure: Optional[Measurement] = None, crossslot: Optional[CrossSlot] = None,
+             measure: Optional[Sensor] = None, crossslot: Optional[CrossSlot] = None,
              config: Optional[TrapConfig] = None, on_step: Optional[Callable[[dict], None]] = None,
              **options) -> TrapResult:
     """Run the closed-loop trap; keyword options are TrapConfig fields (see there).
 
-    vesicle: any VesicleCentreModel (default PointVesicle(radius_um)); measure(t_s, vesicle,
-    rng) -> centre in m or None (default NoisyCentroid(centroid_noise_um)); config replaces all
+    vesicle: any VesicleCentreModel (default PointVesicle(radius_um)); measure: the Sensor,
+    measure(t_s, vesicle, rng) -> centre in m or None (default NoisyCentroid(centroid_noise_um)); config replaces all
     scalar arguments; on_step(row) is called after every control period with that period's
     record (t_s, position_um, measured_um, estimate_um, command_pa, solve_ms, and the realised
     pressure_pa, eps_x_per_s and eps_ref_per_s at its end), e.g. to write it to disk at once.

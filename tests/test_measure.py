@@ -208,3 +208,23 @@ def test_tracking_with_the_previous_contour(sphere4):
     far = stokestrap.render_frame(v * 9.0 + np.array([-20.0, 15.0, 0.0]), f, DIM, rng=9)
     m = stokestrap.measure(far, 0.16, previous=prev)
     assert m.ok and abs(m.x_um + 20.0) < 0.05 and abs(m.y_um - 15.0) < 0.05
+
+
+def test_ring_search_returns_one_typed_result(sphere4):
+    """_locate and _track answer with a RingFit whether or not they find the ring."""
+    from stokestrap.imaging.measure import RingFit, _as_image, _locate, _track
+    rng = np.random.default_rng(1)
+    blank = _as_image(rng.normal(100, 3, (128, 128)).astype(np.float32))
+    miss = _locate(blank, None, None, 5.0)
+    assert isinstance(miss, RingFit) and miss.ring is None and miss.failure == "not_found"
+    v, f = sphere4
+    img = _as_image(stokestrap.render_frame(v * 8.0, f, DIM, rng=2))
+    hit = _locate(img, None, None, 5.0)
+    assert isinstance(hit, RingFit) and hit.ring is not None and hit.failure == ""
+    assert hit.roi.shape[0] > 2 * 8.0 / 0.16 and hit.noise_adu > 0
+    prev = stokestrap.measure(img, 0.16)
+    far = _as_image(stokestrap.render_frame(v * 8.0 + np.array([-20.0, 15.0, 0.0]), f, DIM, rng=3))
+    lost = _track(far, prev, None, 5.0)
+    assert isinstance(lost, RingFit) and lost.ring is None and lost.failure == "lost"
+    kept = _track(img, prev, None, 5.0)
+    assert kept.ring is not None and abs(kept.ring.cx + kept.col0 - prev.x_px) < 0.5

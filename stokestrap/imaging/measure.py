@@ -71,6 +71,25 @@ class Measurement:
         return d
 
 
+@dataclass(frozen=True)
+class RingFit:
+    """Where a ring search ended: the fitted contour in its region of interest, or why none.
+
+    ring: the contour in ROI pixels, None when the search failed (``failure`` says why:
+    "not_found", "no_ring", or "lost" for a tracked ring); roi: the pre-blurred region;
+    col0, row0: its top-left pixel in the frame; background_adu, noise_adu: the levels the
+    fit used (noise per pixel, before the pre-blur).
+    """
+
+    ring: RingContour | None
+    failure: str = ""
+    roi: np.ndarray | None = field(default=None, repr=False)
+    col0: int = 0
+    row0: int = 0
+    background_adu: float = math.nan
+    noise_adu: float = math.nan
+
+
 def _as_image(frame) -> np.ndarray:
     a = np.asarray(frame)
     if a.ndim == 3 and a.shape[2] in (3, 4):
@@ -163,12 +182,12 @@ def _nu_a_sigma(c: RingContour, cov: np.ndarray, phi: float | None = None, n: in
     return float(math.sqrt(max(Jn @ cov @ Jn, 0.0))), float(math.sqrt(max(Ja @ cov @ Ja, 0.0)))
 
 
-def _locate(img, guess_px, n_modes, min_snr):
+def _locate(img, guess_px, n_modes, min_snr) -> RingFit:
     """Cold start: coarse detection, first contour, hugging second contour."""
     H, W = img.shape
     found = coarse_find(img, guess_px)
     if found is None:
-        return Measurement(flags=("not_found",))
+        return RingFit(None, "not_found")
     (cx, cy, hw, hh), bg, noise = found
     half = 1.3 * max(hw, hh) + 10.0
     c0, c1 = int(max(0, math.floor(cx - half))), int(min(W, math.ceil(cx + half) + 1))
@@ -180,7 +199,7 @@ def _locate(img, guess_px, n_modes, min_snr):
                      n_modes=8 if n_modes is None else min(n_modes, 8), min_snr=min_snr, dr=1.0, n_rays=128,
                      interpolation=cv2.INTER_LINEAR)       # a first guess: bilinear is enough
     if c is None:
-        return Measurement(flags=("no_ring",))
+        return RingFit(None, "no_ring")
     # second pass about the contour's own centre, with a window hugging the first contour
     xs, ys = c.points(128)
     ccx, ccy = float(xs.mean()), float(ys.mean())
@@ -200,19 +219,19 @@ def _locate(img, guess_px, n_modes, min_snr):
                       min_snr=min_snr, n_rays=int(np.clip(round(math.pi * float(rr.max())), 96, 720)),
                       prior=prior, half_window=4.0 + min(trunc, 6.0))
     if c2 is None:
-        return Measurement(flags=("no_ring",))
-    return roi, c0, r0, bg, noise, c2
+        return RingFit(None, "no_ring")
+    return RingFit(c2, roi=roi, col0=c0, row0=r0, background_adu=bg, noise_adu=noise)
 
 
-def _track(img, previous, n_modes, min_snr, margin: float = 14.0, half_window: float = 6.0):
-    """Tracking: search +-half_window px around the previous frame's contour; None if lost."""
+def _track(img, previous, n_modes, min_snr, margin: float = 14.0, half_window: float = 6.0) -> RingFit:
+    """Tracking: search +-half_window px around the previous frame's contour (failure "lost")."""
     H, W = img.shape
     pr = previous.ring_px
     xs, ys = pr.points(128)
     c0, c1 = int(max(0, math.floor(xs.min() - margin))), int(min(W, math.ceil(xs.max() + margin) + 1))
     r0, r1 = int(max(0, math.floor(ys.min() - margin))), int(min(H, math.ceil(ys.max() + margin) + 1))
     if c1 - c0 < 16 or r1 - r0 < 16:
-        return None
+        return RingFit(None, "lost")
     roi = cv2.GaussianBlur(img[r0:r1, c0:c1].astype(np.float32), (0, 0), PRE_BLUR_PX)
     bg, noise = previous.background_adu, previous.noise_adu
     prior = replace(pr, cx=pr.cx - c0, cy=pr.cy - r0)
@@ -221,8 +240,8 @@ def _track(img, previous, n_modes, min_snr, margin: float = 14.0, half_window: f
     c = ring_contour(roi, 0.0, 0.0, 0.0, 0.0, background=bg, noise=noise * NOISE_BLUR_FACTOR, n_modes=K,
                      min_snr=min_snr, n_rays=pr.n_rays, prior=prior, half_window=half_window)
     if c is None or c.theta.size < 0.9 * c.n_rays:
-        return None
-    return roi, c0, r0, bg, noise, c
+        return RingFit(None, "lost")
+    return RingFit(c, roi=roi, col0=c0, row0=r0, background_adu=bg, noise_adu=noise)
 
 
 def adaptive_modes(q: float, tol: float = 1e-4) -> int:
@@ -255,15 +274,14 @@ def measure(frame, pixel_size_um: float = 0.16, *, center_um: tuple[float, float
         raise ValueError(f"n_contour: must be an integer in [64, 100000], got {n_contour!r}")
     img = _as_image(frame)
     H, W = img.shape
-    got = None
+    fit = None
     if previous is not None and previous.ok and previous.ring_px is not None:
-        got = _track(img, previous, n_modes, min_snr)          # fast path: the last contour as prior
-    if got is None:
-        got = _locate(img, guess_px, n_modes, min_snr)
-    if isinstance(got, Measurement):
-        return got
-    roi, c0, r0, bg, noise, c2 = got
-    c = c2
+        fit = _track(img, previous, n_modes, min_snr)          # fast path: the last contour as prior
+    if fit is None or fit.ring is None:
+        fit = _locate(img, guess_px, n_modes, min_snr)
+    if fit.ring is None:
+        return Measurement(flags=(fit.failure,))
+    c, roi, c0, r0, bg, noise = fit.ring, fit.roi, fit.col0, fit.row0, fit.background_adu, fit.noise_adu
     xs, ys = c.points(n_contour)
     flags = []
     if xs.min() + c0 < 2 or ys.min() + r0 < 2 or xs.max() + c0 > W - 3 or ys.max() + r0 > H - 3:
