@@ -289,9 +289,9 @@ def run_experiment(scene: Scene, out: str | Path | None = None, progress: bool =
         from tqdm.auto import tqdm
         bar = tqdm(total=int(round(scene.duration_s / cfg.control_period_s)), desc=scene.name, unit="step")
 
-    def on_step(step: dict[str, Any]) -> None:
+    def on_step(step) -> None:
         last = measurement.last
-        row = dict(step)
+        row = dict(vars(step))
         row.update(D_true=last["true"]["D"], nu_true=last["true"]["nu"], a_true_um=last["true"]["a_um"],
                    D_measured=last["measured"]["D"], nu_measured=last["measured"]["nu"],
                    a_measured_um=last["measured"]["a_um"])

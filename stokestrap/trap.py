@@ -124,6 +124,32 @@ class TrapConfig:
                                              position_noise_um2_per_s=1.5 * two_d)
 
 
+@dataclass(frozen=True, eq=False)
+class TrapStep:
+    """The record of one control period (positions in um, pressures in Pa).
+
+    t_s: start of the period; position_um: true centre then; measured_um: the sensor's centre
+    (NaN, NaN for a missed frame); estimate_um: the Kalman estimate the controller saw;
+    command_pa: the four commands; solve_ms: controller time; pressure_pa, eps_x_per_s,
+    eps_ref_per_s: realised pressures and strain rate and the LAOE reference at the period's
+    last fine step.
+    """
+
+    t_s: float
+    position_um: np.ndarray
+    measured_um: np.ndarray
+    estimate_um: np.ndarray
+    command_pa: np.ndarray
+    solve_ms: float
+    pressure_pa: np.ndarray
+    eps_x_per_s: float
+    eps_ref_per_s: float
+
+
+STEP_SERIES = ("t_s", "position_um", "measured_um", "estimate_um", "command_pa", "solve_ms")
+"""The TrapStep fields that TrapResult keeps as control-step arrays (the rest it keeps per fine step)."""
+
+
 @dataclass
 class TrapResult:
     """Records of one run: control-step arrays (t_s, position_um true/measured/estimated,
@@ -157,15 +183,14 @@ def run_trap(period_s: float = 2.0, eps0_per_s: float = 1.0, cycles: float = 3, 
              controller: str = "mpc", regulators: str = "lagged", centroid_noise_um: float = 0.02,
              seed: int = 0, *, vesicle: Optional[VesicleCentreModel] = None,
              measure: Optional[Sensor] = None, crossslot: Optional[CrossSlot] = None,
-             config: Optional[TrapConfig] = None, on_step: Optional[Callable[[dict], None]] = None,
+             config: Optional[TrapConfig] = None, on_step: Optional[Callable[[TrapStep], None]] = None,
              **options) -> TrapResult:
     """Run the closed-loop trap; keyword options are TrapConfig fields (see there).
 
     vesicle: any VesicleCentreModel (default PointVesicle(radius_um)); measure: the Sensor,
     measure(t_s, vesicle, rng) -> centre in m or None (default NoisyCentroid(centroid_noise_um)); config replaces all
-    scalar arguments; on_step(row) is called after every control period with that period's
-    record (t_s, position_um, measured_um, estimate_um, command_pa, solve_ms, and the realised
-    pressure_pa, eps_x_per_s and eps_ref_per_s at its end), e.g. to write it to disk at once.
+    scalar arguments; on_step(step) is called after every control period with that period's
+    TrapStep, e.g. to write it to disk at once.
     Returns a TrapResult with .metrics.
     """
     cfg = config or TrapConfig(period_s=period_s, eps0_per_s=eps0_per_s, cycles=cycles, radius_um=radius_um,
@@ -200,7 +225,7 @@ def run_trap(period_s: float = 2.0, eps0_per_s: float = 1.0, cycles: float = 3, 
 
     n_pre = int(round(cfg.settle_s / Ts))
     n_steps = int(round(cfg.cycles * cfg.period_s / Ts)) + n_pre
-    rec_t, rec_pos, rec_meas, rec_est, rec_u, rec_ms = [], [], [], [], [], []
+    steps: list[TrapStep] = []
     f_t = np.empty(n_steps * sub)
     f_eps = np.empty(n_steps * sub)
     f_p = np.empty((n_steps * sub, 4))
@@ -218,8 +243,7 @@ def run_trap(period_s: float = 2.0, eps0_per_s: float = 1.0, cycles: float = 3, 
         u = np.asarray(ctrl.command(t, obs), dtype=float)
         ms = (time.perf_counter() - t0) * MS_PER_S
         est.predict(u / KPA)
-        rec_t.append(t); rec_pos.append(np.asarray(vesicle.position_m)[:2] / M_PER_UM); rec_meas.append(z_um if z_um is not None else [np.nan] * 2)
-        rec_est.append(obs.position_um); rec_u.append(u); rec_ms.append(getattr(ctrl, "last_solve_ms", ms))
+        position_um = np.asarray(vesicle.position_m)[:2] / M_PER_UM
         noise = cfg.pressure_noise_pa * rng.standard_normal(4) if cfg.pressure_noise_pa > 0 else 0.0
         if batched:   # the whole control period at once (identical to the per-step loop)
             pbar, eps, U = plant.hold(u, sub, noise)
@@ -235,15 +259,18 @@ def run_trap(period_s: float = 2.0, eps0_per_s: float = 1.0, cycles: float = 3, 
                 f_t[j] = tf; f_eps[j] = flow.eps_x_per_s; f_p[j] = pbar; f_pos[j] = np.asarray(vesicle.position_m)[:2] / M_PER_UM
                 j += 1
                 vesicle.advance(tf, dt, flow, rng)
+        step = TrapStep(t_s=t, position_um=position_um,
+                        measured_um=z_um if z_um is not None else np.full(2, np.nan), estimate_um=obs.position_um,
+                        command_pa=u, solve_ms=getattr(ctrl, "last_solve_ms", ms), pressure_pa=f_p[j - 1].copy(),
+                        eps_x_per_s=f_eps[j - 1], eps_ref_per_s=float(ref.eps_x(f_t[j - 1])))
+        steps.append(step)
         if on_step is not None:
-            on_step({"t_s": t, "position_um": rec_pos[-1], "measured_um": rec_meas[-1], "estimate_um": rec_est[-1],
-                     "command_pa": u, "solve_ms": rec_ms[-1], "pressure_pa": f_p[j - 1],
-                     "eps_x_per_s": f_eps[j - 1], "eps_ref_per_s": float(ref.eps_x(f_t[j - 1]))})
+            on_step(step)
         if escaped_at is None and np.hypot(*(np.asarray(vesicle.position_m)[:2] / M_PER_UM)) > cfg.escape_radius_um:
             escaped_at = t + Ts
             break
-    res = TrapResult(cfg, np.array(rec_t), np.array(rec_pos), np.array(rec_meas, dtype=float), np.array(rec_est),
-                     np.array(rec_u), np.array(rec_ms), f_t[:j], f_eps[:j], ref.eps_x(f_t[:j]), f_p[:j], f_pos[:j],
-                     escaped_at)
+    per_step = {name: np.array([getattr(st, name) for st in steps], dtype=float) for name in STEP_SERIES}
+    res = TrapResult(cfg, **per_step, t_fine_s=f_t[:j], eps_x_per_s=f_eps[:j], eps_ref_per_s=ref.eps_x(f_t[:j]),
+                     pressure_pa=f_p[:j], position_fine_um=f_pos[:j], escaped_at_s=escaped_at)
     res.metrics = compute_metrics(res, ctrl)
     return res

@@ -8,7 +8,7 @@ import stokestrap
 import stokestrap.constants
 from stokestrap.control.metrics import fundamental
 from stokestrap.device.crossslot import FlowState
-from stokestrap.trap import LARGEST_EPS0_PER_S, NoisyCentroid, TrapConfig, run_trap
+from stokestrap.trap import LARGEST_EPS0_PER_S, STEP_SERIES, NoisyCentroid, TrapConfig, TrapStep, run_trap
 from stokestrap.vesicle_point import PointVesicle
 
 EPS0 = LARGEST_EPS0_PER_S
@@ -147,12 +147,35 @@ def test_bad_input_names_the_parameter(kwargs, name):
 
 
 def test_on_step_reports_every_control_step():
-    rows = []
-    res = run_trap(period_s=2.0, eps0_per_s=1.0, cycles=0.25, controller="pi", on_step=rows.append)
-    assert len(rows) == res.t_s.size
-    assert np.allclose([r["t_s"] for r in rows], res.t_s)
-    assert np.allclose(rows[-1]["command_pa"], res.command_pa[-1])
-    assert {"position_um", "estimate_um", "pressure_pa", "eps_x_per_s", "eps_ref_per_s", "solve_ms"} <= set(rows[0])
+    steps = []
+    res = run_trap(period_s=2.0, eps0_per_s=1.0, cycles=0.25, controller="pi", on_step=steps.append)
+    assert len(steps) == res.t_s.size
+    assert all(isinstance(s, TrapStep) for s in steps)
+    assert np.allclose(steps[-1].command_pa, res.command_pa[-1])
+
+
+def test_typed_step_record_fields_match_the_series():
+    """Every TrapStep field is the control-step series of TrapResult, or the fine-step series
+    at the period's last fine step; missed frames are NaN in measured_um."""
+    from dataclasses import fields
+    calls = {"n": 0}
+
+    def every_third_missed(t_s, vesicle, rng):
+        calls["n"] += 1
+        return None if calls["n"] % 3 == 0 else NoisyCentroid(0.02)(t_s, vesicle, rng)
+
+    steps = []
+    res = run_trap(period_s=2.0, eps0_per_s=1.0, cycles=0.25, controller="mpc", measure=every_third_missed,
+                   on_step=steps.append)
+    assert {f.name for f in fields(TrapStep)} == set(STEP_SERIES) | {"pressure_pa", "eps_x_per_s", "eps_ref_per_s"}
+    for name in STEP_SERIES:
+        assert np.array_equal(np.array([getattr(s, name) for s in steps]), getattr(res, name), equal_nan=True), name
+    assert np.isnan(steps[2].measured_um).all() and np.isfinite(steps[1].measured_um).all()
+    sub = int(round(res.config.control_period_s / res.config.dt_sim_s))
+    last_fine = np.arange(1, len(steps) + 1) * sub - 1
+    assert np.array_equal([s.pressure_pa for s in steps], res.pressure_pa[last_fine])
+    assert np.array_equal([s.eps_x_per_s for s in steps], res.eps_x_per_s[last_fine])
+    assert np.array_equal([s.eps_ref_per_s for s in steps], res.eps_ref_per_s[last_fine])
 
 
 def test_mpc_is_offset_free_under_a_slow_drift():
