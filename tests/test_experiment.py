@@ -142,3 +142,33 @@ def test_rendered_bi_scene_measures_the_true_D_and_stays_trapped(tmp_path):
     assert m["a_um_equilibration_rms_error"] < 0.01 * 5.0
     assert res.effects["shape_solver"] and res.effects["bi_solver_loaded"]
     assert res.timings_s["shape"] > 0
+
+
+def test_experiment_rows_are_the_trap_steps_plus_the_sensed_shape(tmp_path):
+    """ExperimentRow's fields are the record's series (widths as in the file), the trap fields of the
+    series equal the TrapResult's, and a rendered scene counts only the frames it rendered."""
+    from dataclasses import fields
+    from stokestrap.experiment import SERIES, ExperimentRow
+    from stokestrap.trap import STEP_SERIES
+    assert [f.name for f in fields(ExperimentRow)] == list(SERIES)
+    s = scene(vesicle={"model": "rigid", "radius_um": 5.0}, protocol={"cycles": 0.25, "equilibration_s": 0.1},
+              imaging={"mode": "rendered", "frame_every": 2, "camera": {"shape": [128, 128]}})
+    res = stokestrap.run_experiment(s, out=tmp_path / "r.h5")
+    for name in STEP_SERIES:
+        assert np.array_equal(res.series[name], getattr(res.trap, name), equal_nan=True), name
+    rec = read_experiment(tmp_path / "r.h5")
+    for name, width in SERIES.items():
+        assert rec[name].shape == ((len(res.series["t_s"]),) if width == 1 else (len(res.series["t_s"]), width))
+    n = len(res.series["t_s"])
+    assert res.effects["frames_rendered"] == (n + 1) // 2
+    assert np.isnan(res.series["D_measured"][1::2]).all() and np.isfinite(res.series["D_measured"][::2]).all()
+    assert np.all(res.series["D_true"] == 0.0)     # a rigid sphere
+
+
+def test_a_rendered_scene_sensor_needs_its_camera():
+    from stokestrap.experiment import ComponentTimer, SceneSensor, build_camera
+    s = scene(imaging={"mode": "rendered", "camera": {"shape": [64, 64]}})
+    with pytest.raises(ValueError, match="camera"):
+        SceneSensor(s, ComponentTimer())
+    assert SceneSensor(s, ComponentTimer(), camera=build_camera(s)).camera.shape == (64, 64)
+    assert build_camera(scene()) is None

@@ -1,0 +1,103 @@
+"""Build the components a scene names, and nothing else.
+
+Each builder imports its component's module only when the scene calls for it: a tracer scene
+never imports the BI solver (vesicle_models imports bisolver lazily, and only the "bi" model
+builds a bisolver.Stepper), a scene with imaging off never imports the camera or the image
+pipeline; tests/test_experiment.py checks it through sys.modules.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from ..constants import M_PER_UM
+from ..scene import Scene
+from .metrics import ComponentTimer
+from .sensing import SceneSensor
+
+if TYPE_CHECKING:     # imported when a scene calls for them, not before
+    from ..camera import Camera
+    from ..trap import TrapConfig
+    from ..vesicle_models import TracerVesicle
+
+NO_BLEACHING_S = 1e12     # bleach time standing for "no photobleaching" (the signal decays by t / 1e12)
+
+
+def build_vesicle(scene: Scene) -> TracerVesicle:
+    """The vesicle model the scene names (a TracerVesicle or one of its shaped subclasses)."""
+    from ..vesicle_models import TracerVesicle
+    from ..vesicle_point import PointVesicle
+
+    v = scene.vesicle
+    centre = PointVesicle(radius_um=v.radius_um, viscosity_pa_s=scene.fluid.viscosity_pa_s,
+                          kT_j=scene.kt_j, brownian=scene.effects.brownian,
+                          position_m=np.array([v.x0_um, v.y0_um]) * M_PER_UM)
+    common = dict(centre=centre, tau_b_s=scene.bending_time_s)
+    if v.model == "tracer":
+        return TracerVesicle(centre=centre)
+    if v.model == "rigid":
+        from ..vesicle_models import RigidSphereVesicle
+        return RigidSphereVesicle(level=v.level, **common)
+    if v.model == "quasi-spherical":
+        from ..vesicle_models import QuasiSphericalModel
+        return QuasiSphericalModel(nu=v.nu, lam=v.lam, shape=v.shape, level=v.level, **common)
+    from ..vesicle_models import BoundaryIntegralModel
+    return BoundaryIntegralModel(nu=v.nu, lam=v.lam, shape=v.shape, level=v.level, tol=v.tol, **common)
+
+
+def build_camera(scene: Scene) -> Camera | None:
+    """The scene's stokestrap.Camera when imaging is rendered (photobleaching off: an infinite
+    bleach time unless the camera table sets one), else None (nothing imported)."""
+    if scene.imaging.mode != "rendered":
+        return None
+    from ..camera import Camera
+    cam_kw = dict(scene.imaging.camera)
+    if "shape" in cam_kw:
+        cam_kw["shape"] = tuple(cam_kw["shape"])
+    if not scene.effects.photobleaching:
+        cam_kw.setdefault("bleach_time_s", NO_BLEACHING_S)
+    try:
+        return Camera(**cam_kw)
+    except TypeError as exc:
+        raise ValueError(f"imaging.camera: {exc}") from None
+
+
+def build_trap_config(scene: Scene) -> TrapConfig:
+    """The trap.TrapConfig of the scene's protocol, device, controller and effects."""
+    from ..trap import TrapConfig
+    c = scene.controller
+    kw: dict[str, Any] = dict(
+        period_s=scene.period_s, eps0_per_s=scene.eps0_per_s, cycles=scene.protocol.cycles,
+        radius_um=scene.vesicle.radius_um, controller=c.type, regulators=scene.device.regulators,
+        centroid_noise_um=scene.effects.centroid_noise_um, seed=scene.output.seed,
+        control_period_s=c.period_s, settle_s=scene.protocol.equilibration_s,
+        pressure_noise_pa=scene.device.pressure_noise_pa, brownian=scene.effects.brownian,
+        viscosity_pa_s=scene.fluid.viscosity_pa_s,
+        initial_position_um=(scene.vesicle.x0_um, scene.vesicle.y0_um))
+    if c.type == "mpc" and c.settings:
+        from ..control.mpc import MPCConfig
+        kw["mpc"] = MPCConfig(**c.settings)
+    elif c.type == "pi" and c.settings:
+        from ..control.pi import PIConfig
+        kw["pi"] = PIConfig(**c.settings)
+    try:
+        return TrapConfig(**kw)
+    except TypeError as exc:
+        raise ValueError(f"controller.settings: {exc}") from None
+
+
+@dataclass
+class Components:
+    """What one virtual experiment runs: the trap's configuration, the vesicle model and the sensor."""
+
+    trap_config: TrapConfig
+    vesicle: TracerVesicle
+    sensor: SceneSensor
+
+
+def build_components(scene: Scene, timer: ComponentTimer) -> Components:
+    """Every component of the scene (see the module docstring for what is not built)."""
+    return Components(trap_config=build_trap_config(scene), vesicle=build_vesicle(scene),
+                      sensor=SceneSensor(scene, timer, camera=build_camera(scene)))
