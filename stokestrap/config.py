@@ -3,7 +3,9 @@
 A field declares what it accepts with ``spec(default, lo=..., hi=..., choices=..., unit=...)``.
 ``build(cls, data, path)`` checks every key (unknown keys, missing values, wrong types, values
 out of range) and raises ``ConfigError`` naming the key path and what is allowed, e.g.
-``vesicle.nu = 1.3 is out of range: allowed 0 < nu <= 1``.
+``vesicle.nu = 1.3 is out of range: allowed 0 < nu <= 1``. A sub-table is a dataclass field
+(built recursively); ``Overrides`` is the base of a table that overrides some of a component's
+own defaults (None: the component's default), checked by the component itself (``construct``).
 """
 from __future__ import annotations
 
@@ -21,9 +23,15 @@ REQUIRED = dataclasses.MISSING
 
 
 def spec(default: Any = REQUIRED, *, lo: float | None = None, hi: float | None = None, lo_open: bool = False,
-         hi_open: bool = False, choices: tuple | None = None, unit: str = "", doc: str = "") -> Any:
-    """A dataclass field with its allowed range or choices (and unit) in the metadata."""
-    meta = {"lo": lo, "hi": hi, "lo_open": lo_open, "hi_open": hi_open, "choices": choices, "unit": unit, "doc": doc}
+         hi_open: bool = False, choices: tuple | None = None, unit: str = "", doc: str = "",
+         typed_by_owner: bool = False) -> Any:
+    """A dataclass field with its allowed range or choices (and unit) in the metadata.
+
+    typed_by_owner: ``build`` passes the raw table on and the dataclass's ``__post_init__`` gives
+    it its type (for a table whose type depends on another key, e.g. controller.settings).
+    """
+    meta = {"lo": lo, "hi": hi, "lo_open": lo_open, "hi_open": hi_open, "choices": choices, "unit": unit, "doc": doc,
+            "typed_by_owner": typed_by_owner}
     if isinstance(default, (dict, list)) or dataclasses.is_dataclass(default):
         return dataclasses.field(default_factory=lambda d=default: _copy(d), metadata=meta)
     return dataclasses.field(default=default, metadata=meta)
@@ -91,6 +99,10 @@ def _coerce(path: str, value: Any, tp: Any) -> Any:
         if not isinstance(value, str):
             raise ConfigError(f"{path} = {value!r} has the wrong type: expected a string")
         return value
+    if origin is tuple and args and args[-1] is not Ellipsis:
+        if not isinstance(value, (list, tuple)) or len(value) != len(args):
+            raise ConfigError(f"{path} = {value!r} has the wrong type: expected {len(args)} values {tp}")
+        return tuple(_coerce(f"{path}[{i}]", v, a) for i, (v, a) in enumerate(zip(value, args)))
     if origin is dict or tp is dict:
         if not isinstance(value, dict):
             raise ConfigError(f"{path} must be a table")
@@ -116,18 +128,39 @@ def build(cls: type, data: Any, path: str) -> Any:
     for name, f in fields.items():
         key = f"{path}.{name}" if path else name
         if name in data:
-            value = _coerce(key, data[name], hints[name])
+            value = data[name] if f.metadata.get("typed_by_owner") else _coerce(key, data[name], hints[name])
             check_value(key, name, value, f.metadata)
             kwargs[name] = value
         elif f.default is REQUIRED and f.default_factory is REQUIRED:  # type: ignore[misc]
             raise ConfigError(f"missing value {key}: {describe_range(name, f.metadata)}"
                               + (f" — {f.metadata['doc']}" if f.metadata.get("doc") else ""))
+    return construct(path, cls, kwargs)
+
+
+def construct(path: str, factory: Any, kwargs: dict[str, Any]) -> Any:
+    """``factory(**kwargs)``, its ValueError a ConfigError under ``path``: a message that starts
+    with one of the keys ("horizon: must be ...") becomes "<path>.horizon: must be ..."."""
     try:
-        return cls(**kwargs)
+        return factory(**kwargs)
     except ConfigError:
         raise
     except ValueError as exc:
-        raise ConfigError(f"{path}: {exc}") from None
+        msg = str(exc)
+        key = msg.split(":", 1)[0]
+        names = {f.name for f in dataclasses.fields(factory)} if dataclasses.is_dataclass(factory) else set(kwargs)
+        raise ConfigError(f"{path}.{msg}" if key in names and path else f"{path}: {msg}") from None
+
+
+class Overrides:
+    """Base of a dataclass of optional overrides of a component's defaults: every field defaults
+    to None, which means "the component's own default"; the component checks the values."""
+
+    def given(self) -> dict[str, Any]:
+        """The fields that are set (not None), as keyword arguments of the component."""
+        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if getattr(self, f.name) is not None}
+
+    def __repr__(self) -> str:      # subclasses are declared with @dataclass(repr=False)
+        return f"{type(self).__name__}({', '.join(f'{k}={v!r}' for k, v in self.given().items())})"
 
 
 def validate(obj: Any, path: str) -> None:

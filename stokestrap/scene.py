@@ -16,9 +16,13 @@ from pathlib import Path
 from typing import Any
 
 from . import constants as C
-from .config import ConfigError, build, spec, to_dict, validate
+from .config import ConfigError, Overrides, build, construct, spec, to_dict, validate
+from .control.mpc import MPCConfig
+from .control.pi import PIConfig
+from .device.crossslot import CrossSlot
 
 VESICLE_MODELS = ("tracer", "rigid", "quasi-spherical", "bi")
+CONTROLLER_SETTINGS = {"mpc": MPCConfig, "pi": PIConfig}     # controller type -> its settings ("none": none)
 
 
 @dataclass
@@ -71,6 +75,22 @@ class ProtocolConfig:
             raise ConfigError("protocol: missing value: give eps0_per_s and period_s (SI), or Ca and De")
 
 
+@dataclass(repr=False)
+class CrossSlotSettings(Overrides):
+    """[device.crossslot]: geometry and calibration of stokestrap.CrossSlot (None: its default;
+    the viscosity is fluid.viscosity_pa_s). CrossSlot checks the values (Scene does at load)."""
+
+    width_m: float | None = None
+    depth_m: float | None = None
+    arm_length_m: float | None = None
+    tubing_length_m: float | None = None
+    tubing_radius_m: float | None = None
+    calibration_step_pa: float | None = None
+    calibration_viscosity_pa_s: float | None = None
+    calibration_strain_per_s: float | None = None
+    translation_factor: float | None = None
+
+
 @dataclass
 class DeviceConfig:
     """Cross-slot device and its pressure regulators."""
@@ -78,16 +98,69 @@ class DeviceConfig:
     regulators: str = spec("lagged", choices=("lagged", "ideal"),
                            doc="lagged: fitted 20 ms rise / 300 ms settle dynamics; ideal: instant")
     pressure_noise_pa: float = spec(0.0, lo=0.0, hi=100.0, unit="Pa", doc="white noise on realised pressures")
-    crossslot: dict = spec({}, doc="CrossSlot parameters (channel width, depth, ...) passed to the device model")
+    crossslot: CrossSlotSettings = spec(CrossSlotSettings(), doc="CrossSlot geometry and calibration")
+
+
+def controller_settings(controller: str, settings: Any) -> MPCConfig | PIConfig | None:
+    """The typed settings of ``controller`` from a table (or None: the defaults): an MPCConfig for
+    "mpc", a PIConfig for "pi", None for "none" (which takes none)."""
+    path = "controller.settings"
+    if controller == "none":
+        if settings:
+            raise ConfigError(f"{path}: the 'none' controller (feedforward only) takes no settings, got {settings!r}")
+        return None
+    cls = CONTROLLER_SETTINGS[controller]
+    if settings is None:
+        return cls()
+    if isinstance(settings, cls):
+        return settings
+    if isinstance(settings, dict):
+        return build(cls, settings, path)
+    raise ConfigError(f"{path}: a {type(settings).__name__} does not configure the {controller!r} controller "
+                      f"(expected a table of {cls.__name__} fields)")
 
 
 @dataclass
 class ControllerConfig:
-    """Trap controller."""
+    """Trap controller: its type, control period, and its own settings (typed by the type)."""
 
     type: str = spec("mpc", choices=("mpc", "pi", "none"))
     period_s: float = spec(0.030, lo=0.001, hi=1.0, unit="s", doc="control cycle")
-    settings: dict = spec({}, doc="controller settings (horizon, weights, gains) passed to the controller")
+    settings: MPCConfig | PIConfig | None = spec(
+        None, typed_by_owner=True,
+        doc="mpc: MPCConfig fields (horizon, weights, solver); pi: PIConfig fields (gains, lead); none: nothing")
+
+    def __post_init__(self) -> None:
+        if self.type in CONTROLLER_SETTINGS or self.type == "none":   # another type: validate() names it
+            self.settings = controller_settings(self.type, self.settings)
+
+
+@dataclass(repr=False)
+class CameraSettings(Overrides):
+    """[imaging.camera]: fields of stokestrap.Camera (None: its default). Camera checks the values
+    (Scene does at load when imaging is rendered, so that scenes without imaging never import it)."""
+
+    shape: tuple[int, int] | None = None
+    pixel_size_um: float | None = None
+    numerical_aperture: float | None = None
+    immersion_index: float | None = None
+    emission_wavelength_um: float | None = None
+    sectioning: str | None = None
+    psf: str | None = None
+    axial_sigma_um: float | None = None
+    exposure_s: float | None = None
+    membrane_photons_per_um2_s: float | None = None
+    background_photons_per_px_s: float | None = None
+    bleach_time_s: float | None = None
+    quantum_efficiency: float | None = None
+    dark_e_per_px_s: float | None = None
+    read_noise_e: float | None = None
+    gain_adu_per_e: float | None = None
+    offset_adu: float | None = None
+    bit_depth: int | None = None
+    full_well_e: float | None = None
+    noise: str | None = None
+    mesh_subdivisions: int | None = None
 
 
 @dataclass
@@ -98,7 +171,7 @@ class ImagingConfig:
                      doc="off: the controller sees the true position + noise; rendered: frames -> measure")
     frame_every: int = spec(1, lo=1, hi=1000, doc="render every n-th control period")
     save_frames: bool = spec(False, doc="keep rendered frames in the output file")
-    camera: dict = spec({}, doc="Camera fields (pixel size, NA, noise, ...) passed to stokestrap.Camera")
+    camera: CameraSettings = spec(CameraSettings(), doc="Camera fields (pixel size, NA, noise, ...)")
 
 
 @dataclass
@@ -135,6 +208,11 @@ class Scene:
 
     def __post_init__(self) -> None:
         validate(self, "")
+        construct("device.crossslot", CrossSlot, {**self.device.crossslot.given(),
+                                                  "viscosity_pa_s": self.fluid.viscosity_pa_s})
+        if self.imaging.mode == "rendered":
+            from .camera import Camera
+            construct("imaging.camera", Camera, self.imaging.camera.given())
         if self.vesicle.shape == "sphere" and self.vesicle.nu != 1.0:
             raise ConfigError(f"vesicle.shape = 'sphere' needs vesicle.nu = 1, got {self.vesicle.nu}")
         if self.vesicle.model == "quasi-spherical" and self.vesicle.nu >= 1.0:

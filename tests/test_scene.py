@@ -48,6 +48,14 @@ def test_toml_round_trip(tmp_path):
     ({"controller": {"period_s": 0.3}}, ["controller.period_s", "period/10"]),
     ({"vesicle": {"level": 2.5}}, ["vesicle.level", "integer"]),
     ({"detector": {}}, ["unknown section [detector]"]),
+    ({"imaging": {"mode": "rendered", "camera": {"pixel_size_um": -0.1}}}, ["imaging.camera.pixel_size_um", "> 0"]),
+    ({"imaging": {"camera": {"pixel_size": 0.1}}}, ["unknown key imaging.camera.pixel_size", "pixel_size_um"]),
+    ({"imaging": {"camera": {"shape": [256]}}}, ["imaging.camera.shape", "wrong type"]),
+    ({"controller": {"settings": {"horizon": 1}}}, ["controller.settings.horizon", "[2, 200]"]),
+    ({"controller": {"type": "pi", "settings": {"horizon": 10}}}, ["unknown key controller.settings.horizon",
+                                                                  "k_p_per_s"]),
+    ({"controller": {"type": "none", "settings": {"horizon": 10}}}, ["controller.settings", "takes no settings"]),
+    ({"device": {"crossslot": {"width_m": 2.0}}}, ["device.crossslot.width_m", "(0.0, 0.1)"]),
 ])
 def test_bad_scenes_fail_with_clear_messages(data, words):
     data.setdefault("protocol", {"eps0_per_s": 1.0, "period_s": 2.0})
@@ -77,3 +85,43 @@ def test_every_shipped_scene_validates():
     needs = full.needs()
     assert needs["shape_solver"] and full.imaging.mode == "rendered" and full.controller.type == "mpc"
     assert full.vesicle.level == 3 and full.protocol.cycles >= 2 and full.protocol.equilibration_s >= 10
+
+
+def test_sub_tables_are_typed_and_reach_their_components():
+    """camera, controller settings and cross-slot tables become dataclasses at load; the camera and
+    cross-slot tables hold exactly their component's fields, and the run builds from them."""
+    from dataclasses import fields
+    from stokestrap.camera import Camera
+    from stokestrap.control.mpc import MPCConfig
+    from stokestrap.control.pi import PIConfig
+    from stokestrap.experiment import build_camera, build_crossslot, build_trap_config
+    from stokestrap.scene import CameraSettings, CrossSlotSettings
+    assert [f.name for f in fields(CameraSettings)] == [f.name for f in fields(Camera)]
+    assert {f.name for f in fields(CrossSlotSettings)} == {f.name for f in fields(stokestrap.CrossSlot) if f.init} - {
+        "viscosity_pa_s"}
+    s = stokestrap.Scene.from_dict({
+        "protocol": {"eps0_per_s": 1.0, "period_s": 2.0},
+        "controller": {"type": "pi", "settings": {"k_p_per_s": 3.0}},
+        "imaging": {"mode": "rendered", "camera": {"shape": [128, 96], "psf": "airy"}},
+        "device": {"crossslot": {"depth_m": 50e-6}}})
+    assert s.controller.settings == PIConfig(k_p_per_s=3.0)
+    assert build_trap_config(s).pi == PIConfig(k_p_per_s=3.0)
+    assert s.imaging.camera.given() == {"shape": (128, 96), "psf": "airy"}
+    cam = build_camera(s)
+    assert cam.shape == (128, 96) and cam.psf == "airy" and cam.bleach_time_s > 1e9   # photobleaching off
+    cs = build_crossslot(s)
+    assert cs.depth_m == 50e-6 and cs.viscosity_pa_s == s.fluid.viscosity_pa_s
+    assert stokestrap.Scene.from_dict(s.to_dict()) == s
+    default = stokestrap.Scene()
+    assert default.controller.settings == MPCConfig() and build_trap_config(default).mpc == MPCConfig()
+    assert stokestrap.Scene.from_dict({"protocol": {"eps0_per_s": 1.0, "period_s": 2.0},
+                                       "controller": {"type": "none"}}).controller.settings is None
+
+
+def test_the_run_uses_the_scenes_crossslot():
+    """A cross-slot calibrated to 1/30 of the default strain rate cannot reach the scene's eps0."""
+    weak = stokestrap.Scene.from_dict({"protocol": {"eps0_per_s": 1.0, "period_s": 2.0, "cycles": 0.25,
+                                                    "equilibration_s": 0.0},
+                                       "device": {"crossslot": {"calibration_strain_per_s": 1.0}}})
+    with pytest.raises(ValueError, match="eps0_per_s.*this cross-slot"):
+        stokestrap.run_experiment(weak)

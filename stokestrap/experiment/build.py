@@ -12,7 +12,9 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ..config import construct
 from ..constants import M_PER_UM
+from ..device.crossslot import CrossSlot
 from ..scene import Scene
 from .metrics import ComponentTimer
 from .sensing import SceneSensor
@@ -53,15 +55,16 @@ def build_camera(scene: Scene) -> Camera | None:
     if scene.imaging.mode != "rendered":
         return None
     from ..camera import Camera
-    cam_kw = dict(scene.imaging.camera)
-    if "shape" in cam_kw:
-        cam_kw["shape"] = tuple(cam_kw["shape"])
+    cam_kw = scene.imaging.camera.given()
     if not scene.effects.photobleaching:
         cam_kw.setdefault("bleach_time_s", NO_BLEACHING_S)
-    try:
-        return Camera(**cam_kw)
-    except TypeError as exc:
-        raise ValueError(f"imaging.camera: {exc}") from None
+    return construct("imaging.camera", Camera, cam_kw)
+
+
+def build_crossslot(scene: Scene) -> CrossSlot:
+    """The scene's cross-slot: its [device.crossslot] geometry in the scene's fluid."""
+    return construct("device.crossslot", CrossSlot, {**scene.device.crossslot.given(),
+                                                     "viscosity_pa_s": scene.fluid.viscosity_pa_s})
 
 
 def build_trap_config(scene: Scene) -> TrapConfig:
@@ -76,28 +79,24 @@ def build_trap_config(scene: Scene) -> TrapConfig:
         pressure_noise_pa=scene.device.pressure_noise_pa, brownian=scene.effects.brownian,
         viscosity_pa_s=scene.fluid.viscosity_pa_s,
         initial_position_um=(scene.vesicle.x0_um, scene.vesicle.y0_um))
-    if c.type == "mpc" and c.settings:
-        from ..control.mpc import MPCConfig
-        kw["mpc"] = MPCConfig(**c.settings)
-    elif c.type == "pi" and c.settings:
-        from ..control.pi import PIConfig
-        kw["pi"] = PIConfig(**c.settings)
-    try:
-        return TrapConfig(**kw)
-    except TypeError as exc:
-        raise ValueError(f"controller.settings: {exc}") from None
+    if c.type in ("mpc", "pi"):
+        kw[c.type] = c.settings      # an MPCConfig or a PIConfig (scene.controller_settings)
+    return TrapConfig(**kw)
 
 
 @dataclass
 class Components:
-    """What one virtual experiment runs: the trap's configuration, the vesicle model and the sensor."""
+    """What one virtual experiment runs: the trap's configuration, the cross-slot, the vesicle
+    model and the sensor."""
 
     trap_config: TrapConfig
+    crossslot: CrossSlot
     vesicle: TracerVesicle
     sensor: SceneSensor
 
 
 def build_components(scene: Scene, timer: ComponentTimer) -> Components:
     """Every component of the scene (see the module docstring for what is not built)."""
-    return Components(trap_config=build_trap_config(scene), vesicle=build_vesicle(scene),
+    return Components(trap_config=build_trap_config(scene), crossslot=build_crossslot(scene),
+                      vesicle=build_vesicle(scene),
                       sensor=SceneSensor(scene, timer, camera=build_camera(scene)))

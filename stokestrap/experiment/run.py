@@ -76,7 +76,8 @@ def run_experiment(scene: Scene, out: str | Path | None = None, progress: bool =
                 bar.set_postfix_str(f"t={row.t_s:.2f}s D={row.D_true:.3f} err={np.hypot(*row.position_um):.3f}um")
 
     try:
-        trap = run_trap(config=parts.trap_config, vesicle=parts.vesicle, measure=sensor, on_step=on_step)
+        trap = run_trap(config=parts.trap_config, crossslot=parts.crossslot, vesicle=parts.vesicle, measure=sensor,
+                        on_step=on_step)
     finally:
         if bar is not None:
             bar.close()
