@@ -113,3 +113,37 @@ def test_real_phase_separated_field(real_guv_dir):
     t = stokestrap.detect_vesicles(img, pixel_size_um=px)
     assert 6 <= len(t) <= 20
     assert t.radius_um.between(2.0, 30.0).all()
+
+
+def test_detector_settings_change_the_result(field):
+    """Each threshold is live: defaults give the default result, and moving one changes it."""
+    from stokestrap.imaging.detect import DetectorSettings
+    base = detect_field(field, PX)
+    same = detect_field(field, PX, settings=DetectorSettings())
+    assert base.vesicles.equals(same.vesicles)
+    assert base.vesicles.touching.sum() == 2 and len(base.aggregates) == 1 and base.tether_mask.any()
+    near = detect_field(field, PX, settings=DetectorSettings(touching_gap_um=0.2))   # the pair is 1 um apart
+    assert near.vesicles.touching.sum() == 0 and len(near.vesicles) == len(base.vesicles)
+    fat = detect_field(field, PX, settings=DetectorSettings(aggregate_min_inscribed_um=3.0))
+    assert len(fat.aggregates) == 0
+    long_only = detect_field(field, PX, settings=DetectorSettings(tether_min_length_um=200.0))
+    assert not long_only.tether_mask.any()
+    strict = stokestrap.detect_vesicles(field, PX, settings=DetectorSettings(ok_min_coverage=1.01,
+                                                                             in_focus_min_contrast=5.0))
+    assert base.vesicles.ok.all() and base.vesicles.in_focus.all()
+    assert len(strict) == len(base.vesicles) and not strict.ok.any() and not strict.in_focus.any()
+
+
+def test_settings_are_documented_with_their_defaults():
+    """docs/imaging.md lists every DetectorSettings and MeasureSettings field with its default."""
+    from dataclasses import fields
+    from pathlib import Path
+    from stokestrap.imaging.detect import DetectorSettings
+    from stokestrap.imaging.measure import MeasureSettings
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "imaging.md").read_text()
+    for cls in (DetectorSettings, MeasureSettings):
+        for f in fields(cls):
+            rows = [line for line in doc.splitlines() if f"| `{f.name}` | " in line]
+            assert rows, f"{cls.__name__}.{f.name} is not in docs/imaging.md"
+            cell = rows[0 if cls is MeasureSettings else -1].split(f"| `{f.name}` | ")[1].split(" |")[0]
+            assert float(cell) == f.default, (cls.__name__, f.name, cell, f.default)

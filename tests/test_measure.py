@@ -228,3 +228,18 @@ def test_ring_search_returns_one_typed_result(sphere4):
     assert isinstance(lost, RingFit) and lost.ring is None and lost.failure == "lost"
     kept = _track(img, prev, None, 5.0)
     assert kept.ring is not None and abs(kept.ring.cx + kept.col0 - prev.x_px) < 0.5
+
+
+def test_measure_settings_change_the_flags(sphere4):
+    from stokestrap.imaging.measure import MeasureSettings
+    v, f = sphere4
+    img = stokestrap.render_frame(v * 8.0, f, DIM, rng=4)
+    good = stokestrap.measure(img, 0.16)
+    assert good.ok
+    assert np.array_equal(good.contour_um, stokestrap.measure(img, 0.16, settings=MeasureSettings()).contour_um)
+    rough = stokestrap.measure(img, 0.16, settings=MeasureSettings(rough_residual_fraction=1e-6))
+    assert not rough.ok and rough.flags == ("rough_contour",) and rough.D == good.D
+    edge = stokestrap.measure(img, 0.16, settings=MeasureSettings(edge_margin_px=230))   # the ring spans 206..306 px
+    assert "touches_edge" in edge.flags
+    blind = stokestrap.measure(img, 0.16, settings=MeasureSettings(coarse_detect_sigmas=1e9))
+    assert blind.flags == ("not_found",)

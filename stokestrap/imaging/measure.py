@@ -29,9 +29,41 @@ from ..image_coordinates import lab_to_pixel, pixel_to_lab_um
 from .axisymmetric import polygon_moments, principal_axis_angle, revolve_contour
 from .contour import RingContour, fast_median, fourier_design, ring_contour, uniform_design
 
-COARSE_SIZE = 128
 PRE_BLUR_PX = 1.0
 NOISE_BLUR_FACTOR = 1.0 / (2.0 * math.sqrt(math.pi) * PRE_BLUR_PX)   # white-noise std after the blur
+COARSE_NOISE_FACTOR = 0.28    # the same for the coarse copy's 1 px blur, 1 / (2 sqrt(pi)), as used
+
+
+@dataclass(frozen=True)
+class MeasureSettings:
+    """The thresholds of measure() that decide what is found and how it is flagged (px of the
+    frame unless named; fractions dimensionless). Defaults: docs/imaging.md, "Measurement"."""
+
+    # coarse detection on a binned copy
+    coarse_size_px: int = 128                # the frame is binned to about this size
+    coarse_detect_sigmas: float = 4.0        # something is there: the blurred peak this many noise sigma up
+    coarse_threshold_fraction: float = 0.4   # the ring: brighter than this fraction of peak - background ...
+    coarse_floor_sigmas: float = 3.0         # ... and than this many noise sigma
+    coarse_min_area_px: int = 3              # smallest component (binned pixels)
+    fragment_merge_growth: float = 0.3       # fragments inside the chosen box grown by this fraction join it
+    # contour
+    first_pass_modes: int = 8                # Fourier modes of the first, coarse contour
+    first_pass_rays: int = 128
+    second_pass_window_px: float = 4.0       # second pass: +- this about the first contour ...
+    second_pass_window_max_extra_px: float = 6.0   # ... plus what the first may miss at the tips, at most this
+    # tracking (previous=)
+    track_margin_px: float = 14.0            # region of interest beyond the previous contour
+    track_half_window_px: float = 6.0        # rays within +- this of the previous contour
+    track_min_ray_fraction: float = 0.9      # fewer valid rays: the track is lost, cold start
+    # flags
+    edge_margin_px: int = 2                  # touches_edge: the contour within this of the border pixels
+    incomplete_ray_fraction: float = 0.7     # incomplete_ring: fewer valid rays than this fraction
+    rough_residual_fraction: float = 0.05    # rough_contour: ray residual above this fraction of R
+    filled_box_fraction: float = 0.3         # filled: the box of +- 0.3 R about the centre ...
+    filled_contrast_fraction: float = 0.7    # ... brighter than this fraction of the ring contrast
+
+
+DEFAULT_SETTINGS = MeasureSettings()
 
 
 @dataclass
@@ -107,13 +139,15 @@ def _as_image(frame) -> np.ndarray:
     return a
 
 
-def coarse_find(img: np.ndarray, guess_px: tuple[float, float] | None = None):
+def coarse_find(img: np.ndarray, guess_px: tuple[float, float] | None = None,
+                settings: MeasureSettings = DEFAULT_SETTINGS):
     """Coarse ring location on a binned copy: (cx, cy, half_w, half_h) px, background, noise (px std).
 
     Returns None when nothing stands out of the background.
     """
+    s = settings
     H, W = img.shape
-    b = max(1, int(round(max(H, W) / COARSE_SIZE)))
+    b = max(1, int(round(max(H, W) / s.coarse_size_px)))
     Hc, Wc = H // b, W // b
     small = cv2.resize(img[:Hc * b, :Wc * b], (Wc, Hc), interpolation=cv2.INTER_AREA).astype(np.float32)
     flat = small[::2, ::2].ravel()
@@ -122,15 +156,15 @@ def coarse_find(img: np.ndarray, guess_px: tuple[float, float] | None = None):
     sm = cv2.GaussianBlur(small, (0, 0), 1.0)
     peak = float(sm.max())
     noise_full = max(noise_c * b, 1e-6)
-    if peak - bg < 4.0 * max(noise_c, 1e-6) * 0.28 + 1e-6 * abs(bg):
+    if peak - bg < s.coarse_detect_sigmas * max(noise_c, 1e-6) * COARSE_NOISE_FACTOR + 1e-6 * abs(bg):
         return None
-    thr = bg + max(0.4 * (peak - bg), 3.0 * noise_c * 0.28)
+    thr = bg + max(s.coarse_threshold_fraction * (peak - bg), s.coarse_floor_sigmas * noise_c * COARSE_NOISE_FACTOR)
     mask = (sm > thr).astype(np.uint8)
     n, lab, stats, cent = cv2.connectedComponentsWithStats(mask, connectivity=8)
     if n <= 1:
         return None
     st = stats[1:]
-    big = st[:, cv2.CC_STAT_AREA] >= 3
+    big = st[:, cv2.CC_STAT_AREA] >= s.coarse_min_area_px
     if not big.any():
         return None
     boxarea = st[:, cv2.CC_STAT_WIDTH] * st[:, cv2.CC_STAT_HEIGHT] * big
@@ -143,8 +177,8 @@ def coarse_find(img: np.ndarray, guess_px: tuple[float, float] | None = None):
         i = int(np.argmax(boxarea))
     x0, y0 = st[i, cv2.CC_STAT_LEFT], st[i, cv2.CC_STAT_TOP]
     x1, y1 = x0 + st[i, cv2.CC_STAT_WIDTH], y0 + st[i, cv2.CC_STAT_HEIGHT]
-    # merge fragments of a broken ring lying inside the chosen box (grown by 30%)
-    gx, gy = 0.3 * (x1 - x0), 0.3 * (y1 - y0)
+    # merge fragments of a broken ring lying inside the chosen box (grown)
+    gx, gy = s.fragment_merge_growth * (x1 - x0), s.fragment_merge_growth * (y1 - y0)
     inside = big & (cent[1:, 0] > x0 - gx) & (cent[1:, 0] < x1 + gx) & (cent[1:, 1] > y0 - gy) & (cent[1:, 1] < y1 + gy)
     x0 = min(x0, st[inside, 0].min()); y0 = min(y0, st[inside, 1].min())
     x1 = max(x1, (st[inside, 0] + st[inside, 2]).max()); y1 = max(y1, (st[inside, 1] + st[inside, 3]).max())
@@ -182,10 +216,10 @@ def _nu_a_sigma(c: RingContour, cov: np.ndarray, phi: float | None = None, n: in
     return float(math.sqrt(max(Jn @ cov @ Jn, 0.0))), float(math.sqrt(max(Ja @ cov @ Ja, 0.0)))
 
 
-def _locate(img, guess_px, n_modes, min_snr) -> RingFit:
+def _locate(img, guess_px, n_modes, min_snr, s: MeasureSettings = DEFAULT_SETTINGS) -> RingFit:
     """Cold start: coarse detection, first contour, hugging second contour."""
     H, W = img.shape
-    found = coarse_find(img, guess_px)
+    found = coarse_find(img, guess_px, s)
     if found is None:
         return RingFit(None, "not_found")
     (cx, cy, hw, hh), bg, noise = found
@@ -196,7 +230,8 @@ def _locate(img, guess_px, n_modes, min_snr) -> RingFit:
     nb = noise * NOISE_BLUR_FACTOR
     rmin0, rmax0 = 0.55 * min(hw, hh) - 3.0, 1.25 * max(hw, hh) + 4.0
     c = ring_contour(roi, cx - c0, cy - r0, rmin0, rmax0, background=bg, noise=nb,
-                     n_modes=8 if n_modes is None else min(n_modes, 8), min_snr=min_snr, dr=1.0, n_rays=128,
+                     n_modes=s.first_pass_modes if n_modes is None else min(n_modes, s.first_pass_modes),
+                     min_snr=min_snr, dr=1.0, n_rays=s.first_pass_rays,
                      interpolation=cv2.INTER_LINEAR)       # a first guess: bilinear is enough
     if c is None:
         return RingFit(None, "no_ring")
@@ -214,17 +249,18 @@ def _locate(img, guess_px, n_modes, min_snr) -> RingFit:
                         residual_px=c.residual_px, n_rays=128, peak_contrast=c.peak_contrast, noise=nb)
     q = float((rr.max() - rr.min()) / (rr.max() + rr.min()))
     K = n_modes if n_modes is not None else adaptive_modes(q)
-    trunc = q ** (K0 / 2 + 1) * float(rr.mean())          # what the 8-mode prior may miss at the tips
+    trunc = q ** (K0 / 2 + 1) * float(rr.mean())          # what the first-pass prior may miss at the tips
     c2 = ring_contour(roi, ccx, ccy, 0.0, 0.0, background=bg, noise=nb, n_modes=K,
                       min_snr=min_snr, n_rays=int(np.clip(round(math.pi * float(rr.max())), 96, 720)),
-                      prior=prior, half_window=4.0 + min(trunc, 6.0))
+                      prior=prior, half_window=s.second_pass_window_px + min(trunc, s.second_pass_window_max_extra_px))
     if c2 is None:
         return RingFit(None, "no_ring")
     return RingFit(c2, roi=roi, col0=c0, row0=r0, background_adu=bg, noise_adu=noise)
 
 
-def _track(img, previous, n_modes, min_snr, margin: float = 14.0, half_window: float = 6.0) -> RingFit:
-    """Tracking: search +-half_window px around the previous frame's contour (failure "lost")."""
+def _track(img, previous, n_modes, min_snr, s: MeasureSettings = DEFAULT_SETTINGS) -> RingFit:
+    """Tracking: search +- s.track_half_window_px around the previous frame's contour (failure "lost")."""
+    margin = s.track_margin_px
     H, W = img.shape
     pr = previous.ring_px
     xs, ys = pr.points(128)
@@ -238,8 +274,8 @@ def _track(img, previous, n_modes, min_snr, margin: float = 14.0, half_window: f
     rr = np.hypot(xs - pr.cx, ys - pr.cy)
     K = adaptive_modes(float((rr.max() - rr.min()) / (rr.max() + rr.min()))) if n_modes is None else n_modes
     c = ring_contour(roi, 0.0, 0.0, 0.0, 0.0, background=bg, noise=noise * NOISE_BLUR_FACTOR, n_modes=K,
-                     min_snr=min_snr, n_rays=pr.n_rays, prior=prior, half_window=half_window)
-    if c is None or c.theta.size < 0.9 * c.n_rays:
+                     min_snr=min_snr, n_rays=pr.n_rays, prior=prior, half_window=s.track_half_window_px)
+    if c is None or c.theta.size < s.track_min_ray_fraction * c.n_rays:
         return RingFit(None, "lost")
     return RingFit(c, roi=roi, col0=c0, row0=r0, background_adu=bg, noise_adu=noise)
 
@@ -254,7 +290,7 @@ def adaptive_modes(q: float, tol: float = 1e-4) -> int:
 def measure(frame, pixel_size_um: float = 0.16, *, center_um: tuple[float, float] = (0.0, 0.0),
             n_modes: int | None = None, guess_px: tuple[float, float] | None = None,
             n_contour: int = 256, min_snr: float = 5.0,
-            previous: "Measurement | None" = None) -> Measurement:
+            previous: "Measurement | None" = None, settings: MeasureSettings | None = None) -> Measurement:
     """Measure the (largest, or nearest to guess_px) vesicle ring in a 2-D frame.
 
     pixel_size_um: object-space pixel (um); center_um: lab (x, y) of the image centre;
@@ -263,9 +299,11 @@ def measure(frame, pixel_size_um: float = 0.16, *, center_um: tuple[float, float
     contour (an ellipse's polar harmonics decay as q^(k/2): a 2.6:1 vesicle needs K ~ 24); guess_px: (col, row) prior position, e.g. the
     last frame's; n_contour: points of the returned contour; previous: the last frame's ok
     Measurement, whose contour then seeds a +-6 px search (tracking, ~2x faster; falls back
-    to the cold start when the ring is lost). Returns a Measurement
-    with ok=False and flags saying why when no usable ring is found; bad input raises ValueError.
+    to the cold start when the ring is lost); settings: the MeasureSettings thresholds. Returns a
+    Measurement with ok=False and flags saying why when no usable ring is found; bad input raises
+    ValueError.
     """
+    s = DEFAULT_SETTINGS if settings is None else settings
     if not (isinstance(pixel_size_um, (int, float)) and math.isfinite(pixel_size_um) and pixel_size_um > 0):
         raise ValueError(f"pixel_size_um: must be a finite number > 0, got {pixel_size_um!r}")
     if n_modes is not None and not (isinstance(n_modes, (int, np.integer)) and 4 <= n_modes <= 40):
@@ -276,29 +314,31 @@ def measure(frame, pixel_size_um: float = 0.16, *, center_um: tuple[float, float
     H, W = img.shape
     fit = None
     if previous is not None and previous.ok and previous.ring_px is not None:
-        fit = _track(img, previous, n_modes, min_snr)          # fast path: the last contour as prior
+        fit = _track(img, previous, n_modes, min_snr, s)          # fast path: the last contour as prior
     if fit is None or fit.ring is None:
-        fit = _locate(img, guess_px, n_modes, min_snr)
+        fit = _locate(img, guess_px, n_modes, min_snr, s)
     if fit.ring is None:
         return Measurement(flags=(fit.failure,))
     c, roi, c0, r0, bg, noise = fit.ring, fit.roi, fit.col0, fit.row0, fit.background_adu, fit.noise_adu
     xs, ys = c.points(n_contour)
     flags = []
-    if xs.min() + c0 < 2 or ys.min() + r0 < 2 or xs.max() + c0 > W - 3 or ys.max() + r0 > H - 3:
+    e = s.edge_margin_px
+    if xs.min() + c0 < e or ys.min() + r0 < e or xs.max() + c0 > W - 1 - e or ys.max() + r0 > H - 1 - e:
         flags.append("touches_edge")
     frac = c.theta.size / c.n_rays
-    if frac < 0.7:
+    if frac < s.incomplete_ray_fraction:
         flags.append("incomplete_ring")
     snr = c.peak_contrast / max(noise, 1e-9)
     if snr < min_snr:
         flags.append("low_snr")
     R = float(c.coef[0])
-    if c.residual_px > 0.05 * R:
+    if c.residual_px > s.rough_residual_fraction * R:
         flags.append("rough_contour")
     # interior should be darker than the ring: a filled blob is not a membrane ring
-    inner = roi[int(round(c.cy - 0.3 * R)):int(round(c.cy + 0.3 * R)) + 1,
-                int(round(c.cx - 0.3 * R)):int(round(c.cx + 0.3 * R)) + 1]
-    if inner.size and fast_median(inner) - bg > 0.7 * c.peak_contrast:
+    f = s.filled_box_fraction
+    inner = roi[int(round(c.cy - f * R)):int(round(c.cy + f * R)) + 1,
+                int(round(c.cx - f * R)):int(round(c.cx + f * R)) + 1]
+    if inner.size and fast_median(inner) - bg > s.filled_contrast_fraction * c.peak_contrast:
         flags.append("filled")
     p = pixel_size_um
     xs_px, ys_px = xs + c0, ys + r0
