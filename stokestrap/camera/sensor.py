@@ -2,15 +2,15 @@
 
 electrons ~ Poisson(QE * photons + dark * t) (shot noise), + Normal(0, read_noise_e),
 clipped to [0, full_well_e]; ADU = round(offset + gain * electrons), clipped to
-[0, 2^bit_depth - 1]. Noise models: "poisson" exact (numpy Generator; slow, ~14 ms at 512x512); "gaussian" the
+[0, 2^bit_depth - 1]. Noise models: "poisson" exact (numpy Generator, the slowest); "gaussian" the
 normal approximation N(lam, lam + read^2); "auto" (default), one fused numba pass over the
 frame fed by 128 random bits per pixel from a SplitMix64 stream seeded by the numpy Generator
 (so a seed still fixes the frame): exact Poisson by inversion of
 the CDF where the mean is below 30 e- (plus read noise from a 64-bit binomial), elsewhere
 lam + sqrt(lam + read^2) * (B - 64)/sqrt(32) with B the number of set bits in the 128 bits
 (Binomial(128, 1/2): exact mean and variance, skewness 0 against Poisson's 1/sqrt(lam) < 0.18,
-excess kurtosis -1/64, steps of 0.18 sigma), then clipping, gain, offset and rounding. About
-5x faster than numpy's normals alone, which is what makes 200 frames/s.
+excess kurtosis -1/64, steps of 0.18 sigma), then clipping, gain, offset and rounding; it is
+the fast one (timings: docs/imaging.md, "Renderer" and "Speed").
 """
 from __future__ import annotations
 

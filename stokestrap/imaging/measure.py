@@ -1,6 +1,6 @@
 """measure: centroid, extents, D, nu and a of one vesicle in a fluorescence frame.
 
-Pipeline (about 1-2 ms at 512x512): coarse detection on a 4x-binned copy (median background,
+Pipeline (timings: docs/imaging.md, "Speed"): coarse detection on a 4x-binned copy (median background,
 MAD noise, threshold at 40% of the peak, largest connected component) -> region of interest,
 Gaussian pre-blur (1 px) -> ring contour on 128 rays about the coarse centre, then on rays
 every ~2 px about the refined centre within +-4 px of the first contour (contour.ring_contour) -> 256-point
@@ -296,12 +296,13 @@ def measure(frame, pixel_size_um: float = 0.16, *, center_um: tuple[float, float
     pixel_size_um: object-space pixel (um); center_um: lab (x, y) of the image centre;
     n_modes: Fourier modes K of the contour (4..40); None (default) adapts K to the elongation,
     K = 2 ceil(ln 1e-4 / ln q) within [12, 40], q = (r_max - r_min)/(r_max + r_min) of the first
-    contour (an ellipse's polar harmonics decay as q^(k/2): a 2.6:1 vesicle needs K ~ 24); guess_px: (col, row) prior position, e.g. the
-    last frame's; n_contour: points of the returned contour; previous: the last frame's ok
-    Measurement, whose contour then seeds a +-6 px search (tracking, ~2x faster; falls back
-    to the cold start when the ring is lost); settings: the MeasureSettings thresholds. Returns a
-    Measurement with ok=False and flags saying why when no usable ring is found; bad input raises
-    ValueError.
+    contour (an ellipse's polar harmonics decay as q^(k/2)); guess_px: (col, row) prior
+    position, e.g. the last frame's; n_contour: points of the returned contour; previous: the
+    last frame's ok Measurement, whose contour then seeds a search within
+    settings.track_half_window_px (tracking: faster, docs/imaging.md "Speed"; falls back to the
+    cold start when the ring is lost); settings: the MeasureSettings thresholds. Returns a
+    Measurement with ok=False and flags saying why when no usable ring is found; bad input
+    raises ValueError.
     """
     s = DEFAULT_SETTINGS if settings is None else settings
     if not (isinstance(pixel_size_um, (int, float)) and math.isfinite(pixel_size_um) and pixel_size_um > 0):
