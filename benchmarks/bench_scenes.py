@@ -1,7 +1,7 @@
 """Wall time per simulated second of every scene in data/scenes/, with the per-component
 breakdown (what each effect costs), and the ratio of each scene to the tracer scene.
 
-    python benchmarks/bench_scenes.py [--scenes data/scenes/*.toml] [--cycles N]
+    python benchmarks/bench_scenes.py [--scenes data/scenes/*.toml] [--cycles N] [--radius-um A]
 
 Ratios are measured in one run; absolute times depend on the machine's load.
 """
@@ -22,12 +22,15 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenes", nargs="*", default=sorted(glob.glob(str(ROOT / "data" / "scenes" / "*.toml"))))
     ap.add_argument("--cycles", type=float, default=None, help="override the scenes' LAOE cycles")
+    ap.add_argument("--radius-um", type=float, default=None, help="override the scenes' vesicle radius (um)")
     args = ap.parse_args()
     rows = []
     for path in args.scenes:
         d = stokestrap.Scene.from_toml(path).to_dict()
         if args.cycles is not None:
             d["protocol"]["cycles"] = args.cycles
+        if args.radius_um is not None:
+            d["vesicle"]["radius_um"] = args.radius_um
         scene = stokestrap.Scene.from_dict(d)
         t0 = time.perf_counter()
         res = stokestrap.run_experiment(scene)
