@@ -138,15 +138,12 @@ class ShapedVesicle(TracerVesicle):
         c = np.array([self.position_m[0] * UM_PER_M, self.position_m[1] * UM_PER_M, self.z_um])
         return v * self.radius_um + c, f
 
-    def _lengths(self) -> tuple[float, float, float]:
-        v, _ = self.unit_surface()
-        ext = v.max(axis=0) - v.min(axis=0)
-        return float(ext[0]), float(ext[1]), float(ext[2])
-
     @property
     def true_D(self) -> float:  # type: ignore[override]
-        lx, ly, _ = self._lengths()
-        return (lx - ly) / (lx + ly)
+        """D = (lx - ly)/(lx + ly) of the smooth surface the mesh samples (bisolver.Vesicle.deformation:
+        extents from local quadratic fits at the extreme vertices, not the vertices' bounding box)."""
+        import bisolver
+        return float(bisolver.Vesicle(*self.unit_surface()).deformation())
 
     @property
     def true_nu(self) -> float:  # type: ignore[override]

@@ -172,3 +172,25 @@ def test_a_rendered_scene_sensor_needs_its_camera():
         SceneSensor(s, ComponentTimer())
     assert SceneSensor(s, ComponentTimer(), camera=build_camera(s)).camera.shape == (64, 64)
     assert build_camera(scene()) is None
+
+
+def test_true_D_is_the_smooth_surface_D():
+    """A shaped vesicle's true D is bisolver's smooth-surface D of its mesh: at level 3 it agrees
+    with a level-6 mesh of the same quasi-spherical shape ten times better than the vertex box."""
+    import bisolver
+    from stokestrap.vesicle_models import QuasiSphericalModel
+    from stokestrap.vesicle_point import PointVesicle
+    m = QuasiSphericalModel(centre=PointVesicle(radius_um=5.0), tau_b_s=1.0, nu=0.95, level=3)
+    m.model.advance(lambda t: 3.0 * np.diag([1.0, -1.0, 0.0]), 0.0, 0.3)
+    v, f = m.unit_surface()
+    assert m.true_D == bisolver.Vesicle(v, f).deformation()
+
+    def box_D(vertices):
+        lx, ly = np.ptp(vertices[:, 0]), np.ptp(vertices[:, 1])
+        return (lx - ly) / (lx + ly)
+
+    m.level = 6
+    fine = box_D(m.unit_surface()[0])
+    m.level = 3
+    assert fine > 0.2                                  # the shape is really deformed
+    assert abs(m.true_D - fine) < 0.2 * abs(box_D(v) - fine)
