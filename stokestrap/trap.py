@@ -188,10 +188,10 @@ def run_trap(period_s: float = 2.0, eps0_per_s: float = 1.0, cycles: float = 3, 
     """Run the closed-loop trap; keyword options are TrapConfig fields (see there).
 
     vesicle: any VesicleCentreModel (default PointVesicle(radius_um)); measure: the Sensor,
-    measure(t_s, vesicle, rng) -> centre in m or None (default NoisyCentroid(centroid_noise_um)); config replaces all
-    scalar arguments; on_step(step) is called after every control period with that period's
-    TrapStep, e.g. to write it to disk at once.
-    Returns a TrapResult with .metrics.
+    measure(t_s, vesicle, rng) -> centre in m or None (default NoisyCentroid(centroid_noise_um));
+    crossslot: the device (default CrossSlot(viscosity_pa_s)); config replaces all scalar
+    arguments; on_step(step) is called after every control period with that period's TrapStep,
+    e.g. to write it to disk at once. Returns a TrapResult with .metrics.
     """
     cfg = config or TrapConfig(period_s=period_s, eps0_per_s=eps0_per_s, cycles=cycles, radius_um=radius_um,
                                controller=controller, regulators=regulators,
