@@ -15,13 +15,13 @@ from typing import Callable, Optional
 
 import numpy as np
 
-from .constants import PSI_PA
-from .control.base import LAOEReference, Observation
+from .constants import KT_J, M_PER_UM, MS_PER_S, MU_OUT_PA_S, PSI_PA, UM2_PER_M2
+from .control.base import LAOEReference, Observation, PressureLimits
 from .control.metrics import compute_metrics
 from .control.estimator import EstimatorConfig, TrapEstimator
-from .control.model import KPA, UM, TrapModel
+from .control.model import KPA, TrapModel
 from .control.mpc import MPCConfig, MPCController
-from .control.pi import FeedforwardController, PIConfig, PIController, PressureLimits
+from .control.pi import FeedforwardController, PIConfig, PIController
 from .device.crossslot import CrossSlot
 from .device.plant import DevicePlant
 from .device.regulator import PressureRegulator
@@ -33,17 +33,20 @@ CONTROLLERS = ("mpc", "pi", "none")
 LARGEST_EPS0_PER_S = 2.5
 REGULATORS = ("lagged", "ideal")
 
-Measurement = Callable[[float, VesicleCentreModel, np.random.Generator], Optional[np.ndarray]]
+Sensor = Callable[[float, VesicleCentreModel, np.random.Generator], Optional[np.ndarray]]
+"""What the loop measures every control period: sensor(t_s, vesicle, rng) -> the vesicle centre
+(m, (2,)) or None for a missed frame (the estimator then predicts)."""
+Measurement = Sensor   # the old name of Sensor, kept working (imaging.Measurement is a result)
 
 
 @dataclass
 class NoisyCentroid:
-    """Default measurement: the true centre (m) plus Gaussian noise of sigma noise_um per axis."""
+    """Default sensor: the true centre (m) plus Gaussian noise of sigma noise_um per axis."""
 
     noise_um: float = 0.02
 
     def __call__(self, t_s: float, vesicle: VesicleCentreModel, rng: np.random.Generator) -> np.ndarray:
-        return np.asarray(vesicle.position_m, dtype=float)[:2] + self.noise_um * UM * rng.standard_normal(2)
+        return np.asarray(vesicle.position_m, dtype=float)[:2] + self.noise_um * M_PER_UM * rng.standard_normal(2)
 
 
 @dataclass
@@ -81,7 +84,7 @@ class TrapConfig:
     escape_radius_um: float = 5.0
     settle_s: float = 0.3
     brownian: bool = True
-    viscosity_pa_s: float = 0.030
+    viscosity_pa_s: float = MU_OUT_PA_S
     mpc: MPCConfig = field(default_factory=MPCConfig)
     pi: PIConfig = field(default_factory=PIConfig)
     estimator: Optional[EstimatorConfig] = None
@@ -116,10 +119,35 @@ class TrapConfig:
              f"< {eps_max:.3g} 1/s, the largest strain rate the pressure bounds allow")
         if self.estimator is None:
             # position diffusion: Stokes-Einstein 2D (um^2/s) with a 50 % margin for model error
-            from .constants import KT_J
-            two_d = 2 * KT_J / (6 * math.pi * self.viscosity_pa_s * self.radius_um * 1e-6) * 1e12
+            two_d = 2 * KT_J / (6 * math.pi * self.viscosity_pa_s * self.radius_um * M_PER_UM) * UM2_PER_M2
             self.estimator = EstimatorConfig(measurement_noise_um=max(self.centroid_noise_um, 1e-3),
                                              position_noise_um2_per_s=1.5 * two_d)
+
+
+@dataclass(frozen=True, eq=False)
+class TrapStep:
+    """The record of one control period (positions in um, pressures in Pa).
+
+    t_s: start of the period; position_um: true centre then; measured_um: the sensor's centre
+    (NaN, NaN for a missed frame); estimate_um: the Kalman estimate the controller saw;
+    command_pa: the four commands; solve_ms: controller time; pressure_pa, eps_x_per_s,
+    eps_ref_per_s: realised pressures and strain rate and the LAOE reference at the period's
+    last fine step.
+    """
+
+    t_s: float
+    position_um: np.ndarray
+    measured_um: np.ndarray
+    estimate_um: np.ndarray
+    command_pa: np.ndarray
+    solve_ms: float
+    pressure_pa: np.ndarray
+    eps_x_per_s: float
+    eps_ref_per_s: float
+
+
+STEP_SERIES = ("t_s", "position_um", "measured_um", "estimate_um", "command_pa", "solve_ms")
+"""The TrapStep fields that TrapResult keeps as control-step arrays (the rest it keeps per fine step)."""
 
 
 @dataclass
@@ -154,17 +182,16 @@ def _make_regulator(cfg: TrapConfig) -> PressureRegulator:
 def run_trap(period_s: float = 2.0, eps0_per_s: float = 1.0, cycles: float = 3, radius_um: float = 10.0,
              controller: str = "mpc", regulators: str = "lagged", centroid_noise_um: float = 0.02,
              seed: int = 0, *, vesicle: Optional[VesicleCentreModel] = None,
-             measure: Optional[Measurement] = None, crossslot: Optional[CrossSlot] = None,
-             config: Optional[TrapConfig] = None, on_step: Optional[Callable[[dict], None]] = None,
+             measure: Optional[Sensor] = None, crossslot: Optional[CrossSlot] = None,
+             config: Optional[TrapConfig] = None, on_step: Optional[Callable[[TrapStep], None]] = None,
              **options) -> TrapResult:
     """Run the closed-loop trap; keyword options are TrapConfig fields (see there).
 
-    vesicle: any VesicleCentreModel (default PointVesicle(radius_um)); measure(t_s, vesicle,
-    rng) -> centre in m or None (default NoisyCentroid(centroid_noise_um)); config replaces all
-    scalar arguments; on_step(row) is called after every control period with that period's
-    record (t_s, position_um, measured_um, estimate_um, command_pa, solve_ms, and the realised
-    pressure_pa, eps_x_per_s and eps_ref_per_s at its end), e.g. to write it to disk at once.
-    Returns a TrapResult with .metrics.
+    vesicle: any VesicleCentreModel (default PointVesicle(radius_um)); measure: the Sensor,
+    measure(t_s, vesicle, rng) -> centre in m or None (default NoisyCentroid(centroid_noise_um));
+    crossslot: the device (default CrossSlot(viscosity_pa_s)); config replaces all scalar
+    arguments; on_step(step) is called after every control period with that period's TrapStep,
+    e.g. to write it to disk at once. Returns a TrapResult with .metrics.
     """
     cfg = config or TrapConfig(period_s=period_s, eps0_per_s=eps0_per_s, cycles=cycles, radius_um=radius_um,
                                controller=controller, regulators=regulators,
@@ -182,10 +209,10 @@ def run_trap(period_s: float = 2.0, eps0_per_s: float = 1.0, cycles: float = 3, 
     lim = cfg.limits
     if vesicle is None:
         vesicle = PointVesicle(radius_um=cfg.radius_um, viscosity_pa_s=cfg.viscosity_pa_s, brownian=cfg.brownian,
-                               position_m=np.asarray(cfg.initial_position_um) * UM)
+                               position_m=np.asarray(cfg.initial_position_um) * M_PER_UM)
     measure = measure or NoisyCentroid(cfg.centroid_noise_um)
 
-    plant = DevicePlant(cs, reg, dt, cfg.latency_s, lim.base_pa, np.asarray(cfg.drift_um_per_s, dtype=float) * UM)
+    plant = DevicePlant(cs, reg, dt, cfg.latency_s, lim.base_pa, np.asarray(cfg.drift_um_per_s, dtype=float) * M_PER_UM)
     model = TrapModel(cs, reg, Ts, cfg.latency_s)
     s0 = model.rest_state(np.full(4, lim.base_pa), np.asarray(cfg.initial_position_um))
     est = TrapEstimator(model, s0, cfg.estimator)
@@ -198,7 +225,7 @@ def run_trap(period_s: float = 2.0, eps0_per_s: float = 1.0, cycles: float = 3, 
 
     n_pre = int(round(cfg.settle_s / Ts))
     n_steps = int(round(cfg.cycles * cfg.period_s / Ts)) + n_pre
-    rec_t, rec_pos, rec_meas, rec_est, rec_u, rec_ms = [], [], [], [], [], []
+    steps: list[TrapStep] = []
     f_t = np.empty(n_steps * sub)
     f_eps = np.empty(n_steps * sub)
     f_p = np.empty((n_steps * sub, 4))
@@ -209,39 +236,41 @@ def run_trap(period_s: float = 2.0, eps0_per_s: float = 1.0, cycles: float = 3, 
     for k in range(n_steps):
         t = (k - n_pre) * Ts
         z = measure(t, vesicle, rng)
-        z_um = None if z is None else np.asarray(z, dtype=float)[:2] / UM
+        z_um = None if z is None else np.asarray(z, dtype=float)[:2] / M_PER_UM
         est.update(z_um)
         obs = Observation(t, z_um, est.state.copy(), est.position_um)
         t0 = time.perf_counter()
         u = np.asarray(ctrl.command(t, obs), dtype=float)
-        ms = (time.perf_counter() - t0) * 1e3
+        ms = (time.perf_counter() - t0) * MS_PER_S
         est.predict(u / KPA)
-        rec_t.append(t); rec_pos.append(np.asarray(vesicle.position_m)[:2] / UM); rec_meas.append(z_um if z_um is not None else [np.nan] * 2)
-        rec_est.append(obs.position_um); rec_u.append(u); rec_ms.append(getattr(ctrl, "last_solve_ms", ms))
+        position_um = np.asarray(vesicle.position_m)[:2] / M_PER_UM
         noise = cfg.pressure_noise_pa * rng.standard_normal(4) if cfg.pressure_noise_pa > 0 else 0.0
         if batched:   # the whole control period at once (identical to the per-step loop)
             pbar, eps, U = plant.hold(u, sub, noise)
             f_t[j:j + sub] = t + dt * np.arange(sub)
             f_eps[j:j + sub] = eps
             f_p[j:j + sub] = pbar
-            f_pos[j:j + sub] = vesicle.advance_many(t, dt, eps, U, rng) / UM
+            f_pos[j:j + sub] = vesicle.advance_many(t, dt, eps, U, rng) / M_PER_UM
             j += sub
         else:
             for i in range(sub):
                 tf = t + i * dt
                 pbar, flow = plant.step(u, noise)
-                f_t[j] = tf; f_eps[j] = flow.eps_x_per_s; f_p[j] = pbar; f_pos[j] = np.asarray(vesicle.position_m)[:2] / UM
+                f_t[j] = tf; f_eps[j] = flow.eps_x_per_s; f_p[j] = pbar; f_pos[j] = np.asarray(vesicle.position_m)[:2] / M_PER_UM
                 j += 1
                 vesicle.advance(tf, dt, flow, rng)
+        step = TrapStep(t_s=t, position_um=position_um,
+                        measured_um=z_um if z_um is not None else np.full(2, np.nan), estimate_um=obs.position_um,
+                        command_pa=u, solve_ms=getattr(ctrl, "last_solve_ms", ms), pressure_pa=f_p[j - 1].copy(),
+                        eps_x_per_s=f_eps[j - 1], eps_ref_per_s=float(ref.eps_x(f_t[j - 1])))
+        steps.append(step)
         if on_step is not None:
-            on_step({"t_s": t, "position_um": rec_pos[-1], "measured_um": rec_meas[-1], "estimate_um": rec_est[-1],
-                     "command_pa": u, "solve_ms": rec_ms[-1], "pressure_pa": f_p[j - 1],
-                     "eps_x_per_s": f_eps[j - 1], "eps_ref_per_s": float(ref.eps_x(f_t[j - 1]))})
-        if escaped_at is None and np.hypot(*(np.asarray(vesicle.position_m)[:2] / UM)) > cfg.escape_radius_um:
+            on_step(step)
+        if escaped_at is None and np.hypot(*(np.asarray(vesicle.position_m)[:2] / M_PER_UM)) > cfg.escape_radius_um:
             escaped_at = t + Ts
             break
-    res = TrapResult(cfg, np.array(rec_t), np.array(rec_pos), np.array(rec_meas, dtype=float), np.array(rec_est),
-                     np.array(rec_u), np.array(rec_ms), f_t[:j], f_eps[:j], ref.eps_x(f_t[:j]), f_p[:j], f_pos[:j],
-                     escaped_at)
+    per_step = {name: np.array([getattr(st, name) for st in steps], dtype=float) for name in STEP_SERIES}
+    res = TrapResult(cfg, **per_step, t_fine_s=f_t[:j], eps_x_per_s=f_eps[:j], eps_ref_per_s=ref.eps_x(f_t[:j]),
+                     pressure_pa=f_p[:j], position_fine_um=f_pos[:j], escaped_at_s=escaped_at)
     res.metrics = compute_metrics(res, ctrl)
     return res

@@ -21,6 +21,7 @@ from typing import Any, Callable
 
 import numpy as np
 
+from .constants import UM_PER_M
 from .device.crossslot import FlowState
 from .vesicle_point import PointVesicle
 
@@ -134,18 +135,15 @@ class ShapedVesicle(TracerVesicle):
     def surface_um(self) -> tuple[np.ndarray, np.ndarray]:
         """Vertices in micrometres, lab frame (centre at position_m, z offset z_um), and faces."""
         v, f = self.unit_surface()
-        c = np.array([self.position_m[0] * 1e6, self.position_m[1] * 1e6, self.z_um])
+        c = np.array([self.position_m[0] * UM_PER_M, self.position_m[1] * UM_PER_M, self.z_um])
         return v * self.radius_um + c, f
-
-    def _lengths(self) -> tuple[float, float, float]:
-        v, _ = self.unit_surface()
-        ext = v.max(axis=0) - v.min(axis=0)
-        return float(ext[0]), float(ext[1]), float(ext[2])
 
     @property
     def true_D(self) -> float:  # type: ignore[override]
-        lx, ly, _ = self._lengths()
-        return (lx - ly) / (lx + ly)
+        """D = (lx - ly)/(lx + ly) of the smooth surface the mesh samples (bisolver.Vesicle.deformation:
+        extents from local quadratic fits at the extreme vertices, not the vertices' bounding box)."""
+        import bisolver
+        return float(bisolver.Vesicle(*self.unit_surface()).deformation())
 
     @property
     def true_nu(self) -> float:  # type: ignore[override]

@@ -1,6 +1,6 @@
 """measure: centroid, extents, D, nu and a of one vesicle in a fluorescence frame.
 
-Pipeline (about 1-2 ms at 512x512): coarse detection on a 4x-binned copy (median background,
+Pipeline (timings: docs/imaging.md, "Speed"): coarse detection on a 4x-binned copy (median background,
 MAD noise, threshold at 40% of the peak, largest connected component) -> region of interest,
 Gaussian pre-blur (1 px) -> ring contour on 128 rays about the coarse centre, then on rays
 every ~2 px about the refined centre within +-4 px of the first contour (contour.ring_contour) -> 256-point
@@ -8,7 +8,7 @@ smoothed contour -> centroid (area centroid), lx, ly (extents along x, y), D = (
 -> nu and a as the solid of revolution about the contour's long axis (axisymmetric).
 
 Coordinates: x = columns, y = rows, in um with the image centre at ``center_um`` (the camera's
-convention, stokestrap.camera.pixel_to_lab_um); x_px, y_px are pixel coordinates with (0, 0)
+convention, stokestrap.image_coordinates); x_px, y_px are pixel coordinates with (0, 0)
 the centre of the top-left pixel.
 
 Uncertainties (1 sigma, from the ray residual sigma_r and N_eff = min(N_rays, L / (2 sqrt(pi) s))
@@ -25,12 +25,45 @@ from dataclasses import dataclass, field, replace
 import cv2
 import numpy as np
 
+from ..image_coordinates import lab_to_pixel, pixel_to_lab_um
 from .axisymmetric import frustum_terms, polygon_moments, principal_axis_angle, revolve_contour
 from .contour import RingContour, fast_median, fourier_design, ring_contour, uniform_design
 
-COARSE_SIZE = 128
 PRE_BLUR_PX = 1.0
 NOISE_BLUR_FACTOR = 1.0 / (2.0 * math.sqrt(math.pi) * PRE_BLUR_PX)   # white-noise std after the blur
+COARSE_NOISE_FACTOR = 0.28    # the same for the coarse copy's 1 px blur, 1 / (2 sqrt(pi)), as used
+
+
+@dataclass(frozen=True)
+class MeasureSettings:
+    """The thresholds of measure() that decide what is found and how it is flagged (px of the
+    frame unless named; fractions dimensionless). Defaults: docs/imaging.md, "Measurement"."""
+
+    # coarse detection on a binned copy
+    coarse_size_px: int = 128                # the frame is binned to about this size
+    coarse_detect_sigmas: float = 4.0        # something is there: the blurred peak this many noise sigma up
+    coarse_threshold_fraction: float = 0.4   # the ring: brighter than this fraction of peak - background ...
+    coarse_floor_sigmas: float = 3.0         # ... and than this many noise sigma
+    coarse_min_area_px: int = 3              # smallest component (binned pixels)
+    fragment_merge_growth: float = 0.3       # fragments inside the chosen box grown by this fraction join it
+    # contour
+    first_pass_modes: int = 8                # Fourier modes of the first, coarse contour
+    first_pass_rays: int = 128
+    second_pass_window_px: float = 4.0       # second pass: +- this about the first contour ...
+    second_pass_window_max_extra_px: float = 6.0   # ... plus what the first may miss at the tips, at most this
+    # tracking (previous=)
+    track_margin_px: float = 14.0            # region of interest beyond the previous contour
+    track_half_window_px: float = 6.0        # rays within +- this of the previous contour
+    track_min_ray_fraction: float = 0.9      # fewer valid rays: the track is lost, cold start
+    # flags
+    edge_margin_px: int = 2                  # touches_edge: the contour within this of the border pixels
+    incomplete_ray_fraction: float = 0.7     # incomplete_ring: fewer valid rays than this fraction
+    rough_residual_fraction: float = 0.05    # rough_contour: ray residual above this fraction of R
+    filled_box_fraction: float = 0.3         # filled: the box of +- 0.3 R about the centre ...
+    filled_contrast_fraction: float = 0.7    # ... brighter than this fraction of the ring contrast
+
+
+DEFAULT_SETTINGS = MeasureSettings()
 
 
 @dataclass
@@ -70,6 +103,25 @@ class Measurement:
         return d
 
 
+@dataclass(frozen=True)
+class RingFit:
+    """Where a ring search ended: the fitted contour in its region of interest, or why none.
+
+    ring: the contour in ROI pixels, None when the search failed (``failure`` says why:
+    "not_found", "no_ring", or "lost" for a tracked ring); roi: the pre-blurred region;
+    col0, row0: its top-left pixel in the frame; background_adu, noise_adu: the levels the
+    fit used (noise per pixel, before the pre-blur).
+    """
+
+    ring: RingContour | None
+    failure: str = ""
+    roi: np.ndarray | None = field(default=None, repr=False)
+    col0: int = 0
+    row0: int = 0
+    background_adu: float = math.nan
+    noise_adu: float = math.nan
+
+
 def _as_image(frame) -> np.ndarray:
     a = np.asarray(frame)
     if a.ndim == 3 and a.shape[2] in (3, 4):
@@ -87,13 +139,15 @@ def _as_image(frame) -> np.ndarray:
     return a
 
 
-def coarse_find(img: np.ndarray, guess_px: tuple[float, float] | None = None):
+def coarse_find(img: np.ndarray, guess_px: tuple[float, float] | None = None,
+                settings: MeasureSettings = DEFAULT_SETTINGS):
     """Coarse ring location on a binned copy: (cx, cy, half_w, half_h) px, background, noise (px std).
 
     Returns None when nothing stands out of the background.
     """
+    s = settings
     H, W = img.shape
-    b = max(1, int(round(max(H, W) / COARSE_SIZE)))
+    b = max(1, int(round(max(H, W) / s.coarse_size_px)))
     Hc, Wc = H // b, W // b
     small = cv2.resize(img[:Hc * b, :Wc * b], (Wc, Hc), interpolation=cv2.INTER_AREA).astype(np.float32)
     flat = small[::2, ::2].ravel()
@@ -102,15 +156,15 @@ def coarse_find(img: np.ndarray, guess_px: tuple[float, float] | None = None):
     sm = cv2.GaussianBlur(small, (0, 0), 1.0)
     peak = float(sm.max())
     noise_full = max(noise_c * b, 1e-6)
-    if peak - bg < 4.0 * max(noise_c, 1e-6) * 0.28 + 1e-6 * abs(bg):
+    if peak - bg < s.coarse_detect_sigmas * max(noise_c, 1e-6) * COARSE_NOISE_FACTOR + 1e-6 * abs(bg):
         return None
-    thr = bg + max(0.4 * (peak - bg), 3.0 * noise_c * 0.28)
+    thr = bg + max(s.coarse_threshold_fraction * (peak - bg), s.coarse_floor_sigmas * noise_c * COARSE_NOISE_FACTOR)
     mask = (sm > thr).astype(np.uint8)
     n, lab, stats, cent = cv2.connectedComponentsWithStats(mask, connectivity=8)
     if n <= 1:
         return None
     st = stats[1:]
-    big = st[:, cv2.CC_STAT_AREA] >= 3
+    big = st[:, cv2.CC_STAT_AREA] >= s.coarse_min_area_px
     if not big.any():
         return None
     boxarea = st[:, cv2.CC_STAT_WIDTH] * st[:, cv2.CC_STAT_HEIGHT] * big
@@ -123,8 +177,8 @@ def coarse_find(img: np.ndarray, guess_px: tuple[float, float] | None = None):
         i = int(np.argmax(boxarea))
     x0, y0 = st[i, cv2.CC_STAT_LEFT], st[i, cv2.CC_STAT_TOP]
     x1, y1 = x0 + st[i, cv2.CC_STAT_WIDTH], y0 + st[i, cv2.CC_STAT_HEIGHT]
-    # merge fragments of a broken ring lying inside the chosen box (grown by 30%)
-    gx, gy = 0.3 * (x1 - x0), 0.3 * (y1 - y0)
+    # merge fragments of a broken ring lying inside the chosen box (grown)
+    gx, gy = s.fragment_merge_growth * (x1 - x0), s.fragment_merge_growth * (y1 - y0)
     inside = big & (cent[1:, 0] > x0 - gx) & (cent[1:, 0] < x1 + gx) & (cent[1:, 1] > y0 - gy) & (cent[1:, 1] < y1 + gy)
     x0 = min(x0, st[inside, 0].min()); y0 = min(y0, st[inside, 1].min())
     x1 = max(x1, (st[inside, 0] + st[inside, 2]).max()); y1 = max(y1, (st[inside, 1] + st[inside, 3]).max())
@@ -158,12 +212,12 @@ def _nu_a_sigma(c: RingContour, cov: np.ndarray, phi: float | None = None, n: in
     return float(math.sqrt(max(Jn @ cov @ Jn, 0.0))), float(math.sqrt(max(Ja @ cov @ Ja, 0.0)))
 
 
-def _locate(img, guess_px, n_modes, min_snr):
+def _locate(img, guess_px, n_modes, min_snr, s: MeasureSettings = DEFAULT_SETTINGS) -> RingFit:
     """Cold start: coarse detection, first contour, hugging second contour."""
     H, W = img.shape
-    found = coarse_find(img, guess_px)
+    found = coarse_find(img, guess_px, s)
     if found is None:
-        return Measurement(flags=("not_found",))
+        return RingFit(None, "not_found")
     (cx, cy, hw, hh), bg, noise = found
     half = 1.3 * max(hw, hh) + 10.0
     c0, c1 = int(max(0, math.floor(cx - half))), int(min(W, math.ceil(cx + half) + 1))
@@ -172,10 +226,11 @@ def _locate(img, guess_px, n_modes, min_snr):
     nb = noise * NOISE_BLUR_FACTOR
     rmin0, rmax0 = 0.55 * min(hw, hh) - 3.0, 1.25 * max(hw, hh) + 4.0
     c = ring_contour(roi, cx - c0, cy - r0, rmin0, rmax0, background=bg, noise=nb,
-                     n_modes=8 if n_modes is None else min(n_modes, 8), min_snr=min_snr, dr=1.0, n_rays=128,
+                     n_modes=s.first_pass_modes if n_modes is None else min(n_modes, s.first_pass_modes),
+                     min_snr=min_snr, dr=1.0, n_rays=s.first_pass_rays,
                      interpolation=cv2.INTER_LINEAR)       # a first guess: bilinear is enough
     if c is None:
-        return Measurement(flags=("no_ring",))
+        return RingFit(None, "no_ring")
     # second pass about the contour's own centre, with a window hugging the first contour
     xs, ys = c.points(128)
     ccx, ccy = float(xs.mean()), float(ys.mean())
@@ -190,34 +245,35 @@ def _locate(img, guess_px, n_modes, min_snr):
                         residual_px=c.residual_px, n_rays=128, peak_contrast=c.peak_contrast, noise=nb)
     q = float((rr.max() - rr.min()) / (rr.max() + rr.min()))
     K = n_modes if n_modes is not None else adaptive_modes(q)
-    trunc = q ** (K0 / 2 + 1) * float(rr.mean())          # what the 8-mode prior may miss at the tips
+    trunc = q ** (K0 / 2 + 1) * float(rr.mean())          # what the first-pass prior may miss at the tips
     c2 = ring_contour(roi, ccx, ccy, 0.0, 0.0, background=bg, noise=nb, n_modes=K,
                       min_snr=min_snr, n_rays=int(np.clip(round(math.pi * float(rr.max())), 96, 720)),
-                      prior=prior, half_window=4.0 + min(trunc, 6.0))
+                      prior=prior, half_window=s.second_pass_window_px + min(trunc, s.second_pass_window_max_extra_px))
     if c2 is None:
-        return Measurement(flags=("no_ring",))
-    return roi, c0, r0, bg, noise, c2
+        return RingFit(None, "no_ring")
+    return RingFit(c2, roi=roi, col0=c0, row0=r0, background_adu=bg, noise_adu=noise)
 
 
-def _track(img, previous, n_modes, min_snr, margin: float = 14.0, half_window: float = 6.0):
-    """Tracking: search +-half_window px around the previous frame's contour; None if lost."""
+def _track(img, previous, n_modes, min_snr, s: MeasureSettings = DEFAULT_SETTINGS) -> RingFit:
+    """Tracking: search +- s.track_half_window_px around the previous frame's contour (failure "lost")."""
+    margin = s.track_margin_px
     H, W = img.shape
     pr = previous.ring_px
     xs, ys = pr.points(128)
     c0, c1 = int(max(0, math.floor(xs.min() - margin))), int(min(W, math.ceil(xs.max() + margin) + 1))
     r0, r1 = int(max(0, math.floor(ys.min() - margin))), int(min(H, math.ceil(ys.max() + margin) + 1))
     if c1 - c0 < 16 or r1 - r0 < 16:
-        return None
+        return RingFit(None, "lost")
     roi = cv2.GaussianBlur(img[r0:r1, c0:c1].astype(np.float32), (0, 0), PRE_BLUR_PX)
     bg, noise = previous.background_adu, previous.noise_adu
     prior = replace(pr, cx=pr.cx - c0, cy=pr.cy - r0)
     rr = np.hypot(xs - pr.cx, ys - pr.cy)
     K = adaptive_modes(float((rr.max() - rr.min()) / (rr.max() + rr.min()))) if n_modes is None else n_modes
     c = ring_contour(roi, 0.0, 0.0, 0.0, 0.0, background=bg, noise=noise * NOISE_BLUR_FACTOR, n_modes=K,
-                     min_snr=min_snr, n_rays=pr.n_rays, prior=prior, half_window=half_window)
-    if c is None or c.theta.size < 0.9 * c.n_rays:
-        return None
-    return roi, c0, r0, bg, noise, c
+                     min_snr=min_snr, n_rays=pr.n_rays, prior=prior, half_window=s.track_half_window_px)
+    if c is None or c.theta.size < s.track_min_ray_fraction * c.n_rays:
+        return RingFit(None, "lost")
+    return RingFit(c, roi=roi, col0=c0, row0=r0, background_adu=bg, noise_adu=noise)
 
 
 def adaptive_modes(q: float, tol: float = 1e-4) -> int:
@@ -230,18 +286,21 @@ def adaptive_modes(q: float, tol: float = 1e-4) -> int:
 def measure(frame, pixel_size_um: float = 0.16, *, center_um: tuple[float, float] = (0.0, 0.0),
             n_modes: int | None = None, guess_px: tuple[float, float] | None = None,
             n_contour: int = 256, min_snr: float = 5.0,
-            previous: "Measurement | None" = None) -> Measurement:
+            previous: "Measurement | None" = None, settings: MeasureSettings | None = None) -> Measurement:
     """Measure the (largest, or nearest to guess_px) vesicle ring in a 2-D frame.
 
     pixel_size_um: object-space pixel (um); center_um: lab (x, y) of the image centre;
     n_modes: Fourier modes K of the contour (4..40); None (default) adapts K to the elongation,
     K = 2 ceil(ln 1e-4 / ln q) within [12, 40], q = (r_max - r_min)/(r_max + r_min) of the first
-    contour (an ellipse's polar harmonics decay as q^(k/2): a 2.6:1 vesicle needs K ~ 24); guess_px: (col, row) prior position, e.g. the
-    last frame's; n_contour: points of the returned contour; previous: the last frame's ok
-    Measurement, whose contour then seeds a +-6 px search (tracking, ~2x faster; falls back
-    to the cold start when the ring is lost). Returns a Measurement
-    with ok=False and flags saying why when no usable ring is found; bad input raises ValueError.
+    contour (an ellipse's polar harmonics decay as q^(k/2)); guess_px: (col, row) prior
+    position, e.g. the last frame's; n_contour: points of the returned contour; previous: the
+    last frame's ok Measurement, whose contour then seeds a search within
+    settings.track_half_window_px (tracking: faster, docs/imaging.md "Speed"; falls back to the
+    cold start when the ring is lost); settings: the MeasureSettings thresholds. Returns a
+    Measurement with ok=False and flags saying why when no usable ring is found; bad input
+    raises ValueError.
     """
+    s = DEFAULT_SETTINGS if settings is None else settings
     if not (isinstance(pixel_size_um, (int, float)) and math.isfinite(pixel_size_um) and pixel_size_um > 0):
         raise ValueError(f"pixel_size_um: must be a finite number > 0, got {pixel_size_um!r}")
     if n_modes is not None and not (isinstance(n_modes, (int, np.integer)) and 4 <= n_modes <= 40):
@@ -250,37 +309,37 @@ def measure(frame, pixel_size_um: float = 0.16, *, center_um: tuple[float, float
         raise ValueError(f"n_contour: must be an integer in [64, 100000], got {n_contour!r}")
     img = _as_image(frame)
     H, W = img.shape
-    got = None
+    fit = None
     if previous is not None and previous.ok and previous.ring_px is not None:
-        got = _track(img, previous, n_modes, min_snr)          # fast path: the last contour as prior
-    if got is None:
-        got = _locate(img, guess_px, n_modes, min_snr)
-    if isinstance(got, Measurement):
-        return got
-    roi, c0, r0, bg, noise, c2 = got
-    c = c2
+        fit = _track(img, previous, n_modes, min_snr, s)          # fast path: the last contour as prior
+    if fit is None or fit.ring is None:
+        fit = _locate(img, guess_px, n_modes, min_snr, s)
+    if fit.ring is None:
+        return Measurement(flags=(fit.failure,))
+    c, roi, c0, r0, bg, noise = fit.ring, fit.roi, fit.col0, fit.row0, fit.background_adu, fit.noise_adu
     xs, ys = c.points(n_contour)
     flags = []
-    if xs.min() + c0 < 2 or ys.min() + r0 < 2 or xs.max() + c0 > W - 3 or ys.max() + r0 > H - 3:
+    e = s.edge_margin_px
+    if xs.min() + c0 < e or ys.min() + r0 < e or xs.max() + c0 > W - 1 - e or ys.max() + r0 > H - 1 - e:
         flags.append("touches_edge")
     frac = c.theta.size / c.n_rays
-    if frac < 0.7:
+    if frac < s.incomplete_ray_fraction:
         flags.append("incomplete_ring")
     snr = c.peak_contrast / max(noise, 1e-9)
     if snr < min_snr:
         flags.append("low_snr")
     R = float(c.coef[0])
-    if c.residual_px > 0.05 * R:
+    if c.residual_px > s.rough_residual_fraction * R:
         flags.append("rough_contour")
     # interior should be darker than the ring: a filled blob is not a membrane ring
-    inner = roi[int(round(c.cy - 0.3 * R)):int(round(c.cy + 0.3 * R)) + 1,
-                int(round(c.cx - 0.3 * R)):int(round(c.cx + 0.3 * R)) + 1]
-    if inner.size and fast_median(inner) - bg > 0.7 * c.peak_contrast:
+    f = s.filled_box_fraction
+    inner = roi[int(round(c.cy - f * R)):int(round(c.cy + f * R)) + 1,
+                int(round(c.cx - f * R)):int(round(c.cx + f * R)) + 1]
+    if inner.size and fast_median(inner) - bg > s.filled_contrast_fraction * c.peak_contrast:
         flags.append("filled")
     p = pixel_size_um
     xs_px, ys_px = xs + c0, ys + r0
-    X = center_um[0] + (xs_px - (W - 1) / 2.0) * p
-    Y = center_um[1] + (ys_px - (H - 1) / 2.0) * p
+    X, Y = pixel_to_lab_um(xs_px, ys_px, (H, W), p, center_um)
     try:
         rev = revolve_contour(X, Y)
     except ValueError:
@@ -302,8 +361,7 @@ def measure(frame, pixel_size_um: float = 0.16, *, center_um: tuple[float, float
     cov = sr ** 2 * np.linalg.inv(Xd.T @ Xd) * (n / n_eff)
     s_nu, s_a = _nu_a_sigma(c, cov, rev.axis_angle_rad)
     s_a *= p
-    xpx = (xc - center_um[0]) / p + (W - 1) / 2.0
-    ypx = (yc - center_um[1]) / p + (H - 1) / 2.0
+    xpx, ypx = lab_to_pixel(xc, yc, (H, W), p, center_um)
     return Measurement(
         x_um=xc, y_um=yc, lx_um=lx, ly_um=ly, D=D, nu=rev.nu, a_um=rev.a,
         contour_um=np.column_stack([X, Y]), ok=not flags, flags=tuple(flags),
