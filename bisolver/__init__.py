@@ -6,7 +6,8 @@ from the ones below it (docs/architecture.md): ``surface`` (mesh, geometry, curv
 Helfrich energy, equilibrium shapes), ``bie`` (Stokes kernels, layer potentials, the membrane
 and tension solve), ``dynamics`` (flows, time stepping, ``simulate``, trajectories),
 ``analysis`` (regimes, Fourier rheology, quasi-spherical theory, sweeps) and ``commands``
-(the ``bisolver`` command). Public names are imported lazily (lazy_loader, as scikit-image
+(the ``bisolver`` command); ``files`` holds the rules every writer of both packages follows
+(one writer per file, no silent overwrite, atomic whole-file outputs). Public names are imported lazily (lazy_loader, as scikit-image
 does), so that ``import bisolver`` is cheap; see ``../shared/CONTRACT.md`` for the contract.
 """
 from __future__ import annotations
@@ -17,7 +18,7 @@ from . import _openblas_env  # noqa: F401  (first: it must run before scipy load
 
 __version__ = "0.1.0"
 
-__getattr__, __dir__, __all__ = lazy_loader.attach(__name__, submod_attrs={
+__getattr__, __dir__, __all__ = lazy_loader.attach(__name__, submodules=["files"], submod_attrs={
     "errors": ["SimulationError"],
     "subcommands": ["CLIError", "run_subcommands"],   # the command-line dispatcher both packages use
     "surface.vesicle": ["Vesicle"],

@@ -23,15 +23,26 @@ def as_grad_fn(grad_u: Callable[[float], np.ndarray] | np.ndarray | Any) -> Call
         return grad_u.grad
     if callable(grad_u):
         def fn(t: float) -> np.ndarray:
-            g = np.asarray(grad_u(t), dtype=float)
-            if g.shape != (3, 3):
-                raise ValueError(f"grad_u(t) must be (3, 3), got {g.shape}")
+            g = _gradient_array(grad_u(t), "grad_u(t)")
+            if not np.all(np.isfinite(g)):
+                raise ValueError(f"grad_u(t) must be finite, got non-finite entries at t = {t:g}")
             return g
         return fn
-    g = np.asarray(grad_u, dtype=float)
-    if g.shape != (3, 3):
-        raise ValueError(f"grad_u must be a (3, 3) array or a function of t, got shape {g.shape}")
+    g = _gradient_array(grad_u, "grad_u")
+    if not np.all(np.isfinite(g)):
+        raise ValueError("grad_u must be finite")
     return lambda t: g
+
+
+def _gradient_array(value: Any, name: str) -> np.ndarray:
+    """value as a (3, 3) float array, or a ValueError naming ``name`` (never echoing a huge value)."""
+    try:
+        g = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a (3, 3) array of numbers, got {type(value).__name__}") from None
+    if g.shape != (3, 3):
+        raise ValueError(f"{name} must be a (3, 3) array (or a flow, or a function of t), got shape {g.shape}")
+    return g
 
 
 @dataclass
