@@ -149,3 +149,86 @@ def atomic_write(path: str | os.PathLike) -> Iterator[Path]:
     finally:
         with contextlib.suppress(FileNotFoundError):
             tmp.unlink()
+
+
+def hdf5_attribute(value: Any) -> Any:
+    """A value as an HDF5 attribute: numbers and strings as they are, None as "None", a bool
+    as 0/1, anything else as JSON."""
+    import json
+
+    import numpy as np
+    if value is None:
+        return "None"
+    if isinstance(value, (bool, np.bool_)):
+        return int(value)
+    if isinstance(value, (int, float, str, np.integer, np.floating)):
+        return value
+    return json.dumps(value, default=str)
+
+
+class HDF5Table:
+    """Equal-length float64 series in an HDF5 file, grown one row at a time by one writer.
+
+    ``columns``: name -> trailing shape (() for a scalar series); each becomes a root dataset
+    (n,) + shape, chunked by 256 rows. The root attribute ``n_rows`` counts the complete rows
+    (a reader of a killed run reads that many), ``package_version`` names the writer. mode "w"
+    starts a new file, "a" continues one (its datasets are created if missing). The file is
+    flushed every ``flush_every`` rows and on ``flush``/``close``.
+    """
+
+    def __init__(self, path: str | os.PathLike, columns: dict[str, tuple[int, ...]], mode: str = "w",
+                 version: str = "", flush_every: int = 1) -> None:
+        self.path = Path(path)
+        self.columns = dict(columns)
+        self.flush_every = max(1, int(flush_every))
+        self.h, self._lock = open_hdf5_for_writing(self.path, mode)
+        h = self.h
+        if mode == "w" or any(name not in h for name in self.columns):
+            for name, trailing in self.columns.items():
+                h.create_dataset(name, shape=(0,) + tuple(trailing), maxshape=(None,) + tuple(trailing), dtype="f8",
+                                 chunks=(256,) + tuple(trailing))
+            h.attrs["n_rows"] = 0
+            h.attrs["package_version"] = version
+        self.n = int(h.attrs["n_rows"])
+
+    def append(self, row: dict[str, Any]) -> None:
+        """Add one row (a value for every column); n_rows follows."""
+        h, n = self.h, self.n
+        for name in self.columns:
+            d = h[name]
+            d.resize((n + 1,) + d.shape[1:])
+            d[n] = row[name]
+        self.n = n + 1
+        h.attrs["n_rows"] = self.n
+        if self.n % self.flush_every == 0:
+            h.flush()
+
+    def truncate(self, n_rows: int) -> None:
+        """Drop the rows after ``n_rows`` (e.g. those written after the last checkpoint)."""
+        if not 0 <= n_rows <= self.n:
+            raise ValueError(f"n_rows must be in 0..{self.n}, got {n_rows}")
+        for name in self.columns:
+            d = self.h[name]
+            d.resize((n_rows,) + d.shape[1:])
+        self.n = n_rows
+        self.h.attrs["n_rows"] = n_rows
+
+    def set_attributes(self, attrs: dict[str, Any]) -> None:
+        """Root attributes (``hdf5_attribute`` encoding)."""
+        for k, v in attrs.items():
+            self.h.attrs[k] = hdf5_attribute(v)
+
+    def flush(self) -> None:
+        self.h.flush()
+
+    def close(self) -> None:
+        if self.h.id.valid:
+            self.h.flush()
+            self.h.close()
+        self._lock.release()
+
+    def __enter__(self) -> "HDF5Table":
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()

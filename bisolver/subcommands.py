@@ -26,6 +26,25 @@ def _raise_terminated(signum, frame):   # noqa: ARG001 (signal handler signature
     raise Terminated()
 
 
+_swallowed: list[BaseException] = []   # an interruption that CPython ignored (raised inside a weakref callback or __del__)
+
+
+def _raise_swallowed(signum, frame):   # noqa: ARG001
+    if _swallowed:
+        raise _swallowed.pop()
+
+
+def _catch_swallowed(previous_hook):
+    """sys.unraisablehook that re-raises a swallowed interruption 10 ms later, from SIGALRM."""
+    def hook(unraisable):
+        if isinstance(unraisable.exc_value, (KeyboardInterrupt, Terminated)):
+            _swallowed.append(unraisable.exc_value)
+            signal.setitimer(signal.ITIMER_REAL, 0.01)
+        else:
+            previous_hook(unraisable)
+    return hook
+
+
 def run_subcommands(prog: str, description: str, package: str, commands: dict[str, tuple[str, str]],
                     argv: list[str] | None = None) -> int:
     """Parse argv for one of ``commands`` ({name: (module under package, one-line help)}) and run it.
@@ -50,7 +69,8 @@ def run_subcommands(prog: str, description: str, package: str, commands: dict[st
         parser.print_help()
         return 2
     mod, p = available[args.command]
-    previous = signal.signal(signal.SIGTERM, _raise_terminated)
+    previous = signal.signal(signal.SIGTERM, _raise_terminated), signal.signal(signal.SIGALRM, _raise_swallowed)
+    previous_hook, sys.unraisablehook = sys.unraisablehook, _catch_swallowed(sys.unraisablehook)
     try:
         return int(mod.run(args) or 0)
     except (CLIError, ValueError, TypeError) as exc:
@@ -66,7 +86,11 @@ def run_subcommands(prog: str, description: str, package: str, commands: dict[st
         print(f"{prog} {args.command}: {what}; {note}", file=sys.stderr)
         return 130 if isinstance(signal_exc, KeyboardInterrupt) else 143
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        signal.setitimer(signal.ITIMER_REAL, 0.0)
+        signal.signal(signal.SIGTERM, previous[0])
+        signal.signal(signal.SIGALRM, previous[1])
+        sys.unraisablehook = previous_hook
+        _swallowed.clear()
 
 
 def _interruption(exc: BaseException | None) -> BaseException | None:

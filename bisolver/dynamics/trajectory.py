@@ -9,7 +9,6 @@ a ``checkpoint/`` group holds the latest full state for ``--resume``; one writer
 """
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -31,20 +30,6 @@ def _row(t: float, vertices: np.ndarray, faces: np.ndarray, S: np.ndarray, Ca_x:
         "area": geometry.total_area(vertices, faces), "volume": geometry.enclosed_volume(vertices, faces),
         "Ca_x": float(Ca_x), "N1": float(S[0, 0] - S[1, 1]), "N2": float(S[1, 1] - S[2, 2]), "S": S,
     }
-
-
-def _clean_attrs(attrs: dict[str, Any]) -> dict[str, Any]:
-    """HDF5-storable attributes: numbers and strings as they are, anything else as JSON."""
-    out = {}
-    for k, v in attrs.items():
-        if v is None:
-            v = "None"
-        if isinstance(v, (bool, np.bool_)):
-            v = int(v)
-        if not isinstance(v, (int, float, str, np.integer, np.floating)):
-            v = json.dumps(v, default=str)
-        out[k] = v
-    return out
 
 
 @dataclass
@@ -158,7 +143,8 @@ class Trajectory:
 
 
 class TrajectoryWriter:
-    """Append-only HDF5 writer with the contract layout; flushes after every row.
+    """Append-only HDF5 writer with the contract layout (a ``bisolver.files.HDF5Table`` of the
+    SERIES and S, plus shapes/ and checkpoint/); flushes after every row.
 
     ``mode="w"`` starts a new file; ``mode="a"`` continues one (``simulate(resume=True)``).
     """
@@ -166,29 +152,23 @@ class TrajectoryWriter:
     def __init__(self, path: str | Path, attrs: dict[str, Any] | None = None, faces: np.ndarray | None = None,
                  mode: str = "w") -> None:
         from .. import __version__
-        from ..files import open_hdf5_for_writing
+        from ..files import HDF5Table
         self.path = Path(path)
-        self.h, self._lock = open_hdf5_for_writing(self.path, mode)   # refuses a file another process writes
-        h = self.h
-        if mode == "w" or "t" not in h:
-            for k in SERIES:
-                h.create_dataset(k, shape=(0,), maxshape=(None,), dtype="f8", chunks=(256,))
-            h.create_dataset("S", shape=(0, 3, 3), maxshape=(None, 3, 3), dtype="f8", chunks=(256, 3, 3))
-            h.attrs["n_rows"] = 0
-            h.attrs["package_version"] = __version__
+        columns: dict[str, tuple[int, ...]] = {k: () for k in SERIES}
+        columns["S"] = (3, 3)
+        self.table = HDF5Table(self.path, columns, mode, version=__version__)   # refuses a file another process writes
+        self.h = h = self.table.h
+        if "shapes" not in h:
             h.require_group("shapes").attrs["n_shapes"] = 0
-        for k, v in _clean_attrs(attrs or {}).items():
-            h.attrs[k] = v
+        self.table.set_attributes(attrs or {})
         if faces is not None and "shapes/faces" not in h:
             h["shapes"].create_dataset("faces", data=np.asarray(faces, dtype=np.int64))
-        self.n = int(h.attrs["n_rows"])
         h.flush()
 
-    @classmethod
-    def resume(cls, path: str | Path) -> tuple["TrajectoryWriter", Trajectory]:
-        """Reopen a (possibly killed) run: the writer and the rows it had written."""
-        traj = Trajectory.from_hdf5(path)
-        return cls(path, mode="a"), traj
+    @property
+    def n(self) -> int:
+        """Rows written."""
+        return self.table.n
 
     def append(self, t: float, vesicle: Any = None, S: np.ndarray | None = None, Ca_x: float = 0.0,
                vertices: np.ndarray | None = None) -> dict[str, Any]:
@@ -206,15 +186,7 @@ class TrajectoryWriter:
         return row
 
     def _append_row(self, row: dict[str, Any]) -> None:
-        h, n = self.h, self.n
-        for k in SERIES:
-            h[k].resize((n + 1,))
-            h[k][n] = row[k]
-        h["S"].resize((n + 1, 3, 3))
-        h["S"][n] = row["S"]
-        self.n = n + 1
-        h.attrs["n_rows"] = self.n
-        h.flush()
+        self.table.append(row)
 
     def add_shape(self, t: float, vertices: np.ndarray) -> None:
         """Append a shape snapshot (shapes/t, shapes/vertices) and flush."""
@@ -258,13 +230,7 @@ class TrajectoryWriter:
 
     def truncate(self, n_rows: int, n_shapes: int | None = None) -> None:
         """Drop rows (and snapshots) after ``n_rows`` (e.g. those written after the last checkpoint)."""
-        if not 0 <= n_rows <= self.n:
-            raise ValueError(f"n_rows must be in 0..{self.n}, got {n_rows}")
-        for k in SERIES:
-            self.h[k].resize((n_rows,))
-        self.h["S"].resize((n_rows, 3, 3))
-        self.n = n_rows
-        self.h.attrs["n_rows"] = n_rows
+        self.table.truncate(n_rows)
         g = self.h["shapes"]
         if n_shapes is not None and "vertices" in g:
             g["t"].resize((n_shapes,))
@@ -273,10 +239,7 @@ class TrajectoryWriter:
         self.h.flush()
 
     def close(self) -> None:
-        if self.h.id.valid:
-            self.h.flush()
-            self.h.close()
-        self._lock.release()
+        self.table.close()
 
     def __enter__(self) -> "TrajectoryWriter":
         return self

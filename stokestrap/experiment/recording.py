@@ -67,46 +67,36 @@ def stack_rows(rows: list[ExperimentRow]) -> dict[str, np.ndarray]:
 
 
 class ExperimentWriter:
-    """Appends one ExperimentRow per control period to an HDF5 file and flushes it (crash-safe)."""
+    """Appends one ExperimentRow per control period to an HDF5 file (a ``bisolver.files.HDF5Table``:
+    one writer at a time, flushed every 10 rows, so a killed run keeps what it wrote)."""
 
     def __init__(self, path: str | Path, scene: Scene) -> None:
-        import h5py
+        from bisolver import files
         from .. import __version__
         self.path = Path(path)
-        self.h = h5py.File(self.path, "w")
-        for name, w in SERIES.items():
-            shape = (0,) if w == 1 else (0, w)
-            self.h.create_dataset(name, shape=shape, maxshape=(None,) + shape[1:], dtype="f8",
-                                  chunks=(256,) + shape[1:])
-        self.h.attrs["scene"] = json.dumps(scene.to_dict())
-        self.h.attrs["package_version"] = __version__
-        self.h.attrs["n_rows"] = 0
-        self.n = 0
-        self.h.flush()
+        columns = {name: (() if w == 1 else (w,)) for name, w in SERIES.items()}
+        self.table = files.HDF5Table(self.path, columns, "w", version=__version__, flush_every=10)
+        self.h = self.table.h
+        self.table.set_attributes({"scene": json.dumps(scene.to_dict())})
+        self.table.flush()
+
+    @property
+    def n(self) -> int:
+        """Rows written."""
+        return self.table.n
 
     def append(self, row: ExperimentRow) -> None:
-        n = self.n
-        for name in SERIES:
-            d = self.h[name]
-            d.resize((n + 1,) + d.shape[1:])
-            d[n] = getattr(row, name)
-        self.n = n + 1
-        self.h.attrs["n_rows"] = self.n
-        if self.n % 10 == 0:
-            self.h.flush()
+        self.table.append({name: getattr(row, name) for name in SERIES})
 
     def finish(self, attrs: dict[str, Any], frames: list | None = None) -> None:
         """Write the closing attributes (numbers and strings as they are, the rest as JSON) and frames."""
-        for k, v in attrs.items():
-            self.h.attrs[k] = v if isinstance(v, (int, float, str, bool, np.number)) else json.dumps(v, default=str)
+        self.table.set_attributes(attrs)
         if frames:
             self.h.create_dataset("frames", data=np.asarray(frames), compression="gzip", compression_opts=1)
-        self.h.flush()
+        self.table.flush()
 
     def close(self) -> None:
-        if self.h.id.valid:
-            self.h.flush()
-            self.h.close()
+        self.table.close()
 
 
 def read_experiment(path: str | Path) -> dict[str, np.ndarray]:
