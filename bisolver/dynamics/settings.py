@@ -4,12 +4,14 @@ docs/solver.md.
 """
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+import json
+from dataclasses import asdict, dataclass, field
 from typing import Any
 
 import numpy as np
 
 from ..bie.layer_potentials import QuadratureConfig
+from ..surface.remesh import RemeshSettings
 
 SCHEMES = ("semi-implicit", "explicit", "sbdf2")
 FIRST_DT_SCALE = 1e-4   # default first step: FIRST_DT_SCALE / (1 + Ca), before the error control takes over
@@ -36,6 +38,8 @@ class SolverSettings:
     checkpoint_every: steps between HDF5 checkpoints (resume points).
     refactor_every: most steps between LU factorisations (``bie.factorization``); must divide checkpoint_every.
     single_layer_dtype: storage of the dense single layer S, "float32" or "float64" (products sum in double).
+    remesh: the mesh follows the shape (``dynamics.remeshing``); False keeps the starting connectivity.
+    remesh_options: when and how to remesh (``surface.remesh.RemeshSettings``).
     """
 
     scheme: str = "sbdf2"
@@ -59,6 +63,8 @@ class SolverSettings:
     checkpoint_every: int = 25
     refactor_every: int = 25
     single_layer_dtype: str = "float32"
+    remesh: bool = False
+    remesh_options: RemeshSettings = field(default_factory=RemeshSettings)
 
     def __post_init__(self) -> None:
         if self.scheme not in SCHEMES:
@@ -109,4 +115,5 @@ class SolverSettings:
 
     def as_attrs(self) -> dict[str, Any]:
         """The settings as HDF5 attributes, ``solver_<field>`` (None as "None")."""
-        return {f"solver_{k}": ("None" if v is None else v) for k, v in asdict(self).items()}
+        return {f"solver_{k}": ("None" if v is None else json.dumps(v, sort_keys=True) if isinstance(v, dict) else v)
+                for k, v in asdict(self).items()}

@@ -8,7 +8,7 @@ by a, time by mu_out a^3 / kappa.
 """
 from __future__ import annotations
 
-from dataclasses import fields
+from dataclasses import asdict, fields
 from pathlib import Path
 from typing import Any
 
@@ -24,9 +24,11 @@ from .trajectory import Trajectory, TrajectoryWriter, checkpoint_of
 
 
 def _settings(settings: SolverSettings | None, scheme: str | None, tol: float | None,
-              dt: float | None) -> SolverSettings:
+              dt: float | None, remesh: bool | None = None) -> SolverSettings:
     """``settings`` with simulate's shortcuts applied: dt alone fixes the step, with tol it is the first."""
     kw = {k.name: getattr(settings or SolverSettings(), k.name) for k in fields(SolverSettings)}
+    if remesh is not None:
+        kw["remesh"] = bool(remesh)
     if scheme is not None:
         kw["scheme"] = scheme
     if tol is not None:
@@ -63,29 +65,35 @@ def _run_attributes(vesicle: Any, flow: Any, Ca: float, lam: float, t_end: float
 class _Recorder:
     """Rows and snapshots of the run into every sink (the Trajectory, the HDF5 writer)."""
 
-    def __init__(self, sinks: list, faces: np.ndarray, Ca: float, ca_x: Any, snapshot_every: float | None,
-                 next_snapshot: float) -> None:
-        self.sinks, self.faces, self.Ca, self.ca_x = sinks, faces, Ca, ca_x
+    def __init__(self, sinks: list, Ca: float, ca_x: Any, snapshot_every: float | None, next_snapshot: float,
+                 variable_mesh: bool) -> None:
+        self.sinks, self.Ca, self.ca_x = sinks, Ca, ca_x
         self.snapshot_every, self.next_snapshot = snapshot_every, next_snapshot
+        self.variable_mesh = variable_mesh
 
-    def row(self, t: float, x: np.ndarray, ev: Any) -> None:
-        """The shape x at time t and the stresslet coefficient of the evaluation ev."""
-        S = stresslet_coefficient(ev.S_tilde, self.Ca, enclosed_volume(x, self.faces))
-        ves = Vesicle(vertices=x, faces=self.faces)
+    def row(self, t: float, x: np.ndarray, faces: np.ndarray, ev: Any) -> None:
+        """The shape (x, faces) at time t and the stresslet coefficient of the evaluation ev."""
+        S = stresslet_coefficient(ev.S_tilde, self.Ca, enclosed_volume(x, faces))
+        ves = Vesicle(vertices=x, faces=faces)
         for sink in self.sinks:
             sink.append(t, vesicle=ves, S=S, Ca_x=self.ca_x(t))
 
-    def snapshot(self, t: float, x: np.ndarray) -> None:
+    def snapshot(self, t: float, x: np.ndarray, faces: np.ndarray) -> None:
         for sink in self.sinks:
-            sink.add_shape(t, x)
+            sink.add_shape(t, x, faces if self.variable_mesh else None)
 
-    def after_step(self, t: float, x: np.ndarray) -> None:
+    def remeshes(self, events: list) -> None:
+        for ev in events:
+            for sink in self.sinks:
+                sink.add_remesh(asdict(ev))
+
+    def after_step(self, t: float, x: np.ndarray, faces: np.ndarray) -> None:
         """Snapshot the shape x at t (the start of the step just taken) when one is due."""
         if self.snapshot_every is not None and t >= self.next_snapshot - 1e-12:
-            self.snapshot(t, x)
+            self.snapshot(t, x, faces)
             self.next_snapshot = t + self.snapshot_every
         elif self.snapshot_every is None and t == 0.0:
-            self.snapshot(t, x)
+            self.snapshot(t, x, faces)
 
 
 class _Progress:
@@ -135,7 +143,8 @@ def _verify_resume(output: Path, h: Any, attrs: dict, ck: dict, faces: np.ndarra
                              f"({key} = {_plain(old.get(key, 'missing'))!r}); resume with the run's own parameters "
                              f"or start a new file")
     old_faces = h["shapes/faces"][:] if "shapes/faces" in h else None
-    if old_faces is None or old_faces.shape != faces.shape or not np.array_equal(old_faces, faces):
+    same = [np.array_equal(m, faces) for m in (old_faces, ck.get("faces")) if m is not None]
+    if not any(same):   # the run's first mesh, or (remeshed runs) the checkpoint's
         raise ValueError(f"resume: the vesicle's mesh differs from the run's in {output}")
     if float(ck["t"]) > attrs["t_end"] * (1 + 1e-12):
         raise ValueError(f"resume: {output} is already at t = {float(ck['t']):.6g}, beyond t_end = "
@@ -147,7 +156,7 @@ def _open_output(output: Path, resume: bool, attrs: dict, faces: np.ndarray, ste
     """The run's writer; on resume, the stepper and traj restored from the file's checkpoint.
     Returns (writer, the next snapshot time if resumed, else None)."""
     if not (resume and output.exists()):
-        return TrajectoryWriter(output, attrs, faces, mode="w"), None
+        return TrajectoryWriter(output, attrs, faces, mode="w", variable_mesh=bool(attrs.get("solver_remesh"))), None
     writer = TrajectoryWriter(output, mode="a")   # the lock first: nobody else writes it meanwhile
     try:
         ck = checkpoint_of(writer.h)
@@ -159,9 +168,10 @@ def _open_output(output: Path, resume: bool, attrs: dict, faces: np.ndarray, ste
         writer.close()
         raise
     writer.h.attrs["t_end"] = attrs["t_end"]   # the run may be extended
-    writer.truncate(int(ck["n_rows"]), int(ck["n_shapes"]))
+    writer.truncate(int(ck["n_rows"]), int(ck["n_shapes"]), int(ck.get("n_remesh", 0)))
     old = Trajectory.from_hdf5(output)
     traj.rows, traj.shape_t, traj.shape_vertices = old.rows, old.shape_t, old.shape_vertices
+    traj.shape_faces, traj.remesh_events = old.shape_faces, old.remesh_events
     stepper.restore(ck)
     return writer, float(ck["next_snapshot"])
 
@@ -174,7 +184,7 @@ def _write_checkpoint(writer: TrajectoryWriter, stepper: Stepper, next_snapshot:
 def simulate(vesicle: Any, flow: Any, lam: float = 1.0, t_end: float = 1.0, dt: float | None = None,
              scheme: str | None = None, tol: float | None = None, output: str | Path | None = None,
              snapshot_every: float | None = None, progress: bool = False, settings: SolverSettings | None = None,
-             resume: bool = False, max_steps: int | None = None) -> Trajectory:
+             resume: bool = False, max_steps: int | None = None, remesh: bool | None = None) -> Trajectory:
     """Simulate ``vesicle`` in ``flow`` (a ``flows.LinearFlow``) from t = 0 to t_end.
 
     lam: viscosity ratio mu_in / mu_out (>= 0). dt: fixed step (turns adaptivity off) or,
@@ -182,10 +192,12 @@ def simulate(vesicle: Any, flow: Any, lam: float = 1.0, t_end: float = 1.0, dt: 
     written incrementally with a checkpoint every ``settings.checkpoint_every`` steps;
     resume=True continues a killed run from its last checkpoint (same result as an
     uninterrupted run). snapshot_every: time between shape snapshots (None: first and last).
-    max_steps: stop after this many steps (as if killed; for tests of resume).
+    max_steps: stop after this many steps (as if killed; for tests of resume). remesh: the
+    mesh follows the shape (``dynamics.remeshing``; None: ``settings.remesh``, off by default);
+    its remeshes are in ``Trajectory.remesh``.
     Returns a ``Trajectory`` with one row per accepted step plus t = 0 and t_end.
     """
-    s = _settings(settings, scheme, tol, dt)
+    s = _settings(settings, scheme, tol, dt, remesh)
     _check_arguments(t_end, lam, snapshot_every, resume, output)
     faces = np.asarray(vesicle.faces, dtype=np.int64)
     Ca = float(getattr(flow, "Ca", 1.0)) or 1.0
@@ -197,8 +209,8 @@ def simulate(vesicle: Any, flow: Any, lam: float = 1.0, t_end: float = 1.0, dt: 
     writer, next_snapshot = (None, None) if output is None else _open_output(Path(output), resume, attrs, faces,
                                                                              stepper, traj)
     resumed = next_snapshot is not None
-    rec = _Recorder([traj] + ([writer] if writer is not None else []), faces, Ca, ca_x, snapshot_every,
-                    next_snapshot or 0.0)
+    rec = _Recorder([traj] + ([writer] if writer is not None else []), Ca, ca_x, snapshot_every,
+                    next_snapshot or 0.0, s.remesh)
     bar = _Progress(t_end, stepper.state.t) if progress else None
     try:
         if writer is not None and not resumed:
@@ -218,27 +230,27 @@ def simulate(vesicle: Any, flow: Any, lam: float = 1.0, t_end: float = 1.0, dt: 
 def _run_steps(stepper: Stepper, grad_fn: Any, t_end: float, rec: _Recorder, writer: TrajectoryWriter | None,
                bar: _Progress | None, traj: Trajectory, max_steps: int | None) -> float | None:
     """Step to t_end, recording each step; returns the smallest mesh angle met (None: max_steps hit)."""
-    faces = stepper.faces
-    min_angle = min_angle_deg(stepper.state.vertices, faces)
+    min_angle = min_angle_deg(stepper.state.vertices, stepper.faces)
     every = stepper.settings.checkpoint_every
     steps_here = 0
     while stepper.state.t < t_end - 1e-12 * t_end:
         if max_steps is not None and steps_here >= max_steps:
             return None
-        before = stepper.state
+        before, n_remeshes = stepper.state, len(stepper.remesh_events)
         res = stepper.step(grad_fn, t_end)
         steps_here += 1
         st = stepper.state
         if res.t_eval > before.t:   # sbdf2: the evaluation belongs to the end of the step
-            rec.row(st.t, st.vertices, res.evaluation)
+            rec.row(st.t, st.vertices, st.faces, res.evaluation)
         else:
-            rec.row(before.t, before.vertices, res.evaluation)
-        rec.after_step(before.t, before.vertices)
+            rec.row(before.t, before.vertices, before.faces, res.evaluation)
+        rec.after_step(before.t, before.vertices, before.faces)
+        rec.remeshes(stepper.remesh_events[n_remeshes:])
         min_angle = min(min_angle, st.min_angle_deg)   # measured by the step
         if writer is not None and st.steps % every == 0:
             _write_checkpoint(writer, stepper, rec.next_snapshot)
         if bar is not None:
-            bar.update(st, faces, before.t, res.dt, traj.rows[-1]["D"], st.area0, st.volume0)
+            bar.update(st, st.faces, before.t, res.dt, traj.rows[-1]["D"], st.area0, st.volume0)
     return min_angle
 
 
@@ -249,14 +261,14 @@ def _finish(stepper: Stepper, grad_fn: Any, t_end: float, rec: _Recorder, writer
     resuming a finished run rewrites the same last row instead of adding one."""
     if writer is not None:
         _write_checkpoint(writer, stepper, rec.next_snapshot)
-    x = stepper.state.vertices
+    x, faces = stepper.state.vertices, stepper.state.faces
     if not (traj.rows and traj.rows[-1]["t"] >= t_end):
-        rec.row(t_end, x, stepper.evaluate(grad_fn, t_end))
-    rec.snapshot(t_end, x)
+        rec.row(t_end, x, faces, stepper.evaluate(grad_fn, t_end))
+    rec.snapshot(t_end, x, faces)
     summary = {"min_angle_deg": float(min_angle), "steps": int(stepper.state.steps),
                "rejected_steps": int(stepper.state.rejected)}
     traj.attrs.update(summary)
     if writer is not None:
-        writer.write_final(x)
+        writer.write_final(x, faces if rec.variable_mesh else None)
         for k, v in summary.items():
             writer.h.attrs[k] = v

@@ -45,13 +45,18 @@ class StepperState:
     factorization: Any = field(default=None, repr=False)   # transient: the last LU (``bie.factorization``)
     lagged_iterations: int = 0      # GMRES iterations of the last step's lagged solve (0: fresh LU)
     min_angle_deg: float = float("nan")   # smallest triangle angle of ``vertices`` (after a step)
+    faces: np.ndarray | None = None          # the mesh's triangles when remeshing changes them (else the stepper's)
+    max_edge: float = float("nan")           # remeshing: the largest target edge (the starting mesh's mean edge)
+    since_remesh: int = 0                    # remeshing: accepted steps since the last remesh (or the start)
 
     def checkpoint(self) -> dict[str, Any]:
         """What a resumed run needs to repeat this one exactly (the LU is rebuilt: checkpoints
         fall on steps that refactorise)."""
         out: dict[str, Any] = {"t": self.t, "vertices": self.vertices, "dt": self.dt, "dt_prev": self.dt_prev,
                                "area0": self.area0, "volume0": self.volume0, "steps": self.steps,
-                               "rejected": self.rejected}
+                               "rejected": self.rejected, "max_edge": self.max_edge, "since_remesh": self.since_remesh}
+        if self.faces is not None:
+            out["faces"] = self.faces
         if self.un_prev is not None:
             out["un_prev"] = self.un_prev
         if self.vertices_prev is not None:   # sbdf2 history
@@ -70,7 +75,8 @@ class StepperState:
                    area0=float(ck["area0"]), volume0=float(ck["volume0"]), un_prev=opt("un_prev"),
                    dt_prev=float(ck["dt_prev"]), vertices_prev=opt("vertices_prev", float), un_prev2=opt("un_prev2"),
                    dt_prev2=float(ck["dt_prev2"]) if "dt_prev2" in ck else 0.0, steps=int(ck["steps"]),
-                   rejected=int(ck["rejected"]))
+                   rejected=int(ck["rejected"]), faces=opt("faces", np.int64),
+                   max_edge=float(ck.get("max_edge", float("nan"))), since_remesh=int(ck.get("since_remesh", 0)))
 
 
 @dataclass
@@ -150,5 +156,6 @@ def take_step(s: StepperState, f: np.ndarray, grad_fn: Callable[[float], np.ndar
                        vertices_prev=v_hist if hist else None, un_prev2=s.un_prev if hist else None,
                        dt_prev2=s.dt_prev if hist else 0.0, steps=s.steps + 1, rejected=rejected,
                        factorization=solver.factorization,
-                       lagged_iterations=int(solver.lagged_iterations) if solver.lagged else 0, min_angle_deg=angle)
+                       lagged_iterations=int(solver.lagged_iterations) if solver.lagged else 0, min_angle_deg=angle,
+                       faces=s.faces, max_edge=s.max_edge, since_remesh=s.since_remesh + 1)
     return new, StepResult(ev, dt, err, t_new if scheme.evaluates_at_end else s.t)

@@ -13,6 +13,8 @@ import numpy as np
 
 from ..blas_threads import single_threaded_blas
 from ..surface.geometry import enclosed_volume, min_angle_deg, total_area
+from ..surface.remesh import mean_edge_length
+from .remeshing import RemeshEvent, needs_remesh, remesh_state
 from .settings import SolverSettings
 from .step_loop import StepperState, shape_system, take_step
 
@@ -107,12 +109,19 @@ class Stepper:
             raise ValueError(f"t0 must be a finite number, got {t0}")
         self.settings = settings or SolverSettings()
         self.lam = float(lam)
-        self.faces = np.asarray(vesicle.faces, dtype=np.int64)
+        self._faces = np.asarray(vesicle.faces, dtype=np.int64)
         v = np.asarray(vesicle.vertices, dtype=float).copy()
         dt0 = self.settings.first_dt(Ca)
-        self._state = StepperState(t=float(t0), vertices=v, dt=dt0, area0=total_area(v, self.faces),
-                                   volume0=enclosed_volume(v, self.faces))
+        remeshing = dict(faces=self._faces, max_edge=mean_edge_length(v, self._faces)) if self.settings.remesh else {}
+        self._state = StepperState(t=float(t0), vertices=v, dt=dt0, area0=total_area(v, self._faces),
+                                   volume0=enclosed_volume(v, self._faces), **remeshing)
         self._last_evaluation = None
+        self.remesh_events: list[RemeshEvent] = []   # the remeshes of this stepper's steps, oldest first
+
+    @property
+    def faces(self) -> np.ndarray:
+        """The current mesh's triangles (they change when the mesh is remeshed)."""
+        return self._state.faces if self._state.faces is not None else self._faces
 
     @property
     def state(self) -> StepperView:
@@ -145,8 +154,17 @@ class Stepper:
         """One accepted step (not beyond t_stop); returns a ``step_loop.StepResult``."""
         with single_threaded_blas():
             self._state, res = take_step(self._state, self.faces, as_grad_fn(grad_u), self.lam, self.settings, t_stop)
+            if self.settings.remesh:
+                self._remesh_if_needed()
         self._last_evaluation = res.evaluation
         return res
+
+    def _remesh_if_needed(self) -> None:
+        st, opts = self._state, self.settings.remesh_options
+        if needs_remesh(st, self.faces, opts, st.max_edge, st.since_remesh):
+            new, faces, event = remesh_state(st, self.faces, opts, st.max_edge)
+            self._state = replace(new, faces=faces, since_remesh=0)
+            self.remesh_events.append(event)
 
     def checkpoint(self) -> dict[str, Any]:
         """The state a resumed run restarts from (``restore``)."""

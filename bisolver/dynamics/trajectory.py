@@ -19,6 +19,9 @@ from ..surface import geometry
 from ..surface.extents import surface_lengths
 
 SERIES = ("t", "D", "lx", "ly", "lz", "area", "volume", "Ca_x", "N1", "N2")
+REMESH_FIELDS = ("t", "n_before", "n_after", "min_angle_deg", "min_angle_before_deg", "area_correction",
+                 "volume_correction", "splits", "collapses", "flips", "seconds")
+REMESH_INT_FIELDS = ("n_before", "n_after", "splits", "collapses", "flips")
 
 
 def _row(t: float, vertices: np.ndarray, faces: np.ndarray, S: np.ndarray, Ca_x: float) -> dict[str, Any]:
@@ -42,6 +45,9 @@ class Trajectory:
     shape_t: list[float] = field(default_factory=list)
     shape_vertices: list[np.ndarray] = field(default_factory=list)
     final_vertices: np.ndarray | None = None
+    shape_faces: list[np.ndarray | None] = field(default_factory=list)   # per snapshot (None: ``faces``)
+    final_faces: np.ndarray | None = None      # the last mesh's triangles (None: ``faces``)
+    remesh_events: list[dict[str, Any]] = field(default_factory=list)
 
     @classmethod
     def empty(cls, attrs: dict[str, Any] | None = None, faces: np.ndarray | None = None) -> "Trajectory":
@@ -54,12 +60,32 @@ class Trajectory:
         row = _row(t, v, f, np.zeros((3, 3)) if S is None else S, Ca_x)
         self.rows.append(row)
         self.final_vertices = np.array(v, dtype=float)
+        self.final_faces = None if self.faces is not None and f is self.faces else np.asarray(f)
         return row
 
-    def add_shape(self, t: float, vertices: np.ndarray) -> None:
-        """Keep a snapshot of the vertex positions at time t."""
+    def add_shape(self, t: float, vertices: np.ndarray, faces: np.ndarray | None = None) -> None:
+        """Keep a snapshot of the vertex positions at time t (and its triangles, if the mesh changed)."""
         self.shape_t.append(float(t))
         self.shape_vertices.append(np.array(vertices, dtype=float))
+        self.shape_faces.append(None if faces is None else np.asarray(faces))
+
+    def add_remesh(self, event: dict[str, Any]) -> None:
+        """Record a remesh (``dynamics.remeshing.RemeshEvent`` fields)."""
+        self.remesh_events.append(dict(event))
+
+    @property
+    def remesh(self):
+        """The remeshes of the run: a pandas.DataFrame with t, n_before, n_after, min_angle_deg
+        (after), min_angle_before_deg, area_correction, volume_correction, splits, collapses,
+        flips, seconds (empty without remeshing)."""
+        import pandas as pd
+        return pd.DataFrame(self.remesh_events, columns=list(REMESH_FIELDS))
+
+    def shape(self, k: int):
+        """Snapshot k as a Vesicle."""
+        from ..surface.vesicle import Vesicle
+        f = self.shape_faces[k] if k < len(self.shape_faces) and self.shape_faces[k] is not None else self.faces
+        return Vesicle(self.shape_vertices[k].copy(), np.asarray(f).copy())
 
     def _shape(self, vesicle: Any, vertices: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
         if vesicle is not None:
@@ -96,9 +122,10 @@ class Trajectory:
     def final(self):
         """The vesicle at the last recorded time."""
         from ..surface.vesicle import Vesicle  # surface layer; imported only when asked for
-        if self.final_vertices is None or self.faces is None:
+        f = self.final_faces if self.final_faces is not None else self.faces
+        if self.final_vertices is None or f is None:
             raise ValueError("empty trajectory has no final shape")
-        return Vesicle(vertices=self.final_vertices.copy(), faces=np.asarray(self.faces).copy())
+        return Vesicle(vertices=self.final_vertices.copy(), faces=np.asarray(f).copy())
 
     def drift(self) -> tuple[float, float]:
         """Largest relative area and volume change from the first row."""
@@ -108,13 +135,17 @@ class Trajectory:
     # -- HDF5 ---------------------------------------------------------------------------------
     def to_hdf5(self, path: str | Path) -> None:
         """Write the whole trajectory (contract layout)."""
-        with TrajectoryWriter(path, self.attrs, self.faces, mode="w") as w:
+        variable = any(f is not None for f in self.shape_faces) or bool(self.remesh_events)
+        with TrajectoryWriter(path, self.attrs, self.faces, mode="w", variable_mesh=variable) as w:
             for r in self.rows:
                 w._append_row(r)
-            for t, v in zip(self.shape_t, self.shape_vertices):
-                w.add_shape(t, v)
+            faces = self.shape_faces + [None] * (len(self.shape_t) - len(self.shape_faces))
+            for t, v, f in zip(self.shape_t, self.shape_vertices, faces):
+                w.add_shape(t, v, f)
+            for ev in self.remesh_events:
+                w.add_remesh(ev)
             if self.final_vertices is not None:
-                w.write_final(self.final_vertices)
+                w.write_final(self.final_vertices, self.final_faces)
 
     @classmethod
     def from_hdf5(cls, path: str | Path) -> "Trajectory":
@@ -131,14 +162,19 @@ class Trajectory:
                 r = {k: float(cols[k][i]) for k in SERIES}
                 r["S"] = S[i]
                 traj.rows.append(r)
-            if "shapes/t" in h:
-                k = int(h["shapes"].attrs.get("n_shapes", len(h["shapes/t"])))
-                traj.shape_t = [float(x) for x in h["shapes/t"][:k]]
-                traj.shape_vertices = list(h["shapes/vertices"][:k])
+            traj.shape_t, traj.shape_vertices, traj.shape_faces = read_shapes(h)
             if "final/vertices" in h:
                 traj.final_vertices = h["final/vertices"][:]
+                traj.final_faces = h["final/faces"][:] if "final/faces" in h else None
             elif traj.shape_vertices:
                 traj.final_vertices = np.array(traj.shape_vertices[-1])
+                traj.final_faces = traj.shape_faces[-1]
+            if "remesh" in h:
+                g = h["remesh"]
+                m = int(g.attrs.get("n_events", 0))
+                cols = {k: g[k][:m] for k in REMESH_FIELDS if k in g}
+                traj.remesh_events = [{k: (int(c[i]) if k in REMESH_INT_FIELDS else float(c[i]))
+                                       for k, c in cols.items()} for i in range(m)]
         return traj
 
 
@@ -150,7 +186,7 @@ class TrajectoryWriter:
     """
 
     def __init__(self, path: str | Path, attrs: dict[str, Any] | None = None, faces: np.ndarray | None = None,
-                 mode: str = "w") -> None:
+                 mode: str = "w", variable_mesh: bool = False) -> None:
         from .. import __version__
         from ..files import HDF5Table
         self.path = Path(path)
@@ -159,7 +195,11 @@ class TrajectoryWriter:
         self.table = HDF5Table(self.path, columns, mode, version=__version__)   # refuses a file another process writes
         self.h = h = self.table.h
         if "shapes" not in h:
-            h.require_group("shapes").attrs["n_shapes"] = 0
+            g = h.require_group("shapes")
+            g.attrs["n_shapes"] = 0
+            if variable_mesh:   # one group per snapshot: the mesh changes (CONTRACT.md)
+                g.attrs["layout"] = "groups"
+        self.variable_mesh = h["shapes"].attrs.get("layout", "") == "groups"
         self.table.set_attributes(attrs or {})
         if faces is not None and "shapes/faces" not in h:
             h["shapes"].create_dataset("faces", data=np.asarray(faces, dtype=np.int64))
@@ -188,10 +228,20 @@ class TrajectoryWriter:
     def _append_row(self, row: dict[str, Any]) -> None:
         self.table.append(row)
 
-    def add_shape(self, t: float, vertices: np.ndarray) -> None:
-        """Append a shape snapshot (shapes/t, shapes/vertices) and flush."""
+    def add_shape(self, t: float, vertices: np.ndarray, faces: np.ndarray | None = None) -> None:
+        """Append a shape snapshot and flush: shapes/t and shapes/vertices, or, when the mesh
+        changes, the group shapes/<k:05d> with vertices, faces and the attribute t."""
         g = self.h["shapes"]
         v = np.asarray(vertices, dtype=float)
+        if self.variable_mesh:
+            k = int(g.attrs.get("n_shapes", 0))
+            s = g.create_group(f"{k:05d}")
+            s.attrs["t"] = float(t)
+            s.create_dataset("vertices", data=v)
+            s.create_dataset("faces", data=np.asarray(faces if faces is not None else g["faces"][:], dtype=np.int64))
+            g.attrs["n_shapes"] = k + 1
+            self.h.flush()
+            return
         if "vertices" not in g:
             g.create_dataset("t", shape=(0,), maxshape=(None,), dtype="f8")
             g.create_dataset("vertices", shape=(0,) + v.shape, maxshape=(None,) + v.shape, dtype="f8",
@@ -204,12 +254,27 @@ class TrajectoryWriter:
         g.attrs["n_shapes"] = k + 1
         self.h.flush()
 
-    def write_final(self, vertices: np.ndarray) -> None:
-        """Store the last shape (final/vertices)."""
+    def write_final(self, vertices: np.ndarray, faces: np.ndarray | None = None) -> None:
+        """Store the last shape (final/vertices, and final/faces if the mesh changed)."""
         g = self.h.require_group("final")
-        if "vertices" in g:
-            del g["vertices"]
+        for k in ("vertices", "faces"):
+            if k in g:
+                del g[k]
         g.create_dataset("vertices", data=np.asarray(vertices, dtype=float))
+        if faces is not None:
+            g.create_dataset("faces", data=np.asarray(faces, dtype=np.int64))
+        self.h.flush()
+
+    def add_remesh(self, event: dict[str, Any]) -> None:
+        """Append a remesh event to remesh/ (one dataset per field of REMESH_FIELDS) and flush."""
+        g = self.h.require_group("remesh")
+        m = int(g.attrs.get("n_events", 0))
+        for k in REMESH_FIELDS:
+            if k not in g:
+                g.create_dataset(k, shape=(0,), maxshape=(None,), dtype="i8" if k in REMESH_INT_FIELDS else "f8")
+            g[k].resize((m + 1,))
+            g[k][m] = event[k]
+        g.attrs["n_events"] = m + 1
         self.h.flush()
 
     def write_checkpoint(self, t: float, vertices: np.ndarray, **state: Any) -> None:
@@ -220,6 +285,7 @@ class TrajectoryWriter:
         g.attrs["t"] = float(t)
         g.attrs["n_rows"] = self.n
         g.attrs["n_shapes"] = int(self.h["shapes"].attrs.get("n_shapes", 0))
+        g.attrs["n_remesh"] = int(self.h["remesh"].attrs.get("n_events", 0)) if "remesh" in self.h else 0
         g.create_dataset("vertices", data=np.asarray(vertices, dtype=float))
         for k, v in state.items():
             if np.ndim(v) == 0:
@@ -228,14 +294,24 @@ class TrajectoryWriter:
                 g.create_dataset(k, data=np.asarray(v))
         self.h.flush()
 
-    def truncate(self, n_rows: int, n_shapes: int | None = None) -> None:
-        """Drop rows (and snapshots) after ``n_rows`` (e.g. those written after the last checkpoint)."""
+    def truncate(self, n_rows: int, n_shapes: int | None = None, n_remesh: int | None = None) -> None:
+        """Drop rows, snapshots and remesh events after the counts given (e.g. those written
+        after the last checkpoint)."""
         self.table.truncate(n_rows)
         g = self.h["shapes"]
-        if n_shapes is not None and "vertices" in g:
+        if n_shapes is not None and self.variable_mesh:
+            for name in [k for k in g if k.isdigit() and int(k) >= n_shapes]:
+                del g[name]
+            g.attrs["n_shapes"] = n_shapes
+        elif n_shapes is not None and "vertices" in g:
             g["t"].resize((n_shapes,))
             g["vertices"].resize((n_shapes,) + g["vertices"].shape[1:])
             g.attrs["n_shapes"] = n_shapes
+        if n_remesh is not None and "remesh" in self.h:
+            r = self.h["remesh"]
+            for k in r:
+                r[k].resize((n_remesh,))
+            r.attrs["n_events"] = n_remesh
         self.h.flush()
 
     def close(self) -> None:
@@ -246,6 +322,24 @@ class TrajectoryWriter:
 
     def __exit__(self, *exc: Any) -> None:
         self.close()
+
+
+def read_shapes(h: Any) -> tuple[list[float], list[np.ndarray], list[np.ndarray | None]]:
+    """(times, vertices, faces or None) of the snapshots of an open run file, in either layout:
+    shapes/t + shapes/vertices (a fixed mesh; faces None: shapes/faces) or one group
+    shapes/<k:05d> per snapshot with its own faces (remeshed runs)."""
+    if "shapes" not in h:
+        return [], [], []
+    g = h["shapes"]
+    k = int(g.attrs.get("n_shapes", 0))
+    if g.attrs.get("layout", "") == "groups":
+        names = sorted(n for n in g if n.isdigit())[:k]
+        return ([float(g[n].attrs["t"]) for n in names], [g[n]["vertices"][:] for n in names],
+                [g[n]["faces"][:] for n in names])
+    if "t" not in g:
+        return [], [], []
+    k = int(g.attrs.get("n_shapes", len(g["t"])))
+    return [float(x) for x in g["t"][:k]], list(g["vertices"][:k]), [None] * k
 
 
 def checkpoint_of(h: Any) -> dict[str, Any] | None:

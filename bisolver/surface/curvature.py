@@ -266,10 +266,16 @@ def _monomials(u: np.ndarray, w: np.ndarray, degree: int) -> tuple[np.ndarray, l
 _RING_CACHE: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
 
 
-def k_ring(n_vertices: int, faces: np.ndarray, rings: int) -> tuple[np.ndarray, np.ndarray]:
-    """Padded k-ring stencils: (idx (N, R) int, mask (N, R) bool); row i starts with i itself."""
+MAX_EXTRA_RINGS = 2   # a stencil with too few points grows by at most this many rings
+
+
+def k_ring(n_vertices: int, faces: np.ndarray, rings: int, min_points: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """Padded k-ring stencils: (idx (N, R) int, mask (N, R) bool); row i starts with i itself.
+    A vertex whose k-ring has fewer than ``min_points`` points (low valences on a remeshed
+    mesh) takes the (k+1)-ring, up to MAX_EXTRA_RINGS more; on the icosphere's meshes from
+    level 1 on every 2-ring has 19 points, so they are unchanged."""
     topo = topology(n_vertices, faces)
-    key = (n_vertices, faces.shape, hash(np.ascontiguousarray(faces).tobytes()), rings)
+    key = (n_vertices, faces.shape, hash(np.ascontiguousarray(faces).tobytes()), rings, min_points)
     hit = _RING_CACHE.get(key)
     if hit is not None:
         return hit
@@ -279,6 +285,14 @@ def k_ring(n_vertices: int, faces: np.ndarray, rings: int) -> tuple[np.ndarray, 
     step = (adj + sp.identity(n)).tocsr()
     for _ in range(rings):
         reach = (reach @ step).tocsr()
+    for _ in range(MAX_EXTRA_RINGS):
+        short = np.diff(reach.indptr) < min_points
+        if not short.any():
+            break
+        grown = (reach @ step).tocsr()
+        keep = sp.diags((~short).astype(float))
+        reach = (keep @ reach + sp.diags(short.astype(float)) @ grown).tocsr()
+        reach.data[:] = 1.0
     reach.sort_indices()
     counts = np.diff(reach.indptr)
     R = int(counts.max())
@@ -355,7 +369,9 @@ def local_fits(v: np.ndarray, f: np.ndarray, degree: int = _FIT_DEGREE, rings: i
     """Height fits over the k-ring of every vertex in the frame of the area-weighted normal
     (``ridge``: see ``fitted_curvature``; it enters ``solve_smooth`` only)."""
     n = len(v)
-    idx, mask = k_ring(n, f, rings)
+    # 2-rings and wider grow where a remeshed vertex has too few points; 1-rings (the guard's
+    # quadratic fallback, the tiny meshes') stay 1-rings
+    idx, mask = k_ring(n, f, rings, (degree + 1) * (degree + 2) // 2 + 1 if rings >= 2 else 0)
     n0, t1, t2 = _tangent_frames(v, f)
     d = v[idx] - v[:, None, :]                              # (N, R, 3)
     u = np.einsum("nrk,nk->nr", d, t1)
@@ -409,7 +425,7 @@ def fitted_curvature(v: np.ndarray, f: np.ndarray, degree: int = _FIT_DEGREE, ri
     level 3); other settings use the vectorised numpy path, the reference of the tests.
     """
     n_coef = (degree + 1) * (degree + 2) // 2
-    if k_ring(len(v), f, rings)[1].sum(axis=1).min() <= n_coef:
+    if k_ring(len(v), f, rings, n_coef + 1)[1].sum(axis=1).min() <= n_coef:
         degree, rings, ridge = 2, 1, 0.0   # tiny meshes (level 0): the 2-ring wraps the surface; quadratic on 1-rings
     elif degree == _FIT_DEGREE and rings == _FIT_RINGS and not _FORCE_NUMPY:
         return fitted_curvature_fast(v, f, ridge)
@@ -593,9 +609,9 @@ def fitted_curvature_fast(v: np.ndarray, f: np.ndarray, ridge: float = 0.0) -> F
     """``fitted_curvature`` (degree 4, 2-rings, ``ridge`` on the H fit) by a numba kernel;
     same results to rounding."""
     n = len(v)
-    idx, mask = k_ring(n, f, _FIT_RINGS)
-    n0, t1, t2 = _tangent_frames(v, f)
     exps = [(p, d - p) for d in range(_FIT_DEGREE + 1) for p in range(d, -1, -1)]
+    idx, mask = k_ring(n, f, _FIT_RINGS, len(exps) + 1)
+    n0, t1, t2 = _tangent_frames(v, f)
     pe = np.array([e[0] for e in exps], dtype=np.int64)
     qe = np.array([e[1] for e in exps], dtype=np.int64)
     col = {e: k for k, e in enumerate(exps)}

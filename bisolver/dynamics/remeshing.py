@@ -1,0 +1,142 @@
+"""Remeshing during a run: when to remesh, and carrying the time stepper's state over.
+
+The stepper remeshes (``surface.remesh``) after an accepted step when the mesh's smallest
+angle falls below ``RemeshSettings.trigger_min_angle_deg`` or, checked every ``check_every``
+steps, when an edge strays from the size field by more than ``trigger_ratio``. Then:
+
+* area and volume are restored exactly (``mesh_motion.project_area_volume``; the relative
+  corrections it makes are recorded: they measure how much the new mesh's flat triangles
+  differ from the old ones');
+* the fields the schemes carry are interpolated onto the new vertices from the closest
+  points of the old mesh (barycentric on its triangles): the normal velocities of the last
+  two steps (the error estimates) and, for sbdf2, the last step's displacement
+  X^n - X^{n-1}, so that X^{n-1} of the new mesh is its X^n minus that displacement and the
+  scheme stays second order through the remesh instead of restarting;
+* the LU of the old mesh is dropped (its size is that of the old mesh).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from time import perf_counter
+from typing import TYPE_CHECKING
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from ..surface.geometry import enclosed_volume, min_angle_deg, total_area
+from ..surface.remesh import RemeshSettings, remesh, resolution_ratio, target_edge_lengths
+from .mesh_motion import project_area_volume
+
+if TYPE_CHECKING:
+    from .step_loop import StepperState
+
+
+@dataclass(frozen=True)
+class RemeshEvent:
+    """One remesh: time, vertex counts, smallest angles (deg) before and after, the relative
+    area and volume corrections the projection made, the edits and the wall time (s)."""
+
+    t: float
+    n_before: int
+    n_after: int
+    min_angle_before_deg: float
+    min_angle_deg: float
+    area_correction: float
+    volume_correction: float
+    splits: int
+    collapses: int
+    flips: int
+    seconds: float
+
+
+def needs_remesh(s: "StepperState", faces: np.ndarray, opts: RemeshSettings, max_edge: float,
+                 steps_since: int) -> bool:
+    """Whether the mesh after an accepted step should be remeshed (module docstring)."""
+    if steps_since < opts.check_every:
+        return False   # a fresh mesh gets check_every steps before it is judged again
+    if s.min_angle_deg < opts.trigger_min_angle_deg:
+        return True
+    if s.steps % opts.check_every:
+        return False
+    L = target_edge_lengths(s.vertices, faces, opts, max_edge)
+    return resolution_ratio(s.vertices, faces, L) > opts.trigger_ratio
+
+
+def interpolate(v: np.ndarray, f: np.ndarray, values: np.ndarray, points: np.ndarray, k: int = 8) -> np.ndarray:
+    """values (N, ...) given at the vertices of (v, f), linearly on its triangles, at the
+    closest points of the mesh to ``points`` (M, 3) (found among the triangles of the k
+    nearest vertices)."""
+    values = np.asarray(values, dtype=float)
+    vf_ptr, vf_idx = _vertex_faces(len(v), f)
+    _, near = cKDTree(v).query(points, k=min(k, len(v)))
+    best = np.full(len(points), np.inf)
+    out = np.zeros((len(points),) + values.shape[1:])
+    cand_faces = [np.unique(np.concatenate([vf_idx[vf_ptr[j]:vf_ptr[j + 1]] for j in row])) for row in near]
+    for i, (p, qs) in enumerate(zip(points, cand_faces)):
+        tri = v[f[qs]]                                   # (q, 3, 3)
+        bary, dist = _closest_on_triangles(p, tri)
+        j = int(np.argmin(dist))
+        best[i] = dist[j]
+        out[i] = np.tensordot(bary[j], values[f[qs[j]]], axes=1)
+    return out
+
+
+def _vertex_faces(n: int, f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    order = np.argsort(f.reshape(-1), kind="stable")
+    counts = np.bincount(f.reshape(-1), minlength=n)
+    return np.concatenate([[0], np.cumsum(counts)]), order // 3
+
+
+def _closest_on_triangles(p: np.ndarray, tri: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Barycentric coordinates (q, 3) of the closest point of each triangle to p, and the distances."""
+    a, b, c = tri[:, 0], tri[:, 1], tri[:, 2]
+    e0, e1 = b - a, c - a
+    d = a - p
+    A, B, C = np.einsum("ij,ij->i", e0, e0), np.einsum("ij,ij->i", e0, e1), np.einsum("ij,ij->i", e1, e1)
+    D, E = np.einsum("ij,ij->i", e0, d), np.einsum("ij,ij->i", e1, d)
+    det = np.maximum(A * C - B * B, 1e-300)
+    s = np.clip((B * E - C * D) / det, 0.0, 1.0)
+    t = np.clip((B * D - A * E) / det, 0.0, 1.0)
+    over = s + t > 1.0
+    s[over], t[over] = s[over] / (s[over] + t[over]), t[over] / (s[over] + t[over])
+    # the clipped point is not always the closest on an edge: polish by projecting onto each edge
+    cands = []
+    for u0, u1 in ((a, b), (b, c), (c, a)):
+        e = u1 - u0
+        lam = np.clip(np.einsum("ij,ij->i", p - u0, e) / np.maximum(np.einsum("ij,ij->i", e, e), 1e-300), 0, 1)
+        cands.append(u0 + lam[:, None] * e)
+    inside = a + s[:, None] * e0 + t[:, None] * e1
+    pts = np.stack([inside] + cands, axis=1)          # (q, 4, 3)
+    dist = np.linalg.norm(pts - p, axis=2)
+    pick = np.argmin(dist, axis=1)
+    q = np.take_along_axis(pts, pick[:, None, None], axis=1)[:, 0]
+    # barycentric of the chosen point in its triangle
+    dq = q - a
+    D2, E2 = np.einsum("ij,ij->i", e0, dq), np.einsum("ij,ij->i", e1, dq)
+    s2 = (C * D2 - B * E2) / det
+    t2 = (A * E2 - B * D2) / det
+    bary = np.stack([1.0 - s2 - t2, s2, t2], axis=1)
+    return bary, dist[np.arange(len(dist)), pick]
+
+
+def remesh_state(s: "StepperState", faces: np.ndarray, opts: RemeshSettings, max_edge: float
+                 ) -> tuple["StepperState", np.ndarray, RemeshEvent]:
+    """The state on a new mesh (module docstring): (new state, new faces, the event)."""
+    t0 = perf_counter()
+    res = remesh(s.vertices, faces, opts, max_edge=max_edge, t=s.t)
+    x0, f_new = res.vertices, res.faces
+    dA = total_area(x0, f_new) / s.area0 - 1.0
+    dV = enclosed_volume(x0, f_new) / s.volume0 - 1.0
+    x = project_area_volume(x0, f_new, s.area0, s.volume0, iters=12)   # (a larger correction than a step's)
+    vertices_prev = None
+    if s.vertices_prev is not None:   # sbdf2 history: X^{n-1} = X^n - (X^n - X^{n-1}) carried over
+        vertices_prev = x - interpolate(s.vertices, faces, s.vertices - s.vertices_prev, x)
+    angle = min_angle_deg(x, f_new)
+    # the error estimates start again from the new mesh's own velocities (un_prev None): an
+    # interpolated one differs from them by the two meshes' discretisation error, which the
+    # step control would take for time error and answer with rejections
+    new = replace(s, vertices=x, vertices_prev=vertices_prev, un_prev=None, un_prev2=None, factorization=None,
+                  lagged_iterations=0, min_angle_deg=angle)
+    event = RemeshEvent(s.t, len(s.vertices), len(x), res.min_angle_before_deg, angle, float(dA), float(dV),
+                        res.splits, res.collapses, res.flips, perf_counter() - t0)
+    return new, f_new, event

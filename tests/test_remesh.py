@@ -1,0 +1,144 @@
+"""Remeshing (issue 19): the mesh operations keep a closed genus-0 manifold and improve the
+quality they target; a sphere stays a sphere; area and volume are restored; the stepper's
+fields are carried over; a run the fixed mesh cannot finish goes on."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import bisolver
+from bisolver.dynamics.remeshing import interpolate, remesh_state
+from bisolver.dynamics.step_loop import StepperState
+from bisolver.surface.geometry import enclosed_volume, min_angle_deg, total_area
+from bisolver.surface.mesh import euler_characteristic
+from bisolver.surface.remesh import (RemeshSettings, _Mesh, remesh, resolution_ratio, target_edge_lengths,
+                                     mean_edge_length)
+
+
+def _valid(v, f):
+    bisolver.surface.curvature.topology(len(v), f)   # raises unless closed and consistently oriented
+    assert euler_characteristic(len(v), f) == 2
+    assert np.bincount(f.reshape(-1), minlength=len(v)).min() >= 3
+
+
+def test_split_collapse_flip_keep_a_valid_manifold():
+    v, f = bisolver.icosphere(2)
+    m = _Mesh(v, f)
+    a, b = int(f[0, 0]), int(f[0, 1])
+    assert m.split(a, b, 0.5 * (v[a] + v[b]))
+    new = len(m.V) - 1
+    for x in list(m.neighbours(new))[:1]:
+        assert m.collapse(new, x, m.V[new], longest=10.0)
+    flipped = 0
+    for e in m.edges():
+        if m.flip_improves(*e):
+            m.flip(*e)
+            flipped += 1
+    v2, f2 = m.compact()
+    _valid(v2, f2)
+    assert len(v2) == len(v)   # one split, one collapse
+
+
+def test_remesh_of_a_stretched_mesh_raises_the_smallest_angle_and_stays_on_the_surface():
+    v, f = bisolver.icosphere(3)
+    axes = np.array([3.0, 0.6, 0.6])
+    ell = v * axes
+    r = remesh(ell, f)
+    _valid(r.vertices, r.faces)
+    assert r.min_angle_before_deg < 12 and r.min_angle_after_deg > 20
+    off = np.abs(np.sum((r.vertices / axes) ** 2, axis=1) - 1).max()
+    assert off < 5e-3                       # on the smooth surface (the flat midpoints: ~1e-2)
+    L_max = mean_edge_length(ell, f)
+    ratio_after = resolution_ratio(r.vertices, r.faces, target_edge_lengths(r.vertices, r.faces, RemeshSettings(), L_max))
+    ratio_before = resolution_ratio(ell, f, target_edge_lengths(ell, f, RemeshSettings(), L_max))
+    assert ratio_after < ratio_before
+
+
+def test_a_sphere_stays_a_sphere():
+    v, f = bisolver.icosphere(3)
+    r = remesh(v, f)
+    _valid(r.vertices, r.faces)
+    assert np.abs(np.linalg.norm(r.vertices, axis=1) - 1).max() < 1e-5
+    assert abs(len(r.vertices) - len(v)) < 0.05 * len(v)
+
+
+def test_remesh_state_restores_area_and_volume_and_carries_the_fields():
+    ves = bisolver.make_vesicle(nu=0.85, level=3)
+    v, f = ves.vertices * np.array([1.3, 0.9, 0.9]), ves.faces    # a stretched shape to remesh
+    A0, V0 = total_area(v, f), enclosed_volume(v, f)
+    field = v @ np.array([0.3, -0.2, 0.1])
+    s = StepperState(t=0.5, vertices=v, dt=1e-3, area0=A0, volume0=V0, un_prev=field, dt_prev=1e-3,
+                     vertices_prev=v - 1e-3 * v[:, [1, 2, 0]], un_prev2=2 * field, dt_prev2=1e-3, faces=f)
+    new, f2, ev = remesh_state(s, f, RemeshSettings(curvature_fraction=0.25), mean_edge_length(v, f))
+    _valid(new.vertices, f2)
+    assert abs(total_area(new.vertices, f2) / A0 - 1) < 1e-12 and abs(enclosed_volume(new.vertices, f2) / V0 - 1) < 1e-12
+    assert ev.n_before == len(v) and ev.n_after == len(new.vertices) and ev.min_angle_deg == new.min_angle_deg
+    x = new.vertices
+    assert new.un_prev is None and new.un_prev2 is None     # the error estimate restarts on the new mesh
+    np.testing.assert_allclose(x - new.vertices_prev, 1e-3 * x[:, [1, 2, 0]], atol=1e-5)   # sbdf2's history carried
+    assert new.factorization is None and new.t == s.t and new.steps == s.steps
+
+
+def test_interpolation_is_exact_for_linear_fields_on_the_mesh():
+    v, f = bisolver.icosphere(2)
+    rng = np.random.default_rng(1)
+    q = rng.integers(0, len(f), 40)
+    w = rng.dirichlet([1, 1, 1], 40)
+    pts = np.einsum("ij,ijk->ik", w, v[f[q]])                     # points on the facets
+    vals = np.column_stack([v @ [1.0, 2.0, 3.0], v[:, 0] ** 2])
+    got = interpolate(v, f, vals, pts)
+    np.testing.assert_allclose(got[:, 0], pts @ [1.0, 2.0, 3.0], atol=1e-12)
+
+
+def test_a_resting_equilibrium_stays_at_rest_through_a_remesh():
+    ves = bisolver.make_vesicle(nu=0.9, level=3)
+    st = bisolver.Stepper(ves, settings=bisolver.SolverSettings(remesh=True))
+    before = np.abs(st.evaluate(np.zeros((3, 3))).sol.u).max()
+    s = st._state
+    new, f2, _ = remesh_state(s, st.faces, RemeshSettings(curvature_fraction=0.2), s.max_edge)
+    after = np.abs(bisolver.Stepper(bisolver.Vesicle(new.vertices, f2)).evaluate(np.zeros((3, 3))).sol.u).max()
+    assert after < max(5 * before, 0.05), (before, after)
+
+
+def test_settings_are_validated():
+    for kw in ({"curvature_fraction": 0}, {"min_edge": -1}, {"max_vertices": 3}, {"trigger_ratio": 1.0},
+               {"passes": 0}, {"max_edge": 1e-4}):
+        with pytest.raises(ValueError, match="remesh"):
+            RemeshSettings(**kw)
+
+
+def test_the_mesh_follows_a_strong_flow_past_where_the_fixed_mesh_stops():
+    """nu 0.8 at level 2, LAOE Ca 100, De 1: the fixed mesh degenerates at t = 0.24
+    (docs/solver.md); with remeshing the run passes t = 0.3 with a healthy mesh."""
+    v = bisolver.make_vesicle(nu=0.8, level=2)
+    traj = bisolver.simulate(v, bisolver.LAOE(Ca=100.0, De=1.0), t_end=0.3, tol=1e-3,
+                             settings=bisolver.SolverSettings(remesh=True))
+    assert traj.t[-1] == pytest.approx(0.3)
+    assert traj.attrs["min_angle_deg"] > 10 and len(traj.remesh) >= 1
+    area, vol = traj.drift()
+    assert area < 1e-4 and vol < 1e-4
+
+
+def test_remeshed_runs_are_recorded_and_resume_across_remeshes(tmp_path):
+    """Variable-N snapshots (shapes/<k>/...), remesh events in the file, and a run killed
+    after its first remeshes resumes to the same result as an uninterrupted one."""
+    v = bisolver.make_vesicle(nu=0.8, level=2)
+    flow = bisolver.LAOE(Ca=100.0, De=1.0)
+    kw = dict(t_end=0.035, tol=1e-3, remesh=True, snapshot_every=0.01,
+              settings=bisolver.SolverSettings(checkpoint_every=5, refactor_every=5))
+    ref = bisolver.simulate(v, flow, output=tmp_path / "ref.h5", **kw)
+    assert len(ref.remesh) >= 2 and len({len(ref.shape(k).vertices) for k in range(len(ref.shape_t))}) >= 2
+    back = bisolver.Trajectory.from_hdf5(tmp_path / "ref.h5")
+    assert back.remesh[["t", "n_before", "n_after"]].equals(ref.remesh[["t", "n_before", "n_after"]])
+    np.testing.assert_array_equal(back.D, ref.D)
+    assert len(back.final.vertices) == len(ref.final.vertices) != len(v.vertices)
+    with __import__("h5py").File(tmp_path / "ref.h5", "r") as h:
+        assert h["shapes"].attrs["layout"] == "groups" and "00000" in h["shapes"] and "faces" in h["shapes/00001"]
+    path = tmp_path / "killed.h5"
+    bisolver.simulate(v, flow, output=path, max_steps=23, **kw)   # killed between remeshes, checkpoint at step 20
+    part = bisolver.Trajectory.from_hdf5(path)
+    assert len(part.remesh) >= 1 and len(part) < len(ref)   # it had remeshed before it was killed
+    done = bisolver.simulate(v, flow, output=path, resume=True, **kw)
+    np.testing.assert_array_equal(done.t, ref.t)
+    np.testing.assert_array_equal(done.D, ref.D)
+    assert len(done.remesh) == len(ref.remesh)
