@@ -20,6 +20,8 @@ import os
 from pathlib import Path
 from typing import Any, Iterator
 
+import numpy as np
+
 try:   # POSIX; elsewhere the lock degrades to nothing (the project runs on Linux)
     import fcntl
 except ImportError:   # pragma: no cover
@@ -155,8 +157,6 @@ def hdf5_attribute(value: Any) -> Any:
     """A value as an HDF5 attribute: numbers and strings as they are, None as "None", a bool
     as 0/1, anything else as JSON."""
     import json
-
-    import numpy as np
     if value is None:
         return "None"
     if isinstance(value, (bool, np.bool_)):
@@ -183,13 +183,14 @@ class HDF5Table:
         self.flush_every = max(1, int(flush_every))
         self.h, self._lock = open_hdf5_for_writing(self.path, mode)
         h = self.h
-        if mode == "w" or any(name not in h for name in self.columns):
-            for name, trailing in self.columns.items():
-                h.create_dataset(name, shape=(0,) + tuple(trailing), maxshape=(None,) + tuple(trailing), dtype="f8",
-                                 chunks=(256,) + tuple(trailing))
+        if mode == "w" or "n_rows" not in h.attrs:
             h.attrs["n_rows"] = 0
             h.attrs["package_version"] = version
         self.n = int(h.attrs["n_rows"])
+        for name, trailing in self.columns.items():   # a continued file from an older version may lack some
+            if name not in h:
+                h.create_dataset(name, shape=(self.n,) + tuple(trailing), maxshape=(None,) + tuple(trailing),
+                                 dtype="f8", chunks=(256,) + tuple(trailing), fillvalue=np.nan)
 
     def append(self, row: dict[str, Any]) -> None:
         """Add one row (a value for every column); n_rows follows."""

@@ -36,6 +36,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="ridge 0..1 on the curvature fits (default 0; 1e-3 with --scheme semi-implicit gets "
                         "level-4 vesicles through LAOE flow reversals, docs/solver.md)")
     p.add_argument("--snapshot-every", type=float, default=None, help="time between shape snapshots")
+    p.add_argument("--remesh", action="store_true",
+                   help="the mesh follows the shape: split, collapse, flip, smooth when quality or resolution "
+                        "asks (docs/solver.md, 'Remeshing'); default: the starting connectivity throughout")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
@@ -91,7 +94,7 @@ def _resumed_vesicle(args: argparse.Namespace):
                              "refusing to overwrite it")
         nu_file = float(h.attrs.get("nu", float("nan")))
         level_file = int(h.attrs.get("level", -1))
-        faces = h["shapes/faces"][:]
+        faces = ck["faces"] if "faces" in ck else h["shapes/faces"][:]   # (a remeshed run's current mesh)
     # the vesicle comes from the file, so these two would otherwise be ignored silently
     if not abs(nu_file - args.nu) <= 1e-6:
         raise ValueError(f"--nu {args.nu} differs from the run in {args.out} (nu = {nu_file:.6g}); "
@@ -119,7 +122,8 @@ def run(args: argparse.Namespace) -> int:
     try:
         traj = bisolver.simulate(v, flow, lam=args.lam, t_end=t_end, dt=args.dt, scheme=args.scheme, tol=args.tol,
                                  output=args.out, snapshot_every=args.snapshot_every, progress=not args.no_progress,
-                                 resume=args.resume, settings=SolverSettings(fit_ridge=args.fit_ridge))
+                                 resume=args.resume, settings=SolverSettings(fit_ridge=args.fit_ridge),
+                                 remesh=args.remesh)
     except bisolver.SimulationError as exc:
         import sys
         print(f"bisolver run: {exc}; {args.out} keeps the run up to its last checkpoint "
@@ -131,5 +135,7 @@ def run(args: argparse.Namespace) -> int:
     print(f"bisolver run: nu={args.nu} Ca={args.ca} De={args.de} lam={args.lam} level={args.level} "
           f"{args.scheme}: {traj.attrs.get('steps', len(D))} steps ({traj.attrs.get('rejected_steps', 0)} rejected) "
           f"in {wall:.1f} s to t={traj.t[-1]:.4g}; D in [{D.min():+.3f}, {D.max():+.3f}], area drift {dA:.1e}, "
-          f"volume drift {dV:.1e}, min angle {traj.attrs.get('min_angle_deg', float('nan')):.1f} deg -> {args.out}")
+          f"volume drift {dV:.1e}, min angle {traj.attrs.get('min_angle_deg', float('nan')):.1f} deg"
+          + (f", {len(traj.remesh)} remeshes ({len(traj.final.vertices)} vertices at the end)" if args.remesh else "")
+          + f" -> {args.out}")
     return 0

@@ -16,9 +16,10 @@ from typing import Any
 import numpy as np
 
 from ..surface import geometry
+from ..surface.asymmetry import end_asymmetry
 from ..surface.extents import surface_lengths
 
-SERIES = ("t", "D", "lx", "ly", "lz", "area", "volume", "Ca_x", "N1", "N2")
+SERIES = ("t", "D", "lx", "ly", "lz", "area", "volume", "Ca_x", "N1", "N2", "asymmetry")
 REMESH_FIELDS = ("t", "n_before", "n_after", "min_angle_deg", "min_angle_before_deg", "area_correction",
                  "volume_correction", "splits", "collapses", "flips", "seconds")
 REMESH_INT_FIELDS = ("n_before", "n_after", "splits", "collapses", "flips")
@@ -32,6 +33,7 @@ def _row(t: float, vertices: np.ndarray, faces: np.ndarray, S: np.ndarray, Ca_x:
         "t": float(t), "D": (lx - ly) / (lx + ly), "lx": lx, "ly": ly, "lz": lz,
         "area": geometry.total_area(vertices, faces), "volume": geometry.enclosed_volume(vertices, faces),
         "Ca_x": float(Ca_x), "N1": float(S[0, 0] - S[1, 1]), "N2": float(S[1, 1] - S[2, 2]), "S": S,
+        "asymmetry": end_asymmetry(vertices, faces),
     }
 
 
@@ -112,6 +114,8 @@ class Trajectory:
     Ca_x = property(lambda self: self._series("Ca_x"), doc="instantaneous x strain rate")
     N1 = property(lambda self: self._series("N1"), doc="S_xx - S_yy")
     N2 = property(lambda self: self._series("N2"), doc="S_yy - S_zz")
+    asymmetry = property(lambda self: self._series("asymmetry"),
+                         doc="end-bulb asymmetry (V+ - V-)/(V+ + V-) along the long axis (surface.asymmetry)")
 
     @property
     def S(self) -> np.ndarray:
@@ -154,7 +158,7 @@ class Trajectory:
         with h5py.File(path, "r") as h:
             attrs = {k: (v.item() if hasattr(v, "item") else v) for k, v in h.attrs.items()}
             n = int(h.attrs.get("n_rows", len(h["t"])))
-            cols = {k: h[k][:n] for k in SERIES}
+            cols = {k: h[k][:n] if k in h else np.full(n, np.nan) for k in SERIES}   # (older files lack some)
             S = h["S"][:n]
             faces = h["shapes/faces"][:] if "shapes/faces" in h else None
             traj = cls.empty(attrs, faces)
