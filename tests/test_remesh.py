@@ -142,3 +142,21 @@ def test_remeshed_runs_are_recorded_and_resume_across_remeshes(tmp_path):
     np.testing.assert_array_equal(done.t, ref.t)
     np.testing.assert_array_equal(done.D, ref.D)
     assert len(done.remesh) == len(ref.remesh)
+
+
+def test_curvature_fits_and_the_guard_work_at_valence_four():
+    """A split makes valence-4 vertices, whose 1-ring has five points, too few for the guard's
+    quadratic (six coefficients): that stencil grows instead of the fit failing (it raised
+    LinAlgError in a Ca = 300 run at level 3)."""
+    from bisolver.surface.mesh_quality import guarded_curvature
+    v, f = bisolver.icosphere(3)
+    m = _Mesh(v, f)
+    for a, b in m.edges()[:200:7]:
+        if len(m.edge_faces(a, b)) == 2:
+            mid = 0.5 * (m.V[a] + m.V[b])
+            m.split(a, b, mid / np.linalg.norm(mid))
+    v2, f2 = m.compact()
+    assert np.bincount(f2.reshape(-1)).min() == 4
+    fit, _ = guarded_curvature(v2, f2)
+    local = bisolver.surface.curvature.fitted_curvature(v2, f2, degree=2, rings=1)
+    assert np.abs(fit.H - 1).max() < 0.05 and np.all(np.isfinite(local.H))

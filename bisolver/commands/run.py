@@ -81,12 +81,14 @@ def interrupted(args: argparse.Namespace) -> str:
 
 
 def _resumed_vesicle(args: argparse.Namespace):
-    """The vesicle at the last checkpoint of --out, after checking --nu against the run's."""
+    """The vesicle the run in --out started from (its first snapshot, or its checkpoint at
+    t = 0), after checking --nu and --level against the run's: simulate then continues from
+    the file's checkpoint."""
     import h5py
     import numpy as np
 
     import bisolver
-    from ..dynamics.trajectory import checkpoint_of
+    from ..dynamics.trajectory import checkpoint_of, read_shapes
     with h5py.File(args.out, "r") as h:
         ck = checkpoint_of(h)
         if ck is None:
@@ -94,7 +96,8 @@ def _resumed_vesicle(args: argparse.Namespace):
                              "refusing to overwrite it")
         nu_file = float(h.attrs.get("nu", float("nan")))
         level_file = int(h.attrs.get("level", -1))
-        faces = ck["faces"] if "faces" in ck else h["shapes/faces"][:]   # (a remeshed run's current mesh)
+        times, shapes, shape_faces = read_shapes(h)
+        first_faces = h["shapes/faces"][:] if "shapes/faces" in h else None
     # the vesicle comes from the file, so these two would otherwise be ignored silently
     if not abs(nu_file - args.nu) <= 1e-6:
         raise ValueError(f"--nu {args.nu} differs from the run in {args.out} (nu = {nu_file:.6g}); "
@@ -102,6 +105,10 @@ def _resumed_vesicle(args: argparse.Namespace):
     if level_file != args.level:
         raise ValueError(f"--level {args.level} differs from the run in {args.out} (level = {level_file}); "
                          f"resume with the run's own parameters")
+    if times and times[0] == 0.0:
+        faces = shape_faces[0] if shape_faces[0] is not None else first_faces
+        return bisolver.Vesicle(vertices=np.asarray(shapes[0]), faces=faces)
+    faces = ck["faces"] if "faces" in ck else first_faces   # killed before its first snapshot: still at t = 0
     return bisolver.Vesicle(vertices=np.asarray(ck["vertices"]), faces=faces)
 
 

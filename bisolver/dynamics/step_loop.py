@@ -115,12 +115,16 @@ def take_step(s: StepperState, f: np.ndarray, grad_fn: Callable[[float], np.ndar
     system, system_at, new_dt = None, None, s.dt
     while True:
         x_eval = scheme.shape_at(s, dt)
-        if x_eval is not system_at:   # (an Euler retry solves at the same shape again)
-            system, system_at = shape_system(x_eval, f, lam, settings), x_eval
         t_eval = scheme.time_at(s, dt)
         grad = grad_fn(t_eval)
-        ev = system.evaluate(grad, scheme.implicit_dt(s, dt), settings.deflate, settings.gmres_rtol, lagged,
-                             scheme.extra_traction(system, s, dt), t_eval=t_eval)
+        try:
+            if x_eval is not system_at:   # (an Euler retry solves at the same shape again)
+                system, system_at = shape_system(x_eval, f, lam, settings), x_eval
+            ev = system.evaluate(grad, scheme.implicit_dt(s, dt), settings.deflate, settings.gmres_rtol, lagged,
+                                 scheme.extra_traction(system, s, dt), t_eval=t_eval)
+        except np.linalg.LinAlgError as exc:   # (a ValueError to Python: it must not pass for bad input)
+            raise SimulationError(s.t, dt, f"linear algebra failed at this shape ({exc}); the mesh does not "
+                                  "resolve it") from exc
         un = ev.normal_velocity
         if not np.all(np.isfinite(un)):
             raise SimulationError(s.t, dt, "non-finite velocity (the solve broke down)")

@@ -12,6 +12,7 @@ from typing import Any, Callable
 import numpy as np
 
 from ..blas_threads import single_threaded_blas
+from ..errors import SimulationError
 from ..surface.geometry import enclosed_volume, min_angle_deg, total_area
 from ..surface.remesh import mean_edge_length
 from .remeshing import RemeshEvent, needs_remesh, remesh_state
@@ -162,7 +163,10 @@ class Stepper:
     def _remesh_if_needed(self) -> None:
         st, opts = self._state, self.settings.remesh_options
         if needs_remesh(st, self.faces, opts, st.max_edge, st.since_remesh):
-            new, faces, event = remesh_state(st, self.faces, opts, st.max_edge)
+            try:
+                new, faces, event = remesh_state(st, self.faces, opts, st.max_edge)
+            except np.linalg.LinAlgError as exc:
+                raise SimulationError(st.t, st.dt, f"remesh failed ({exc})") from exc
             self._state = replace(new, faces=faces, since_remesh=0)
             self.remesh_events.append(event)
 

@@ -369,9 +369,11 @@ def local_fits(v: np.ndarray, f: np.ndarray, degree: int = _FIT_DEGREE, rings: i
     """Height fits over the k-ring of every vertex in the frame of the area-weighted normal
     (``ridge``: see ``fitted_curvature``; it enters ``solve_smooth`` only)."""
     n = len(v)
-    # 2-rings and wider grow where a remeshed vertex has too few points; 1-rings (the guard's
-    # quadratic fallback, the tiny meshes') stay 1-rings
-    idx, mask = k_ring(n, f, rings, (degree + 1) * (degree + 2) // 2 + 1 if rings >= 2 else 0)
+    # a stencil grows where a remeshed vertex has too few points for the fit: 2-rings and wider
+    # below n_coef + 1 points, 1-rings (the guard's quadratic fallback, the tiny meshes', which
+    # interpolate at valence 5 as they always did) below n_coef
+    n_coef = (degree + 1) * (degree + 2) // 2
+    idx, mask = k_ring(n, f, rings, n_coef + 1 if rings >= 2 else n_coef)
     n0, t1, t2 = _tangent_frames(v, f)
     d = v[idx] - v[:, None, :]                              # (N, R, 3)
     u = np.einsum("nrk,nk->nr", d, t1)
