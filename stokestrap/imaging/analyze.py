@@ -5,7 +5,10 @@ good contour (measure's ``previous``: tracking), falling back to a cold start se
 good position (``guess_px``), so a neighbour does not steal the track.
 Columns: frame, t_s (if the file has a frame interval), x_um, y_um (image centre = 0, x along
 columns, y along rows), lx_um, ly_um, D, nu, a_um, ok, flags, the sigma_* uncertainties,
-x_px, y_px (top-left pixel centre = 0), axis_angle_deg, residual_um, snr, n_rays.
+x_px, y_px (top-left pixel centre = 0), axis_angle_deg, residual_um, snr, n_rays, page.
+``frame`` is the frame's number in the file and ``page`` the TIFF page it was read from; a
+frame whose page could not be read keeps its place as a row with ok = False and the flag
+``unreadable_page`` (so later frames keep their numbers and times).
 """
 from __future__ import annotations
 
@@ -15,12 +18,12 @@ from collections.abc import Callable, Iterable
 import numpy as np
 import pandas as pd
 
-from .measure import measure
+from .measure import Measurement, measure
 from .stack import StackMeta, read_stack
 
 COLUMNS = ["frame", "x_um", "y_um", "lx_um", "ly_um", "D", "nu", "a_um", "ok", "flags",
            "sigma_x_um", "sigma_y_um", "sigma_lx_um", "sigma_ly_um", "sigma_D", "sigma_nu",
-           "sigma_a_um", "x_px", "y_px", "axis_angle_deg", "residual_um", "snr", "n_rays"]
+           "sigma_a_um", "x_px", "y_px", "axis_angle_deg", "residual_um", "snr", "n_rays", "page"]
 
 
 def analyze_frames(frames: np.ndarray, pixel_size_um: float, *, n_modes: int | None = None,
@@ -38,7 +41,7 @@ def analyze_frames(frames: np.ndarray, pixel_size_um: float, *, n_modes: int | N
         if m.ok:
             guess, last = (m.x_px, m.y_px), m
         d = m.as_dict()
-        d["frame"] = i
+        d["frame"] = d["page"] = i
         rows.append(d)
     return pd.DataFrame(rows, columns=COLUMNS)
 
@@ -61,8 +64,16 @@ def analyze_stack(path, pixel_size_um: float | None = None, *, channel: int | No
     if not (isinstance(px, (int, float)) and math.isfinite(px) and px > 0):
         raise ValueError(f"pixel_size_um: must be a finite number > 0, got {px!r}")
     table = analyze_frames(frames, float(px), n_modes=n_modes, progress=progress)
-    if meta.frame_interval_s:
+    if len(meta.frame_numbers) == len(table):     # the file's own numbering (a damaged page leaves a gap)
+        table["frame"] = np.asarray(meta.frame_numbers, dtype=table["frame"].dtype)
+        table["page"] = np.asarray(meta.pages, dtype=table["page"].dtype)
+    if meta.missing_frames:
+        gap = pd.DataFrame([{**Measurement(flags=("unreadable_page",)).as_dict(), "frame": f, "page": pg}
+                            for f, pg in zip(meta.missing_frames, meta.missing_pages)], columns=COLUMNS)
+        table = pd.concat([table, gap.astype(table.dtypes.to_dict())], ignore_index=True)
+        table = table.sort_values("frame", kind="stable", ignore_index=True)
+    if meta.frame_interval_s and not meta.flattened:
         table.insert(1, "t_s", table["frame"] * meta.frame_interval_s)
     table.attrs.update(path=meta.path, pixel_size_um=float(px), n_frames=len(table),
-                       warnings=list(meta.warnings))
+                       warnings=list(meta.warnings), missing_frames=list(meta.missing_frames))
     return table
