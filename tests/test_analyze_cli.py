@@ -76,7 +76,10 @@ def test_cli_csv_and_hdf5(stack_file, tmp_path, capsys):
     df = pd.read_csv(out)
     assert len(df) == N_FRAMES and df["ok"].all()
     png = tmp_path / "check.png"
-    assert main(["analyze", str(stack_file), "--out", str(out), "--overlay", str(png), "--no-progress"]) == 0
+    assert main(["analyze", str(stack_file), "--out", str(out), "--overlay", str(png), "--no-progress"]) == 2
+    assert "--overwrite" in capsys.readouterr().err           # the table exists: refused, not replaced
+    assert main(["analyze", str(stack_file), "--out", str(out), "--overlay", str(png), "--no-progress",
+                 "--overwrite"]) == 0
     assert png.stat().st_size > 1000
     capsys.readouterr()
     h5 = tmp_path / "t.h5"

@@ -1,13 +1,23 @@
 """``stokestrap analyze stack.tif [--pixel-size UM] --out table.csv|table.h5 [--overlay check.png]``:
-D, nu, a per frame, with an optional overlay of the first and last frames to check by eye."""
+D, nu, a per frame, with an optional overlay of the first and last frames to check by eye.
+
+Outputs (README, "Files and exit codes"): checked before any work (folder exists, suffix, not
+the input, not there yet unless --overwrite), locked for the whole run (a second ``analyze``
+writing the same file is refused with this one's process id), and written to a temporary file
+renamed into place, so that each is complete or absent, even after a kill.
+"""
 from __future__ import annotations
 
 import argparse
 import math
+import os
 import warnings
+from contextlib import ExitStack
 from pathlib import Path
 
 import numpy as np
+
+TABLES = (".csv", ".h5", ".hdf5")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -19,36 +29,49 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", required=True, help="output table: .csv, or .h5/.hdf5 (one dataset per column)")
     p.add_argument("--overlay", default=None, metavar="PNG",
                    help="also write the first and last frames with their measured contours (PNG)")
+    p.add_argument("--overwrite", action="store_true", help="replace existing --out / --overlay files")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
-def write_table(table, out: Path) -> None:
-    """CSV, or HDF5 with one dataset per column under /table and the attrs as attributes."""
-    if out.suffix.lower() == ".csv":
-        table.to_csv(out, index=False)
-        return
-    import h5py
+def interrupted(args: argparse.Namespace) -> str:
+    return (f"nothing was written ({args.out} is written only when every frame is measured, and an older "
+            f"{Path(args.out).name} is left as it was); run the same command again")
 
-    with h5py.File(out, "w") as h:
-        g = h.create_group("table")
-        for col in table.columns:
-            v = table[col].to_numpy()
-            if v.dtype == object:
-                g.create_dataset(col, data=np.array([str(s) for s in v], dtype=h5py.string_dtype()))
-            else:
-                g.create_dataset(col, data=v)
-        for k, v in table.attrs.items():
-            h.attrs[k] = "\n".join(v) if isinstance(v, list) else v
+
+def write_table(table, out: Path) -> None:
+    """CSV, or HDF5 with one dataset per column under /table and the attrs as attributes, written
+    to a temporary file beside ``out`` and renamed onto it (complete or absent)."""
+    from bisolver.files import atomic_write, hdf5_attribute
+
+    with atomic_write(out) as tmp:
+        if out.suffix.lower() == ".csv":
+            table.to_csv(tmp, index=False)
+            return
+        import h5py
+
+        with h5py.File(tmp, "w") as h:
+            g = h.create_group("table")
+            for col in table.columns:
+                v = table[col].to_numpy()
+                if v.dtype == object:
+                    g.create_dataset(col, data=np.array([str(s) for s in v], dtype=h5py.string_dtype()))
+                else:
+                    g.create_dataset(col, data=v)
+            for k, v in table.attrs.items():
+                if isinstance(v, list) and all(isinstance(x, str) for x in v):
+                    h.attrs[k] = "\n".join(v)
+                else:
+                    h.attrs[k] = hdf5_attribute(v)
 
 
 def _write_overlay(args, table, path: Path) -> None:
     """First and last frame side by side with their contours (green) and centroids (red)."""
+    from bisolver.files import atomic_write
+
     from stokestrap.imaging.measure import measure
     from stokestrap.imaging.overlay import measurement_overlay, save_png
     from stokestrap.imaging.stack import read_stack
 
-    if path.suffix.lower() != ".png":
-        raise ValueError(f"--overlay: must end in .png, got {str(path)!r}")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         frames, _ = read_stack(args.stack, channel=args.channel)
@@ -57,46 +80,76 @@ def _write_overlay(args, table, path: Path) -> None:
     for i in sorted({0, len(frames) - 1}):
         m = measure(frames[i], px, n_modes=args.modes)
         panels.append(measurement_overlay(frames[i], m, px))
-    save_png(path, np.hstack(panels))
+    with atomic_write(path) as tmp:
+        save_png(tmp, np.hstack(panels))
+
+
+def _check(args: argparse.Namespace) -> list[Path]:
+    """Every check that needs no frame measured; the outputs to write."""
+    from bisolver.files import check_output_path, same_file
+
+    src = Path(args.stack)
+    if not src.is_file():
+        raise ValueError(f"stack: no such file: {str(src)[:300]}")
+    if not os.access(src, os.R_OK):
+        raise ValueError(f"stack: {src} is not readable (permissions)")
+    if args.pixel_size is not None and not (math.isfinite(args.pixel_size) and args.pixel_size > 0):
+        raise ValueError(f"--pixel-size: must be a number > 0 (um), got {args.pixel_size}")
+    if args.modes is not None and not 4 <= args.modes <= 40:
+        raise ValueError(f"--modes: must be in [4, 40], got {args.modes}")
+    if args.channel is not None and args.channel < 0:
+        raise ValueError(f"--channel: must be an integer >= 0, got {args.channel}")
+    outs = [("--out", Path(args.out), TABLES)]
+    if args.overlay:
+        outs.append(("--overlay", Path(args.overlay), (".png",)))
+    for option, path, suffixes in outs:
+        if path.exists() and same_file(path, src):     # before "exists": the input is never replaced
+            raise ValueError(f"{option}: {path} is the input stack; write the output elsewhere")
+        check_output_path(path, option, overwrite=args.overwrite, suffixes=suffixes)
+    if args.overlay and same_file(args.overlay, args.out):
+        raise ValueError(f"--overlay: {args.overlay} is also --out")
+    return [path for _, path, _ in outs]
 
 
 def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
+    from bisolver.files import WriteLock
+
     from stokestrap.imaging.analyze import analyze_stack
 
-    out = Path(args.out)
-    if out.suffix.lower() not in (".csv", ".h5", ".hdf5"):
-        raise ValueError(f"--out: must end in .csv, .h5 or .hdf5, got {args.out!r}")
-    if not out.parent.exists():
-        raise ValueError(f"--out: directory does not exist: {out.parent}")
-    if args.pixel_size is not None and not (math.isfinite(args.pixel_size) and args.pixel_size > 0):
-        raise ValueError(f"--pixel-size: must be a number > 0 (um), got {args.pixel_size}")
-    if args.overlay and Path(args.overlay).suffix.lower() != ".png":
-        raise ValueError(f"--overlay: must end in .png, got {args.overlay!r}")
-    if args.modes is not None and not 4 <= args.modes <= 40:
-        raise ValueError(f"--modes: must be in [4, 40], got {args.modes}")
+    outputs = _check(args)
+    out = outputs[0]
 
     def bar(it):
         return tqdm(it, desc="analyze", unit="frame", disable=args.no_progress, leave=False)
 
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)     # printed below from the table
-            table = analyze_stack(args.stack, pixel_size_um=args.pixel_size, channel=args.channel,
-                                  n_modes=args.modes, progress=bar)
-    except ValueError as exc:
-        msg = str(exc)
-        if msg.startswith("path:"):
-            msg = "stack:" + msg[5:]
-        elif msg.startswith("pixel_size_um:"):
-            msg = "--pixel-size:" + msg[14:]
-        elif msg.startswith("channel:"):
-            msg = "--channel:" + msg[8:]
-        raise ValueError(msg) from None
-    write_table(table, out)
-    if args.overlay:
-        _write_overlay(args, table, Path(args.overlay))
+    with ExitStack() as held:
+        for path in outputs:   # one writer per output, from before the work to the rename
+            held.enter_context(WriteLock(path))
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", RuntimeWarning)     # printed below from the table
+                table = analyze_stack(args.stack, pixel_size_um=args.pixel_size, channel=args.channel,
+                                      n_modes=args.modes, progress=bar)
+        except ValueError as exc:
+            msg = str(exc)
+            for api, cli in (("path:", "stack:"), ("pixel_size_um:", "--pixel-size:"), ("channel:", "--channel:")):
+                if msg.startswith(api):
+                    msg = cli + msg[len(api):]
+                    break
+            raise ValueError(msg) from None
+        except OSError as exc:
+            raise ValueError(f"stack: cannot read {args.stack} ({exc})") from None
+        try:
+            write_table(table, out)
+        except OSError as exc:
+            raise ValueError(f"--out: cannot write {out} ({exc})") from None
+        if args.overlay:
+            try:
+                _write_overlay(args, table, Path(args.overlay))
+            except OSError as exc:
+                raise ValueError(f"--overlay: cannot write {args.overlay} ({exc})") from None
     ok = table[table["ok"]]
     for w in table.attrs.get("warnings", []):
         print(f"warning: {w}")

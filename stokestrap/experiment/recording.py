@@ -4,7 +4,8 @@ the run goes (flushed every 10 rows, so a killed run keeps what it wrote).
 File layout: one root dataset per ExperimentRow field (``SERIES``: name -> width, float64,
 (n,) or (n, width)), root attributes ``scene`` (JSON), ``package_version``, ``n_rows`` (rows
 complete), and at the end ``metrics``, ``effects``, ``timings_s`` (JSON) and an optional
-``frames`` dataset (n_frames, H, W).
+``frames`` dataset (n_frames, H, W); a run that stopped early (numerical failure, Ctrl-C,
+SIGTERM) has instead the attribute ``stopped`` (why) and its ``n_rows`` complete rows.
 """
 from __future__ import annotations
 
@@ -93,6 +94,11 @@ class ExperimentWriter:
         self.table.set_attributes(attrs)
         if frames:
             self.h.create_dataset("frames", data=np.asarray(frames), compression="gzip", compression_opts=1)
+        self.table.flush()
+
+    def stopped(self, reason: str) -> None:
+        """Mark a record that ends early (attribute ``stopped``: why; the rows before are complete)."""
+        self.table.set_attributes({"stopped": reason[:500]})
         self.table.flush()
 
     def close(self) -> None:

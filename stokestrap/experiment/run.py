@@ -78,6 +78,16 @@ def run_experiment(scene: Scene, out: str | Path | None = None, progress: bool =
     try:
         trap = run_trap(config=parts.trap_config, crossslot=parts.crossslot, vesicle=parts.vesicle, measure=sensor,
                         on_step=on_step)
+    except BaseException as exc:
+        # a numerical failure (bisolver.SimulationError), Ctrl-C or SIGTERM: the record keeps every
+        # complete control period (n_rows) and says why it ends there
+        if writer is not None:
+            try:
+                writer.stopped({"KeyboardInterrupt": "interrupted (Ctrl-C)", "Terminated": "terminated (SIGTERM)"}.get(
+                    type(exc).__name__, f"{type(exc).__name__}: {exc}"))
+            finally:
+                writer.close()
+        raise
     finally:
         if bar is not None:
             bar.close()

@@ -414,6 +414,8 @@ def _read(p: Path, channel: int | None) -> tuple[np.ndarray, StackMeta]:
             else:
                 n_ch = 1
                 rest = axes
+                if ch_sel > 0:
+                    raise StackError(f"channel: file has no channel axis (one channel, 0), got {channel}")
             if "S" in rest:                          # RGB samples: average to grey
                 si = rest.index("S")
                 arr = arr.mean(axis=si)
