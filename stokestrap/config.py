@@ -11,8 +11,22 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import reprlib
 import typing
 from typing import Any
+
+_SHORT = reprlib.Repr()
+_SHORT.maxlevel, _SHORT.maxstring, _SHORT.maxother, _SHORT.maxlong = 3, 60, 60, 40
+_SHORT.maxlist = _SHORT.maxtuple = _SHORT.maxdict = _SHORT.maxset = 6
+
+
+def show(value: Any) -> str:
+    """A value for an error message: its repr cut short (a huge or deeply nested value must not
+    fill the terminal, nor raise RecursionError)."""
+    try:
+        return _SHORT.repr(value)
+    except Exception:     # a repr that fails
+        return f"<{type(value).__name__}>"
 
 
 class ConfigError(ValueError):
@@ -57,7 +71,7 @@ def describe_range(name: str, meta: dict) -> str:
 def check_value(path: str, name: str, value: Any, meta: dict) -> None:
     """Raise ConfigError when ``value`` is outside the field's choices or range."""
     if meta.get("choices") and value not in meta["choices"]:
-        raise ConfigError(f"{path} = {value!r} is not allowed: {describe_range(name, meta)}")
+        raise ConfigError(f"{path} = {show(value)} is not allowed: {describe_range(name, meta)}")
     if isinstance(value, (int, float)) and not isinstance(value, bool):
         lo, hi = meta.get("lo"), meta.get("hi")
         bad = not math.isfinite(value)
@@ -66,7 +80,7 @@ def check_value(path: str, name: str, value: Any, meta: dict) -> None:
         if hi is not None:
             bad |= value >= hi if meta.get("hi_open") else value > hi
         if bad:
-            raise ConfigError(f"{path} = {value!r} is out of range: allowed {describe_range(name, meta)}")
+            raise ConfigError(f"{path} = {show(value)} is out of range: allowed {describe_range(name, meta)}")
 
 
 def _coerce(path: str, value: Any, tp: Any) -> Any:
@@ -82,26 +96,26 @@ def _coerce(path: str, value: Any, tp: Any) -> Any:
                 return _coerce(path, value, a)
             except ConfigError:
                 continue
-        raise ConfigError(f"{path} = {value!r} has the wrong type: expected {tp}")
+        raise ConfigError(f"{path} = {show(value)} has the wrong type: expected {tp}")
     if tp is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ConfigError(f"{path} = {value!r} has the wrong type: expected a number")
+            raise ConfigError(f"{path} = {show(value)} has the wrong type: expected a number")
         return float(value)
     if tp is int:
         if isinstance(value, bool) or not isinstance(value, int):
-            raise ConfigError(f"{path} = {value!r} has the wrong type: expected an integer")
+            raise ConfigError(f"{path} = {show(value)} has the wrong type: expected an integer")
         return value
     if tp is bool:
         if not isinstance(value, bool):
-            raise ConfigError(f"{path} = {value!r} has the wrong type: expected true or false")
+            raise ConfigError(f"{path} = {show(value)} has the wrong type: expected true or false")
         return value
     if tp is str:
         if not isinstance(value, str):
-            raise ConfigError(f"{path} = {value!r} has the wrong type: expected a string")
+            raise ConfigError(f"{path} = {show(value)} has the wrong type: expected a string")
         return value
     if origin is tuple and args and args[-1] is not Ellipsis:
         if not isinstance(value, (list, tuple)) or len(value) != len(args):
-            raise ConfigError(f"{path} = {value!r} has the wrong type: expected {len(args)} values {tp}")
+            raise ConfigError(f"{path} = {show(value)} has the wrong type: expected {len(args)} values {tp}")
         return tuple(_coerce(f"{path}[{i}]", v, a) for i, (v, a) in enumerate(zip(value, args)))
     if origin is dict or tp is dict:
         if not isinstance(value, dict):
@@ -120,9 +134,9 @@ def build(cls: type, data: Any, path: str) -> Any:
         raise ConfigError(f"{path} must be a table of keys, got {type(data).__name__}")
     hints = typing.get_type_hints(cls)
     fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
-    unknown = sorted(set(data) - set(fields))
+    unknown = sorted(set(data) - set(fields), key=str)
     if unknown:
-        raise ConfigError(f"unknown key {path + '.' if path else ''}{unknown[0]}: allowed keys in "
+        raise ConfigError(f"unknown key {path + '.' if path else ''}{show(unknown[0]).strip(chr(39))}: allowed keys in "
                           f"[{path or 'scene'}] are {', '.join(sorted(fields))}")
     kwargs = {}
     for name, f in fields.items():

@@ -16,13 +16,42 @@ from pathlib import Path
 from typing import Any
 
 from . import constants as C
-from .config import ConfigError, Overrides, build, construct, spec, to_dict, validate
+from .config import ConfigError, Overrides, build, construct, show, spec, to_dict, validate
 from .control.mpc import MPCConfig
 from .control.pi import PIConfig
 from .device.crossslot import CrossSlot
 
 VESICLE_MODELS = ("tracer", "rigid", "quasi-spherical", "bi")
+MAX_SAVED_FRAMES_BYTES = 2 ** 31    # imaging.save_frames keeps the frames in memory until the run ends
 CONTROLLER_SETTINGS = {"mpc": MPCConfig, "pi": PIConfig}     # controller type -> its settings ("none": none)
+
+
+def read_toml(path: str | Path, what: str) -> tuple[dict[str, Any], str]:
+    """(table, name) of a TOML file, every failure a ConfigError naming the file: missing, not a
+    file, unreadable, not UTF-8 text, not TOML, nested too deeply. ``name`` is its ``name`` key
+    (a string) or else the file's stem."""
+    if not isinstance(path, (str, Path)) and not hasattr(path, "__fspath__"):
+        raise TypeError(f"path: the {what} file must be a path, got {type(path).__name__}")
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"{what} file not found: {str(path)[:300]}")
+    try:
+        raw = path.read_bytes()
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read the {what} file ({exc.strerror or exc})") from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{path}: the {what} file is not UTF-8 text (byte 0x{raw[exc.start]:02x} at "
+                          f"position {exc.start}); TOML files are UTF-8") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{path}: not valid TOML: {str(exc)[:300]}") from None
+    except RecursionError:
+        raise ConfigError(f"{path}: values nested too deeply (arrays or inline tables inside each other)") from None
+    name = data.get("name", path.stem)
+    return data, (name if isinstance(name, str) else path.stem)
 
 
 @dataclass
@@ -221,6 +250,26 @@ class Scene:
             raise ConfigError(f"controller.period_s = {self.controller.period_s} s is too long for the LAOE period "
                               f"{self.period_s:.3g} s: allowed at most period/10 = {self.period_s / 10:.3g} s "
                               f"(ten control updates per cycle)")
+        self._check_sizes()
+
+    def _check_sizes(self) -> None:
+        """Refuse up front a run whose records cannot fit in memory (README: sizes)."""
+        from .trap import DT_SIM_S, MAX_FINE_STEPS
+        fine = self.duration_s / DT_SIM_S
+        if fine > MAX_FINE_STEPS:
+            raise ConfigError(f"protocol: {self.duration_s:.4g} s of experiment (equilibration_s + cycles x period) "
+                              f"is {fine:.3g} plant steps of {DT_SIM_S * 1e3:g} ms, more than the {MAX_FINE_STEPS:.0e} "
+                              f"whose records fit in memory: allowed at most {MAX_FINE_STEPS * DT_SIM_S:.4g} s")
+        if self.imaging.mode == "rendered" and self.imaging.save_frames:
+            from .camera import Camera
+            cam = Camera(**self.imaging.camera.given())
+            n = self.duration_s / (self.controller.period_s * self.imaging.frame_every)
+            nbytes = n * cam.shape[0] * cam.shape[1] * (1 if cam.bit_depth <= 8 else 2)
+            if nbytes > MAX_SAVED_FRAMES_BYTES:
+                raise ConfigError(f"imaging.save_frames: {n:.0f} frames of {cam.shape[0]} x {cam.shape[1]} px are "
+                                  f"{nbytes / 2 ** 30:.3g} GiB, more than the {MAX_SAVED_FRAMES_BYTES / 2 ** 30:g} GiB "
+                                  f"kept in memory: raise imaging.frame_every, shrink imaging.camera.shape or "
+                                  f"shorten the protocol")
 
     # -- construction -------------------------------------------------------------------------
     @classmethod
@@ -233,23 +282,17 @@ class Scene:
         sections = {"vesicle": VesicleConfig, "fluid": FluidConfig, "protocol": ProtocolConfig,
                     "device": DeviceConfig, "controller": ControllerConfig, "imaging": ImagingConfig,
                     "effects": EffectsConfig, "output": OutputConfig}
-        unknown = sorted(set(data) - set(sections))
+        unknown = sorted(set(data) - set(sections), key=str)
         if unknown:
-            raise ConfigError(f"unknown section [{unknown[0]}]: allowed sections are {', '.join(sections)}, name")
+            raise ConfigError(f"unknown section [{show(unknown[0]).strip(chr(39))}]: allowed sections are "
+                              f"{', '.join(sections)}, name")
         kw = {k: build(cls_, data[k], k) for k, cls_ in sections.items() if k in data}
         return cls(name=name, **kw)
 
     @classmethod
     def from_toml(cls, path: str | Path) -> "Scene":
         """Scene from a TOML file (sections [vesicle], [fluid], [protocol], ...)."""
-        path = Path(path)
-        if not path.is_file():
-            raise ConfigError(f"scene file not found: {path}")
-        try:
-            data = tomllib.loads(path.read_text())
-        except tomllib.TOMLDecodeError as exc:
-            raise ConfigError(f"{path}: not valid TOML: {exc}") from None
-        return cls.from_dict(data, name=data.get("name", path.stem))
+        return cls.from_dict(*read_toml(path, "scene"))
 
     def to_dict(self) -> dict[str, Any]:
         return {"name": self.name, **{k: v for k, v in to_dict(self).items() if k != "name"}}

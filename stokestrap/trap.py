@@ -32,6 +32,12 @@ CONTROLLERS = ("mpc", "pi", "none")
 # 30 * 0.38 / 4 = 2.85 1/s with every port at a bound; 2.5 1/s leaves ~12 % for trapping.
 LARGEST_EPS0_PER_S = 2.5
 REGULATORS = ("lagged", "ideal")
+DT_SIM_S = 0.0005          # plant step (default of TrapConfig.dt_sim_s)
+MAX_FINE_STEPS = 20_000_000  # plant steps of one run: its records take ~90 bytes a step (1.8 GB at most)
+
+_NUMBERS = ("period_s", "eps0_per_s", "cycles", "radius_um", "centroid_noise_um", "control_period_s", "latency_s",
+            "dt_sim_s", "p_min_pa", "p_max_pa", "rate_limit_pa_per_s", "pressure_noise_pa", "escape_radius_um",
+            "settle_s", "viscosity_pa_s")
 
 Sensor = Callable[[float, VesicleCentreModel, np.random.Generator], Optional[np.ndarray]]
 """What the loop measures every control period: sensor(t_s, vesicle, rng) -> the vesicle centre
@@ -73,7 +79,7 @@ class TrapConfig:
     seed: int = 0
     control_period_s: float = 0.030
     latency_s: float = 0.020
-    dt_sim_s: float = 0.0005
+    dt_sim_s: float = DT_SIM_S
     p_min_pa: float = 0.02 * PSI_PA
     p_max_pa: float = 0.40 * PSI_PA
     base_pa: Optional[float] = None
@@ -91,9 +97,33 @@ class TrapConfig:
     regulator: Optional[PressureRegulator] = None    # overrides `regulators` when given
 
     def __post_init__(self) -> None:
+        from .config import show
+
         def need(cond: bool, name: str, rng: str) -> None:
             if not cond:
-                raise ValueError(f"{name}: must be {rng}, got {getattr(self, name)!r}")
+                raise ValueError(f"{name}: must be {rng}, got {show(getattr(self, name))}")
+
+        # types first, so that a string or None is named here and not met by math.isfinite below
+        for name in _NUMBERS + (("base_pa",) if self.base_pa is not None else ()):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
+                raise TypeError(f"{name}: must be a number, got {type(v).__name__} {show(v)}")
+        for name in ("drift_um_per_s", "initial_position_um"):
+            v = getattr(self, name)
+            try:
+                ok = len(v) == 2 and all(not isinstance(x, bool) and math.isfinite(x) for x in v)
+            except TypeError:
+                ok = False
+            if not ok:
+                raise ValueError(f"{name}: must be two finite numbers (x, y), got {show(v)}")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or self.seed < 0:
+            raise ValueError(f"seed: must be an integer >= 0, got {show(self.seed)}")
+        for name in ("controller", "regulators"):
+            if not isinstance(getattr(self, name), str):
+                raise TypeError(f"{name}: must be a string, got {type(getattr(self, name)).__name__}")
+        need(isinstance(self.brownian, (bool, np.bool_)), "brownian", "true or false")
+        need(isinstance(self.mpc, MPCConfig), "mpc", "an MPCConfig")
+        need(isinstance(self.pi, PIConfig), "pi", "a PIConfig")
         need(math.isfinite(self.period_s) and self.period_s > 0, "period_s", "> 0 s")
         need(math.isfinite(self.eps0_per_s) and self.eps0_per_s >= 0, "eps0_per_s", ">= 0 1/s")
         need(math.isfinite(self.cycles) and 0 < self.cycles <= 1000, "cycles", "in (0, 1000]")
@@ -108,9 +138,17 @@ class TrapConfig:
         ratio = self.control_period_s / self.dt_sim_s
         need(abs(ratio - round(ratio)) < 1e-6, "dt_sim_s", "a divisor of control_period_s")
         need(self.viscosity_pa_s > 0 and math.isfinite(self.viscosity_pa_s), "viscosity_pa_s", "> 0 Pa s")
-        need(self.pressure_noise_pa >= 0, "pressure_noise_pa", ">= 0 Pa")
+        need(math.isfinite(self.pressure_noise_pa) and self.pressure_noise_pa >= 0, "pressure_noise_pa", ">= 0 Pa")
         need(self.escape_radius_um > 0, "escape_radius_um", "> 0 um")
         need(0 <= self.settle_s <= 60, "settle_s", "in [0, 60] s")
+        need(math.isfinite(self.p_min_pa) and self.p_min_pa >= 0, "p_min_pa", "a finite pressure >= 0 Pa")
+        need(math.isfinite(self.p_max_pa) and self.p_max_pa > self.p_min_pa, "p_max_pa", "finite and > p_min_pa")
+        need(math.isfinite(self.rate_limit_pa_per_s) and self.rate_limit_pa_per_s > 0, "rate_limit_pa_per_s",
+             "a finite rate > 0 Pa/s")
+        fine = (self.cycles * self.period_s + self.settle_s) / self.dt_sim_s
+        need(fine <= MAX_FINE_STEPS, "cycles", f"such that cycles x period_s + settle_s is at most "
+             f"{MAX_FINE_STEPS * self.dt_sim_s:.4g} s ({MAX_FINE_STEPS:.0e} plant steps of dt_sim_s, whose "
+             f"records fit in memory; this run would take {fine:.3g})")
         if self.base_pa is None:
             self.base_pa = 0.5 * (self.p_min_pa + self.p_max_pa)
         self.limits = PressureLimits(self.p_min_pa, self.p_max_pa, self.base_pa, self.rate_limit_pa_per_s)

@@ -14,7 +14,6 @@ variation. Configuration: TuneConfig, or a TOML file with [trap], [tune], [mpc],
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any, Iterable
@@ -47,6 +46,9 @@ TRAP_KEYS = ("period_s", "eps0_per_s", "cycles", "radius_um", "centroid_noise_um
              "rate_limit_pa_per_s", "brownian", "regulators")
 
 
+STUDY_LISTS = ("horizons", "w_eps", "w_dU", "control_periods_s", "regulators", "latencies_s", "pi_gains", "pi_leads_s")
+MAX_RUNS = 10_000   # trap runs of one study (each a second or so): more is a typo, not a study
+
 DEFAULT_TRAP = dict(period_s=2.0, eps0_per_s=LARGEST_EPS0_PER_S, cycles=2.0, radius_um=10.0,
                     centroid_noise_um=0.02)
 
@@ -70,6 +72,14 @@ class TuneConfig:
     seeds: list = field(default_factory=lambda: [0])
 
     def __post_init__(self) -> None:
+        from .config import show
+        for name in ("trap", "mpc", "pi"):
+            if not isinstance(getattr(self, name), dict):
+                raise ValueError(f"{name}: must be a table, got {show(getattr(self, name))}")
+        for name in STUDY_LISTS + ("seeds",):
+            if not isinstance(getattr(self, name), (list, tuple)):
+                raise ValueError(f"tune.{name}: must be a list, got {show(getattr(self, name))}")
+        self.check_size()
         for k in self.trap:
             if k not in TRAP_KEYS:
                 raise ValueError(f"trap.{k}: unknown key; allowed: {', '.join(TRAP_KEYS)}")
@@ -94,15 +104,28 @@ class TuneConfig:
                 raise ValueError(f"tune.latencies_s: each must be in [0, 10 control_period_s], got {lat}")
         for r in self.regulators:
             if r not in REGULATOR_VARIANTS:
-                raise ValueError(f"tune.regulators: {r!r} is not one of {tuple(REGULATOR_VARIANTS)}")
+                raise ValueError(f"tune.regulators: {show(r)} is not one of {tuple(REGULATOR_VARIANTS)}")
         for g in self.pi_gains:
             if len(g) != 2:
-                raise ValueError(f"tune.pi_gains: each entry must be [k_p, k_i], got {g!r}")
+                raise ValueError(f"tune.pi_gains: each entry must be [k_p, k_i], got {show(g)}")
             PIConfig(k_p_per_s=float(g[0]), k_i_per_s2=float(g[1]))
         for lead in self.pi_leads_s:
             PIConfig(lead_s=lead)
-        if not self.seeds or not all(isinstance(s, int) and s >= 0 for s in self.seeds):
-            raise ValueError(f"tune.seeds: must be a non-empty list of integers >= 0, got {self.seeds!r}")
+        if not self.seeds or not all(isinstance(s, int) and not isinstance(s, bool) and s >= 0 for s in self.seeds):
+            raise ValueError(f"tune.seeds: must be a non-empty list of integers >= 0, got {show(self.seeds)}")
+
+    def n_runs(self) -> int:
+        """Trap runs of the study: its points (plan) times the seeds."""
+        per_controller = {"control_periods_s": 2, "latencies_s": 2, "regulators": 2}
+        points = 3 + sum(per_controller.get(name, 1) * len(getattr(self, name)) for name in STUDY_LISTS)
+        return points * len(self.seeds)
+
+    def check_size(self) -> None:
+        """Refuse up front a study too large to run (README: sizes)."""
+        n = self.n_runs()
+        if n > MAX_RUNS:
+            raise ValueError(f"tune: {n} trap runs (the studies' values x {len(self.seeds)} seed(s)) is more than "
+                             f"the {MAX_RUNS} allowed; shorten the lists in [tune] or use fewer seeds")
 
     def base_trap(self, **changes) -> TrapConfig:
         kw = {k: (tuple(v) if isinstance(v, list) else v) for k, v in self.trap.items()}
@@ -111,21 +134,25 @@ class TuneConfig:
 
     @classmethod
     def from_toml(cls, path: str | Path) -> "TuneConfig":
-        with open(path, "rb") as fh:
-            data = tomllib.load(fh)
-        return cls.from_dict(data)
+        from .scene import read_toml
+        return cls.from_dict(read_toml(path, "tuning")[0])
 
     @classmethod
     def from_dict(cls, data: dict) -> "TuneConfig":
+        from .config import show
+        if not isinstance(data, dict):
+            raise ValueError(f"a tuning configuration must be a table, got {type(data).__name__}")
         allowed = {"trap", "tune", "mpc", "pi"}
         for k in data:
             if k not in allowed:
-                raise ValueError(f"{k}: unknown table; allowed: [trap], [tune], [mpc], [pi]")
+                raise ValueError(f"{show(k).strip(chr(39))}: unknown table; allowed: [trap], [tune], [mpc], [pi]")
+            if not isinstance(data[k], dict):
+                raise ValueError(f"[{k}]: must be a table, got {show(data[k])}")
         tune = dict(data.get("tune", {}))
         names = {f.name for f in fields(cls)} - {"trap", "mpc", "pi"}
         for k in tune:
             if k not in names:
-                raise ValueError(f"tune.{k}: unknown key; allowed: {', '.join(sorted(names))}")
+                raise ValueError(f"tune.{show(k).strip(chr(39))}: unknown key; allowed: {', '.join(sorted(names))}")
         trap = {**DEFAULT_TRAP, **data.get("trap", {})}
         return cls(trap=trap,
                    mpc=dict(data.get("mpc", {})), pi=dict(data.get("pi", {})), **tune)

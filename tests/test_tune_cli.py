@@ -35,6 +35,9 @@ def test_tune_writes_table_and_plot(tmp_path, capsys):
     cfg = tmp_path / "t.toml"
     cfg.write_text(SMALL)
     out = tmp_path / "res" / "tuning.csv"
+    assert main(["tune", str(cfg), "--out", str(out), "--no-progress"]) == 2   # a missing folder is an error
+    assert "does not exist" in capsys.readouterr().err
+    out.parent.mkdir()
     assert main(["tune", str(cfg), "--out", str(out), "--no-progress"]) == 0
     df = pd.read_csv(out)
     assert list(df.columns) == COLUMNS

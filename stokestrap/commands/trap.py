@@ -23,6 +23,17 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", action="store_true", help="print the metrics as JSON")
 
 
+# TrapConfig / MPCConfig field -> the option that sets it (messages name the option)
+OPTIONS = {"period_s": "--period", "eps0_per_s": "--eps0", "cycles": "--cycles", "radius_um": "--radius",
+           "controller": "--controller", "regulators": "--regulators", "centroid_noise_um": "--noise",
+           "seed": "--seed", "control_period_s": "--control-period", "latency_s": "--latency",
+           "pressure_noise_pa": "--pressure-noise", "horizon": "--horizon", "solver": "--solver"}
+
+
+def interrupted(args: argparse.Namespace) -> str:
+    return "nothing was written (the trap run only prints its metrics); run the same command again"
+
+
 def run(args: argparse.Namespace) -> int:
     from ..control.mpc import MPCConfig
     from ..trap import TrapConfig, run_trap
@@ -32,10 +43,14 @@ def run(args: argparse.Namespace) -> int:
         mpc_kw["horizon"] = args.horizon
     if args.solver is not None:
         mpc_kw["solver"] = args.solver
-    cfg = TrapConfig(period_s=args.period, eps0_per_s=args.eps0, cycles=args.cycles, radius_um=args.radius,
-                     controller=args.controller, regulators=args.regulators, centroid_noise_um=args.noise,
-                     seed=args.seed, control_period_s=args.control_period, latency_s=args.latency,
-                     pressure_noise_pa=args.pressure_noise, mpc=MPCConfig(**mpc_kw))
+    try:
+        cfg = TrapConfig(period_s=args.period, eps0_per_s=args.eps0, cycles=args.cycles, radius_um=args.radius,
+                         controller=args.controller, regulators=args.regulators, centroid_noise_um=args.noise,
+                         seed=args.seed, control_period_s=args.control_period, latency_s=args.latency,
+                         pressure_noise_pa=args.pressure_noise, mpc=MPCConfig(**mpc_kw))
+    except ValueError as exc:
+        name, _, rest = str(exc).partition(":")
+        raise ValueError(f"{OPTIONS[name]} ({name}):{rest}" if name in OPTIONS and rest else str(exc)) from None
     t0 = time.perf_counter()
     m = run_trap(config=cfg).metrics
     wall = time.perf_counter() - t0
