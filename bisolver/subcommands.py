@@ -45,13 +45,20 @@ def _catch_swallowed(previous_hook):
     return hook
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse's own errors ("invalid int value: '999...'") with the value cut short too."""
+
+    def error(self, message: str):
+        super().error(_short(message, 300))
+
+
 def run_subcommands(prog: str, description: str, package: str, commands: dict[str, tuple[str, str]],
                     argv: list[str] | None = None) -> int:
     """Parse argv for one of ``commands`` ({name: (module under package, one-line help)}) and run it.
 
     A subcommand module that does not exist is left out of the parser; a ValueError or
     TypeError from its ``run`` is bad input (usage and message on stderr, exit code 2)."""
-    parser = argparse.ArgumentParser(prog=prog, description=description)
+    parser = _Parser(prog=prog, description=description)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     available = {}
     for name, (mod_name, help_text) in commands.items():

@@ -47,9 +47,10 @@ def read_toml(path: str | Path, what: str) -> tuple[dict[str, Any], str]:
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{path}: not valid TOML: {str(exc)[:300]}") from None
+        raise ConfigError(f"{path}: the {what} file is not valid TOML: {str(exc)[:300]}") from None
     except RecursionError:
-        raise ConfigError(f"{path}: values nested too deeply (arrays or inline tables inside each other)") from None
+        raise ConfigError(f"{path}: the {what} file has values nested too deeply (arrays or inline tables inside "
+                          f"each other)") from None
     name = data.get("name", path.stem)
     return data, (name if isinstance(name, str) else path.stem)
 

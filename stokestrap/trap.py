@@ -108,6 +108,8 @@ class TrapConfig:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
                 raise TypeError(f"{name}: must be a number, got {type(v).__name__} {show(v)}")
+            if isinstance(v, int) and abs(v) > 2 ** 53:      # (numpy cannot take it as a number)
+                raise ValueError(f"{name}: must be a number of sensible size, got {show(v)}")
         for name in ("drift_um_per_s", "initial_position_um"):
             v = getattr(self, name)
             try:
@@ -130,7 +132,7 @@ class TrapConfig:
         need(0.1 <= self.radius_um <= 1000, "radius_um", "in [0.1, 1000] um")
         need(self.controller in CONTROLLERS, "controller", f"one of {CONTROLLERS}")
         need(self.regulators in REGULATORS, "regulators", f"one of {REGULATORS}")
-        need(self.centroid_noise_um >= 0 and math.isfinite(self.centroid_noise_um), "centroid_noise_um", ">= 0 um")
+        need(0 <= self.centroid_noise_um <= 1000, "centroid_noise_um", "in [0, 1000] um")
         need(0 < self.control_period_s <= self.period_s / 10, "control_period_s",
              f"in (0, period_s/10 = {self.period_s / 10:g}] s (at least 10 updates per LAOE period)")
         need(0 <= self.latency_s <= 10 * self.control_period_s, "latency_s", "in [0, 10 control_period_s] s")
@@ -138,8 +140,8 @@ class TrapConfig:
         ratio = self.control_period_s / self.dt_sim_s
         need(abs(ratio - round(ratio)) < 1e-6, "dt_sim_s", "a divisor of control_period_s")
         need(self.viscosity_pa_s > 0 and math.isfinite(self.viscosity_pa_s), "viscosity_pa_s", "> 0 Pa s")
-        need(math.isfinite(self.pressure_noise_pa) and self.pressure_noise_pa >= 0, "pressure_noise_pa", ">= 0 Pa")
-        need(self.escape_radius_um > 0, "escape_radius_um", "> 0 um")
+        need(0 <= self.pressure_noise_pa <= self.p_max_pa, "pressure_noise_pa", f"in [0, p_max_pa = {self.p_max_pa:.4g}] Pa")
+        need(math.isfinite(self.escape_radius_um) and self.escape_radius_um > 0, "escape_radius_um", "a finite radius > 0 um")
         need(0 <= self.settle_s <= 60, "settle_s", "in [0, 60] s")
         need(math.isfinite(self.p_min_pa) and self.p_min_pa >= 0, "p_min_pa", "a finite pressure >= 0 Pa")
         need(math.isfinite(self.p_max_pa) and self.p_max_pa > self.p_min_pa, "p_max_pa", "finite and > p_min_pa")

@@ -27,12 +27,16 @@ def run(args: argparse.Namespace) -> int:
     from ..files import check_output_path
     if args.out is not None:
         check_output_path(args.out, "--out", overwrite=args.overwrite, suffixes=tuple(sorted(FORMATS)))
-    if not args.tol > 0:
-        raise ValueError(f"tol must be > 0, got {args.tol}")
+    if not (np.isfinite(args.tol) and args.tol > 0):
+        raise ValueError(f"--tol must be > 0, got {args.tol}")
     if args.max_iter < 1:
-        raise ValueError(f"max-iter must be >= 1, got {args.max_iter}")
+        raise ValueError(f"--max-iter must be >= 1, got {args.max_iter}")
     t0 = time.perf_counter()
-    ves = spheroid_vesicle(args.nu, args.level, args.shape)
+    try:
+        ves = spheroid_vesicle(args.nu, args.level, args.shape)
+    except ValueError as exc:      # "nu must be ..." -> "--nu must be ..." (the option, as every command names it)
+        msg = str(exc)
+        raise ValueError(f"--{msg}" if msg.split(" ", 1)[0] in ("nu", "level", "shape") else msg) from None
     rep = None
     if not args.no_relax and args.shape != "sphere":
         ves, rep = relax(ves, tol=args.tol, max_iter=args.max_iter, progress=not args.no_progress, return_report=True)

@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from ..bie.stresslet import stresslet_coefficient
+from ..errors import short_repr
 from ..surface.geometry import enclosed_volume, min_angle_deg, reduced_volume, total_area
 from ..surface.mesh import icosphere_level
 from ..surface.vesicle import Vesicle
@@ -185,6 +186,12 @@ def simulate(vesicle: Any, flow: Any, lam: float = 1.0, t_end: float = 1.0, dt: 
     max_steps: stop after this many steps (as if killed; for tests of resume).
     Returns a ``Trajectory`` with one row per accepted step plus t = 0 and t_end.
     """
+    for name, value in (("t_end", t_end), ("lam", lam), ("dt", dt), ("tol", tol), ("snapshot_every", snapshot_every)):
+        if (value is not None or name in ("t_end", "lam")) and (
+                isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating))):
+            raise TypeError(f"{name} must be a number, got {type(value).__name__} {short_repr(value)}")
+        if isinstance(value, int) and abs(value) > 2 ** 53:      # (numpy cannot take it as a number)
+            raise ValueError(f"{name} must be a number of sensible size, got {short_repr(value)}")
     s = _settings(settings, scheme, tol, dt)
     _check_arguments(t_end, lam, snapshot_every, resume, output)
     faces = np.asarray(vesicle.faces, dtype=np.int64)

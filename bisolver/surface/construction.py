@@ -7,6 +7,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import brentq
 
+from ..errors import short_repr
 from . import geometry as geo
 from .equilibrium import relax as relax_to_equilibrium
 from .mesh import MAX_LEVEL, icosphere
@@ -18,17 +19,17 @@ SHAPES = ("prolate", "oblate", "sphere")
 
 def _check_args(nu: float, level: int, shape: str) -> None:
     if isinstance(shape, str) is False or shape not in SHAPES:
-        raise ValueError(f"shape must be one of {SHAPES}, got {shape!r}")
+        raise ValueError(f"shape must be one of {SHAPES}, got {short_repr(shape)}")
     try:
         nu_f = float(nu)
-    except (TypeError, ValueError):
-        raise ValueError(f"nu must be a number in (0, 1], got {nu!r}") from None
+    except (TypeError, ValueError, OverflowError, RecursionError):
+        raise ValueError(f"nu must be a number in (0, 1], got {short_repr(nu)}") from None
     if not (0.0 < nu_f <= 1.0):
-        raise ValueError(f"nu must be in (0, 1], got {nu}")
+        raise ValueError(f"nu must be in (0, 1], got {short_repr(nu)}")
     if shape == "sphere" and nu_f != 1.0:
-        raise ValueError(f"nu must be 1 for shape 'sphere', got {nu}")
+        raise ValueError(f"nu must be 1 for shape 'sphere', got {short_repr(nu)}")
     if isinstance(level, bool) or not isinstance(level, (int, np.integer)) or not 0 <= int(level) <= MAX_LEVEL:
-        raise ValueError(f"level must be an integer in 0..{MAX_LEVEL}, got {level!r}")
+        raise ValueError(f"level must be an integer in 0..{MAX_LEVEL}, got {short_repr(level)}")
 
 
 def spheroid_vesicle(nu: float, level: int = 3, shape: str = "prolate") -> Vesicle:

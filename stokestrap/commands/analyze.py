@@ -41,7 +41,9 @@ def interrupted(args: argparse.Namespace) -> str:
 def write_table(table, out: Path) -> None:
     """CSV, or HDF5 with one dataset per column under /table and the attrs as attributes, written
     to a temporary file beside ``out`` and renamed onto it (complete or absent)."""
-    from bisolver.files import atomic_write, hdf5_attribute
+    from bisolver import files
+    atomic_write = files.atomic_write
+    hdf5_attribute = files.hdf5_attribute
 
     with atomic_write(out) as tmp:
         if out.suffix.lower() == ".csv":
@@ -66,7 +68,8 @@ def write_table(table, out: Path) -> None:
 
 def _write_overlay(args, table, path: Path) -> None:
     """First and last frame side by side with their contours (green) and centroids (red)."""
-    from bisolver.files import atomic_write
+    from bisolver import files
+    atomic_write = files.atomic_write
 
     from stokestrap.imaging.measure import measure
     from stokestrap.imaging.overlay import measurement_overlay, save_png
@@ -86,7 +89,9 @@ def _write_overlay(args, table, path: Path) -> None:
 
 def _check(args: argparse.Namespace) -> list[Path]:
     """Every check that needs no frame measured; the outputs to write."""
-    from bisolver.files import check_output_path, same_file
+    from bisolver import files
+    check_output_path = files.check_output_path
+    same_file = files.same_file
 
     src = Path(args.stack)
     if not src.is_file():
@@ -114,7 +119,8 @@ def _check(args: argparse.Namespace) -> list[Path]:
 def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from bisolver.files import WriteLock
+    from bisolver import files
+    WriteLock = files.WriteLock
 
     from stokestrap.imaging.analyze import analyze_stack
 

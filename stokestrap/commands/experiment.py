@@ -40,7 +40,9 @@ def interrupted(args: argparse.Namespace) -> str:
 def check_outputs(out: str | Path, plot: str | Path | None, overwrite: bool,
                   inputs: tuple[str | Path, ...] = ()) -> tuple[Path, Path]:
     """The record and figure paths, checked before any work (README rules)."""
-    from bisolver.files import check_output_path, same_file
+    from bisolver import files
+    check_output_path = files.check_output_path
+    same_file = files.same_file
 
     out = Path(out)
     png = Path(plot) if plot else out.with_suffix(".png")
@@ -67,7 +69,8 @@ def run(args: argparse.Namespace) -> int:
 
 def execute(scene, out: Path, png: Path, progress: bool, command: str) -> int:
     import bisolver
-    from bisolver.files import atomic_write
+    from bisolver import files
+    atomic_write = files.atomic_write
 
     from ..experiment import run_experiment
     from ..plots import plot_experiment, summary_line

@@ -25,7 +25,10 @@ def interrupted(args: argparse.Namespace) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    from bisolver.files import atomic_write, check_output_path, same_file
+    from bisolver import files
+    atomic_write = files.atomic_write
+    check_output_path = files.check_output_path
+    same_file = files.same_file
 
     from ..tuning import TuneConfig, plot_tuning, run_tuning
 

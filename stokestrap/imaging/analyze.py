@@ -12,13 +12,12 @@ frame whose page could not be read keeps its place as a row with ok = False and 
 """
 from __future__ import annotations
 
-import math
 from collections.abc import Callable, Iterable
 
 import numpy as np
 import pandas as pd
 
-from .measure import Measurement, measure
+from .measure import Measurement, check_pixel_size, measure
 from .stack import StackMeta, read_stack
 
 COLUMNS = ["frame", "x_um", "y_um", "lx_um", "ly_um", "D", "nu", "a_um", "ok", "flags",
@@ -61,8 +60,7 @@ def analyze_stack(path, pixel_size_um: float | None = None, *, channel: int | No
     px = pixel_size_um if pixel_size_um is not None else meta.pixel_size_um
     if px is None:
         raise ValueError("pixel_size_um: not in the file's metadata; pass it (e.g. --pixel-size 0.16)")
-    if not (isinstance(px, (int, float)) and math.isfinite(px) and px > 0):
-        raise ValueError(f"pixel_size_um: must be a finite number > 0, got {px!r}")
+    check_pixel_size(px)
     table = analyze_frames(frames, float(px), n_modes=n_modes, progress=progress)
     if len(meta.frame_numbers) == len(table):     # the file's own numbering (a damaged page leaves a gap)
         table["frame"] = np.asarray(meta.frame_numbers, dtype=table["frame"].dtype)

@@ -40,10 +40,11 @@ import cv2
 import numpy as np
 import pandas as pd
 
+from ..config import show
 from ..image_coordinates import lab_to_pixel, pixel_to_lab_um
 from .axisymmetric import revolve_contour
 from .contour import ring_contour
-from .measure import _as_image
+from .measure import MAX_PIXEL_SIZE_UM, _as_image, check_pixel_size
 
 @dataclass(frozen=True)
 class DetectorSettings:
@@ -199,9 +200,12 @@ def detect_field(frame, pixel_size_um: float = 0.24, *, min_radius_um: float = 1
                  settings: DetectorSettings | None = None) -> FieldResult:
     """Vesicles, aggregates and tethers of one field (see the module docstring and DetectorSettings)."""
     s = DetectorSettings() if settings is None else settings
-    if not (isinstance(pixel_size_um, (int, float)) and math.isfinite(pixel_size_um) and pixel_size_um > 0):
-        raise ValueError(f"pixel_size_um: must be a finite number > 0, got {pixel_size_um!r}")
-    if not (0 < min_radius_um < max_radius_um):
+    check_pixel_size(pixel_size_um)
+    for name, r in (("min_radius_um", min_radius_um), ("max_radius_um", max_radius_um)):
+        if (isinstance(r, bool) or not isinstance(r, (int, float, np.integer, np.floating))
+                or not (math.isfinite(r) and 0 < r <= MAX_PIXEL_SIZE_UM)):
+            raise ValueError(f"{name}: must be a finite number in (0, {MAX_PIXEL_SIZE_UM:g}] um, got {show(r)}")
+    if not min_radius_um < max_radius_um:
         raise ValueError(f"min_radius_um, max_radius_um: need 0 < min < max, got {min_radius_um}, {max_radius_um}")
     img = _as_image(frame).astype(np.float32)
     H, W = img.shape

@@ -25,6 +25,7 @@ from dataclasses import dataclass, field, replace
 import cv2
 import numpy as np
 
+from ..config import show
 from ..image_coordinates import lab_to_pixel, pixel_to_lab_um
 from .axisymmetric import frustum_terms, polygon_moments, principal_axis_angle, revolve_contour
 from .contour import RingContour, fast_median, fourier_design, ring_contour, uniform_design
@@ -122,8 +123,23 @@ class RingFit:
     noise_adu: float = math.nan
 
 
+MAX_PIXEL_SIZE_UM = 1e4     # (a centimetre: anything larger is a unit mistake)
+
+
+def check_pixel_size(value, name: str = "pixel_size_um") -> float:
+    """``value`` as a pixel size in um, or ValueError naming ``name`` (value shown short)."""
+    if (isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating))
+            or not (math.isfinite(value) and 0 < value <= MAX_PIXEL_SIZE_UM)):
+        raise ValueError(f"{name}: must be a finite number in (0, {MAX_PIXEL_SIZE_UM:g}] um, got {show(value)}")
+    return float(value)
+
+
 def _as_image(frame) -> np.ndarray:
-    a = np.asarray(frame)
+    try:
+        a = np.asarray(frame)
+    except (ValueError, TypeError, RecursionError, OverflowError) as exc:
+        raise ValueError(f"frame: must be a 2-D image (H, W) array, got a {type(frame).__name__} that is not one "
+                         f"({type(exc).__name__})") from None
     if a.ndim == 3 and a.shape[2] in (3, 4):
         raise ValueError(f"frame: must be a 2-D grey image, got a colour image of shape {a.shape}")
     if a.ndim != 2:
@@ -301,12 +317,12 @@ def measure(frame, pixel_size_um: float = 0.16, *, center_um: tuple[float, float
     raises ValueError.
     """
     s = DEFAULT_SETTINGS if settings is None else settings
-    if not (isinstance(pixel_size_um, (int, float)) and math.isfinite(pixel_size_um) and pixel_size_um > 0):
-        raise ValueError(f"pixel_size_um: must be a finite number > 0, got {pixel_size_um!r}")
-    if n_modes is not None and not (isinstance(n_modes, (int, np.integer)) and 4 <= n_modes <= 40):
-        raise ValueError(f"n_modes: must be an integer in [4, 40], got {n_modes!r}")
-    if not (isinstance(n_contour, (int, np.integer)) and 64 <= n_contour <= 100000):
-        raise ValueError(f"n_contour: must be an integer in [64, 100000], got {n_contour!r}")
+    check_pixel_size(pixel_size_um)
+    if n_modes is not None and (isinstance(n_modes, bool) or not (isinstance(n_modes, (int, np.integer))
+                                                                  and 4 <= n_modes <= 40)):
+        raise ValueError(f"n_modes: must be an integer in [4, 40], got {show(n_modes)}")
+    if isinstance(n_contour, bool) or not (isinstance(n_contour, (int, np.integer)) and 64 <= n_contour <= 100000):
+        raise ValueError(f"n_contour: must be an integer in [64, 100000], got {show(n_contour)}")
     img = _as_image(frame)
     H, W = img.shape
     fit = None

@@ -198,7 +198,7 @@ def _ifd_chain(tf: tifffile.TiffFile) -> _IFDChain:
             if not 8 <= nxt < size or nxt in seen:
                 # the link to the next page is broken; that page may itself be sound
                 damage.append((index, None, f"its link to the next page is invalid (offset {nxt})"))
-                found, bad_index, resume = _search_ifd(fh, offset + 2, tiff, size), index + 1, offset
+                found, bad_index = _search_ifd(fh, offset + 2, tiff, size), index + 1
                 known_bad = False
             else:
                 index, offset = index + 1, nxt
@@ -207,7 +207,7 @@ def _ifd_chain(tf: tifffile.TiffFile) -> _IFDChain:
             if index == 0:
                 break                                  # the first page: tifffile has read it, or failed
             damage.append((index, offset, why))
-            found, bad_index, resume = _search_ifd(fh, offset + 2, tiff, size), index, offset
+            found, bad_index = _search_ifd(fh, offset + 2, tiff, size), index
             known_bad = True
         if found is None:
             break
