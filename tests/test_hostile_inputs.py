@@ -350,6 +350,6 @@ def test_no_traceback_in_a_real_process(files, argv, name):
     out = subprocess.run([sys.executable, "-m", mod] + [a.replace("{d}", str(files)) for a in argv[1:]],
                          capture_output=True, text=True, timeout=120)
     assert out.returncode == 2, out.stderr[-500:]
-    assert "Traceback" not in out.stderr and name in out.stderr
+    assert "Traceback" not in out.stderr and name in out.stderr.strip().splitlines()[-1], out.stderr[-300:]
     assert len(out.stderr) < 3 * MAX_MESSAGE
     assert _snapshot(files) == before
