@@ -83,7 +83,7 @@ def test_two_damaged_ifds_and_a_broken_link(tmp_path):
     np.testing.assert_array_equal(frames, a)
 
 
-def test_analyze_keeps_frame_numbers_and_times_across_the_gap(tmp_path):
+def test_analyze_keeps_frame_numbers_and_times_across_the_gap(tmp_path, capsys):
     """Defect 5: the frame after a skipped page got the skipped page's number and time."""
     from stokestrap.imaging import analyze as an
     a = _pages(6, 64, 64)
@@ -104,6 +104,10 @@ def test_analyze_keeps_frame_numbers_and_times_across_the_gap(tmp_path):
     assert table.loc[2, "flags"] == "unreadable_page" and not table.loc[2, "ok"]
     assert list(table["t_s"]) == [0.0, 0.5, 1.0, 1.5, 2.0, 2.5]
     assert table.attrs["missing_frames"] == [2]
+    out = tmp_path / "t.csv"                    # and on the command line: said, and the gap kept
+    assert main(["analyze", str(p), "--pixel-size", "0.2", "--out", str(out), "--no-progress"]) == 0
+    assert "warning: page 2: damaged IFD" in capsys.readouterr().out
+    assert list(pd.read_csv(out)["frame"]) == [0, 1, 2, 3, 4, 5]
 
 
 def test_an_undamaged_file_has_pages_in_file_order(tmp_path):

@@ -66,8 +66,14 @@ class Camera:
                                                    # None: 1 when the mean edge exceeds 0.8 um)
 
     def __post_init__(self) -> None:
-        if (len(self.shape) != 2 or any(int(s) != s or s < 8 or s > 16384 for s in self.shape)):
-            raise ValueError(f"shape: must be (rows, cols) integers in [8, 16384], got {self.shape!r}")
+        try:
+            ok = len(self.shape) == 2 and all(not isinstance(s, bool) and int(s) == s and 8 <= s <= 16384
+                                              for s in self.shape)
+        except (TypeError, ValueError, OverflowError):
+            ok = False
+        if not ok:
+            from ..config import show
+            raise ValueError(f"shape: must be (rows, cols) integers in [8, 16384], got {show(self.shape)}")
         for name in ("pixel_size_um", "numerical_aperture", "immersion_index",
                      "emission_wavelength_um", "exposure_s", "bleach_time_s",
                      "gain_adu_per_e", "full_well_e"):

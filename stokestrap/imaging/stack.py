@@ -320,6 +320,12 @@ def read_stack(path, channel: int | None = None) -> tuple[np.ndarray, StackMeta]
     log.addHandler(collect)
     try:
         frames, meta = _read(p, channel)
+    except StackError:
+        raise
+    except MemoryError:
+        raise StackError(f"path: {p} does not fit in memory ({p.stat().st_size / 2 ** 30:.3g} GiB on disk)") from None
+    except Exception as exc:      # anything else tifffile or numpy raise on a broken file: still bad input
+        raise StackError(f"path: cannot read {p} ({type(exc).__name__}: {_clip(exc)})") from None
     finally:
         log.removeHandler(collect)
         log.setLevel(level)
