@@ -343,6 +343,8 @@ def _smooth(m: _Mesh, projector: SurfaceProjector, ids: list[int], amount: float
 
 
 QUALITY_ANGLE_DEG = 25.0   # the cleanup works on triangles with an angle below this
+FALLBACK_BELOW_DEG = 15.0  # a remesh whose smallest angle ends below this (and below the old one's)
+                           # is replaced by a repair of the old mesh's worst triangles, if that is better
 
 
 def _triangle_min_angles(m: _Mesh) -> dict[int, float]:
@@ -360,20 +362,31 @@ def _triangle_min_angles(m: _Mesh) -> dict[int, float]:
     return out
 
 
-def _improve_worst(m: _Mesh, projector: SurfaceProjector, sweeps: int = 3) -> None:
-    """Around the triangles with an angle below QUALITY_ANGLE_DEG: Delaunay flips and a few
-    smoothing sweeps of their vertices and 1-rings (what the passes' local smoothing left)."""
+def _improve_worst(m: _Mesh, projector: SurfaceProjector, target, sweeps: int = 4) -> None:
+    """Around the triangles with an angle below QUALITY_ANGLE_DEG: flip the longest edge where
+    that makes the pair Delaunay, else collapse the shortest edge (a needle's or a cap's short
+    side) where that keeps the mesh valid, then smooth their vertices and 1-rings."""
     for _ in range(sweeps):
         bad = [q for q, a in _triangle_min_angles(m).items() if a < QUALITY_ANGLE_DEG]
         if not bad:
             return
-        verts = {x for q in bad for x in m.F[q]}
-        for a in list(verts):
-            for b in list(m.neighbours(a)):
-                if m.alive[a] and m.alive[b] and m.flip_improves(a, b):
-                    m.flip(a, b)
-        ring = set(verts)
-        for i in verts:
+        verts: set[int] = set()
+        for q in bad:
+            t = m.F[q]
+            if t is None:
+                continue
+            edges = sorted(((m.length(t[k], t[(k + 1) % 3]), t[k], t[(k + 1) % 3]) for k in range(3)))
+            (_, a0, b0), (_, a1, b1) = edges[0], edges[-1]
+            verts.update(t)
+            if m.flip_improves(a1, b1):
+                m.flip(a1, b1)
+                continue
+            mid = 0.5 * (m.V[a0] + m.V[b0])
+            tl = float(target(mid)[0])
+            if m.length(a0, b0) < tl:
+                m.collapse(a0, b0, projector.project(mid)[0], 2.0 * tl)
+        ring = {i for i in verts if m.alive[i]}
+        for i in list(ring):
             ring.update(m.neighbours(i))
         _smooth(m, projector, sorted(ring))
 
@@ -459,9 +472,20 @@ def remesh(v: np.ndarray, f: np.ndarray, settings: RemeshSettings | None = None,
             if m.alive[i]:
                 ring.update(m.neighbours(i))
         _smooth(m, projector, sorted(ring))
-    _improve_worst(m, projector)
+    _improve_worst(m, projector, target)
     v2, f2 = m.compact()
     _check_manifold(v2, f2, t)
     if np.any(np.einsum("ij,ij->i", face_vectors(v2, f2), face_vectors(v2, f2)) <= 0):
         raise SimulationError(t, 0.0, "remesh left a degenerate triangle")
-    return RemeshResult(v2, f2, splits, collapses, flips, angle_before, min_angle_deg(v2, f2))
+    angle_after = min_angle_deg(v2, f2)
+    if angle_after < min(angle_before, FALLBACK_BELOW_DEG):
+        # the size field asked for more than the mesh can give somewhere (a crease the fits do
+        # not resolve): keep the connectivity where it was and only repair the worst triangles
+        q = _Mesh(v, f)
+        _improve_worst(q, projector, target)
+        v3, f3 = q.compact()
+        _check_manifold(v3, f3, t)
+        angle_q = min_angle_deg(v3, f3)
+        if angle_q > angle_after:
+            return RemeshResult(v3, f3, 0, 0, 0, angle_before, angle_q)
+    return RemeshResult(v2, f2, splits, collapses, flips, angle_before, angle_after)
