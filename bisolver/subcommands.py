@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import signal
 import sys
 
@@ -45,13 +46,35 @@ def _catch_swallowed(previous_hook):
     return hook
 
 
+class HelpFormatter(argparse.HelpFormatter):
+    """Every option's help ends with its default, unless the text already names it (a flag's
+    default, off, goes without saying; a default of None reads "none")."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        if (not action.option_strings or action.required or action.default is argparse.SUPPRESS
+                or isinstance(action, (argparse._StoreTrueAction, argparse._StoreFalseAction,
+                                       argparse._HelpAction, argparse._VersionAction))
+                or "default" in text.lower()):
+            return text
+        shown = "none" if action.default is None else "%(default)s"
+        return f"{text} (default: {shown})" if text else f"default: {shown}"
+
+
+def headless_backend() -> None:
+    """A command draws into files: matplotlib's Agg backend, unless MPLBACKEND says otherwise or
+    matplotlib is already imported (a caller's own backend, e.g. a notebook's, is left alone)."""
+    if "matplotlib" not in sys.modules:
+        os.environ.setdefault("MPLBACKEND", "Agg")
+
+
 def run_subcommands(prog: str, description: str, package: str, commands: dict[str, tuple[str, str]],
                     argv: list[str] | None = None) -> int:
     """Parse argv for one of ``commands`` ({name: (module under package, one-line help)}) and run it.
 
     A subcommand module that does not exist is left out of the parser; a ValueError or
     TypeError from its ``run`` is bad input (usage and message on stderr, exit code 2)."""
-    parser = argparse.ArgumentParser(prog=prog, description=description)
+    parser = argparse.ArgumentParser(prog=prog, description=description, formatter_class=HelpFormatter)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     available = {}
     for name, (mod_name, help_text) in commands.items():
@@ -61,7 +84,7 @@ def run_subcommands(prog: str, description: str, package: str, commands: dict[st
             if exc.name == f"{package}.{mod_name}":
                 continue  # not built yet
             raise
-        p = sub.add_parser(name, help=help_text, description=help_text)
+        p = sub.add_parser(name, help=help_text, description=help_text, formatter_class=HelpFormatter)
         mod.add_arguments(p)
         available[name] = (mod, p)
     args = parser.parse_args(argv)
@@ -69,6 +92,7 @@ def run_subcommands(prog: str, description: str, package: str, commands: dict[st
         parser.print_help()
         return 2
     mod, p = available[args.command]
+    headless_backend()
     previous = signal.signal(signal.SIGTERM, _raise_terminated), signal.signal(signal.SIGALRM, _raise_swallowed)
     previous_hook, sys.unraisablehook = sys.unraisablehook, _catch_swallowed(sys.unraisablehook)
     try:

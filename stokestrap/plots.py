@@ -8,14 +8,21 @@ from typing import Any
 import numpy as np
 
 
-def plot_experiment(series: dict[str, np.ndarray], out: str | Path, title: str = "") -> Path:
-    """Four panels from the per-step series of ``run_experiment`` (or ``read_experiment``)."""
-    import matplotlib
-    matplotlib.use("Agg")
+def new_figure(nrows: int = 1, ncols: int = 1, **kw: Any):
+    """(Figure, axes) as ``plt.subplots``, but not kept by pyplot (closed at once): the caller
+    owns the figure, a notebook shows it once as a cell's value, and no backend is chosen here
+    (the command line picks Agg; a notebook keeps its own)."""
     import matplotlib.pyplot as plt
+    fig, axes = plt.subplots(nrows, ncols, **kw)
+    plt.close(fig)
+    return fig, axes
 
+
+def plot_experiment(series: dict[str, np.ndarray], out: str | Path | None = None, title: str = ""):
+    """Four panels from the per-step series of ``run_experiment`` (or ``read_experiment``);
+    returns the Figure (also written to ``out`` when given)."""
     t = series["t_s"]
-    fig, ax = plt.subplots(2, 2, figsize=(11, 7))
+    fig, ax = new_figure(2, 2, figsize=(11, 7))
     a = ax[0, 0]
     a.plot(t, series["D_true"], color="tab:purple", label="D true (model)")
     ok = np.isfinite(series["D_measured"])
@@ -48,10 +55,9 @@ def plot_experiment(series: dict[str, np.ndarray], out: str | Path, title: str =
     import textwrap
     fig.suptitle("\n".join(textwrap.wrap(title, 110)), fontsize=9)
     fig.tight_layout()
-    out = Path(out)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
-    return out
+    if out is not None:
+        fig.savefig(Path(out), dpi=110)
+    return fig
 
 
 def summary_line(result: Any) -> str:

@@ -209,23 +209,48 @@ def run_point(p: Point, seeds: Iterable[int]) -> dict:
     return row
 
 
-def run_tuning(cfg: TuneConfig, progress: bool = True):
-    """Run every point of plan(cfg); returns a pandas DataFrame with COLUMNS."""
+def _run_point_job(job: tuple[Point, list[int]]) -> dict:
+    return run_point(*job)
+
+
+def run_tuning(cfg: TuneConfig, progress: bool = True, workers: int | None = None):
+    """Run every point of plan(cfg); returns a pandas DataFrame with COLUMNS, rows in plan order.
+
+    workers: local processes, as ``bisolver sweep`` (default: all cores; 1 runs inline). Every
+    point is seeded, so the table is the same for any number of workers except the controller
+    wall-clock columns (solver_ms_*), which measure the machine under whatever else it runs;
+    solver_cpu_ms_* count the MPC thread's own CPU time and hold under load.
+    """
+    import os
+
     import pandas as pd
     from tqdm.auto import tqdm
 
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
+        raise ValueError(f"workers must be an integer >= 1, got {workers!r}")
     pts = plan(cfg)
-    rows = []
-    for p in tqdm(pts, desc="tune", unit="run", disable=not progress):
-        rows.append(run_point(p, cfg.seeds))
+    jobs = [(p, list(cfg.seeds)) for p in pts]
+    n = min(workers or os.cpu_count() or 1, len(jobs))
+    with tqdm(total=len(jobs), desc="tune", unit="run", disable=not progress) as bar:
+        if n <= 1:
+            rows = []
+            for job in jobs:
+                rows.append(_run_point_job(job))
+                bar.update(1)
+        else:
+            from concurrent.futures import ProcessPoolExecutor
+            with ProcessPoolExecutor(max_workers=n) as pool:
+                rows = []
+                for row in pool.map(_run_point_job, jobs):   # results in plan order
+                    rows.append(row)
+                    bar.update(1)
     return pd.DataFrame(rows, columns=COLUMNS)
 
 
-def plot_tuning(df, path: str | Path) -> Path:
-    """One column per study, rows: position error (x, y), strain error, solver p95/max, input TV."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+def plot_tuning(df, path: str | Path | None = None):
+    """One column per study, rows: position error (x, y), strain error, solver p95/max, input TV.
+    Returns the Figure (also written to ``path`` when given)."""
+    from .plots import new_figure
 
     studies = [s for s in ("horizon", "w_eps", "w_dU", "control_period_s", "latency_s", "regulator", "pi_gains",
                            "pi_lead_s")
@@ -237,7 +262,7 @@ def plot_tuning(df, path: str | Path) -> Path:
             ("strain_phase_lag_rad", "strain_amplitude_ratio", "phase lag (rad) / amplitude ratio"),
             ("solver_ms_p95", "solver_ms_max", "controller time p95 / max (ms)"),
             ("input_total_variation_pa_per_s", None, "input total variation (Pa/s)")]
-    fig, axes = plt.subplots(len(rows), max(len(studies), 1), figsize=(3.2 * max(len(studies), 1), 13), squeeze=False)
+    fig, axes = new_figure(len(rows), max(len(studies), 1), figsize=(3.2 * max(len(studies), 1), 13), squeeze=False)
     for j, st in enumerate(studies):
         sub = df[df.study == st]
         for i, (k1, k2, label) in enumerate(rows):
@@ -264,7 +289,6 @@ def plot_tuning(df, path: str | Path) -> Path:
             ax.tick_params(labelsize=7)
             ax.legend(fontsize=6)
     fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    if path is not None:
+        fig.savefig(Path(path), dpi=110)
+    return fig

@@ -29,8 +29,9 @@ def test_resumable_sweep_skips_finished_points(tmp_path):
     r = t2.set_index(["Ca", "De"])["regime"]
     assert r[(2.0, 4.0)] == "pulsating"
     assert r[(40.0, 2.0)] in ("symmetrical", "reorienting")
-    png = plot_phase_diagram(t2, tmp_path / "phase.png")
-    assert png.stat().st_size > 5000
+    fig = plot_phase_diagram(t2, tmp_path / "phase.png")
+    assert (tmp_path / "phase.png").stat().st_size > 5000
+    assert fig.axes[0].get_xlabel() == "De" and len(fig.axes[0].collections) >= 2   # the figure comes back
 
 
 def test_sweep_on_a_local_dask_cluster(tmp_path):

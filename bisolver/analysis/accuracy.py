@@ -65,11 +65,7 @@ FINDINGS_MARKER = "<!-- findings: text from here on is kept when the table is re
 
 
 def write_accuracy_outputs(table: "Any", out_dir: str | Path, case: AccuracyCase) -> dict[str, Path]:
-    """CSV, Markdown table and error-versus-wall-time plot into ``out_dir``."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    """CSV, Markdown table and error-versus-wall-time plot (``plot_accuracy``) into ``out_dir``."""
     out = Path(out_dir)
     if not out.is_dir():
         raise FileNotFoundError(f"folder {out} does not exist (create it first)")
@@ -90,7 +86,15 @@ def write_accuracy_outputs(table: "Any", out_dir: str | Path, case: AccuracyCase
         if FINDINGS_MARKER in old:
             kept = "\n" + old[old.index(FINDINGS_MARKER):]
     paths["md"].write_text(head + "\n".join(lines) + "\n" + kept)
-    fig, ax = plt.subplots(figsize=(5, 4))
+    plot_accuracy(table, paths["png"])
+    return paths
+
+
+def plot_accuracy(table: "Any", out: str | Path | None = None):
+    """D error against wall time, one line per mesh level; returns the Figure (also written to
+    ``out`` when given)."""
+    from .plots import new_figure, save_figure
+    fig, ax = new_figure(figsize=(5, 4))
     sub = table[~table["reference"]]
     for lv, d in sub.groupby("level"):
         ax.loglog(d["wall_s"], d["D_err"], "o-", label=f"level {lv}")
@@ -99,6 +103,4 @@ def write_accuracy_outputs(table: "Any", out_dir: str | Path, case: AccuracyCase
     ax.legend()
     ax.set_title("what accuracy costs in time")
     fig.tight_layout()
-    fig.savefig(paths["png"], dpi=110)
-    plt.close(fig)
-    return paths
+    return save_figure(fig, out)

@@ -12,11 +12,21 @@ import numpy as np
 QUARTER_STYLES = ("-", "--", "-.", ":")
 
 
-def _plt():
-    import matplotlib
-    matplotlib.use("Agg")
+def new_figure(nrows: int = 1, ncols: int = 1, **kw: Any):
+    """(Figure, axes) as ``plt.subplots``, but not kept by pyplot (closed at once): the caller
+    owns the figure, a notebook shows it once as a cell's value, a loop of plots keeps nothing
+    open, and no backend is chosen here (the command line picks Agg; a notebook keeps its own)."""
     import matplotlib.pyplot as plt
-    return plt
+    fig, axes = plt.subplots(nrows, ncols, **kw)
+    plt.close(fig)
+    return fig, axes
+
+
+def save_figure(fig: Any, out: str | Path | None, dpi: int = 110) -> Any:
+    """Write ``fig`` to ``out`` (if given) and return the figure."""
+    if out is not None:
+        fig.savefig(Path(out), dpi=dpi)
+    return fig
 
 
 def _period(traj: Any) -> float | None:
@@ -79,10 +89,10 @@ def plot_spectrum(ax, traj: Any, n: int = 7) -> None:
     ax.legend(fontsize=7)
 
 
-def plot_trajectory(traj: Any, out: str | Path) -> Path:
-    """Six-panel summary figure of a run: D(t), D Lissajous, N1/N2(t), N1 and N2 Lissajous, spectra."""
-    plt = _plt()
-    fig, axes = plt.subplots(2, 3, figsize=(13, 7))
+def plot_trajectory(traj: Any, out: str | Path | None = None):
+    """Six-panel summary figure of a run: D(t), D Lissajous, N1/N2(t), N1 and N2 Lissajous,
+    spectra. Returns the Figure (also written to ``out`` when given)."""
+    fig, axes = new_figure(2, 3, figsize=(13, 7))
     plot_deformation(axes[0, 0], traj)
     plot_lissajous(axes[0, 1], traj, "D")
     plot_stress(axes[0, 2], traj)
@@ -96,32 +106,49 @@ def plot_trajectory(traj: Any, out: str | Path) -> Path:
     fig.suptitle(f"nu = {a.get('nu', '?')}, Ca = {a.get('Ca', '?')}, De = {a.get('De', '?')}, "
                  f"lambda = {a.get('lam', '?')}, level {a.get('level', '?')}")
     fig.tight_layout()
-    out = Path(out)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
-    return out
+    return save_figure(fig, out)
 
 
-def plot_snapshots(traj: Any, out: str | Path, n: int = 8) -> Path:
-    """Shapes over the last cycle projected on the x-y plane (the view of the microscope)."""
-    plt = _plt()
+def last_cycle_snapshots(traj: Any) -> np.ndarray:
+    """Indices of the distinct shape snapshots over the last flow cycle (the whole run if it is
+    shorter than a cycle, or the flow is steady)."""
+    ts = np.asarray(traj.shape_t, dtype=float)
+    if ts.size == 0:
+        return np.zeros(0, dtype=int)
+    P = _period(traj) or (ts[-1] - ts[0])
+    keep = np.nonzero(ts >= ts[-1] - P - 1e-9 * max(P, 1.0))[0]
+    _, first = np.unique(np.round(ts[keep], 12), return_index=True)   # a time stored twice counts once
+    return keep[np.sort(first)]
+
+
+def plot_snapshots(traj: Any, out: str | Path | None = None, n: int = 8):
+    """n shapes evenly spread over the last cycle, projected on the x-y plane (the view of the
+    microscope), each titled with its time in periods T. With fewer distinct snapshots in the
+    last cycle than n, warns (UserWarning) and draws those it has. Returns the Figure (also
+    written to ``out`` when given)."""
     if not traj.shape_t:
         raise ValueError("the trajectory holds no shape snapshots (run with snapshots on)")
     ts = np.asarray(traj.shape_t)
-    P = _period(traj) or (ts[-1] - ts[0])
-    pick = np.searchsorted(ts, np.linspace(max(ts[0], ts[-1] - P), ts[-1], n))
-    pick = np.clip(pick, 0, len(ts) - 1)
-    fig, axes = plt.subplots(1, n, figsize=(1.7 * n, 2.0))
-    for ax, i in zip(np.atleast_1d(axes), pick):
+    P = _period(traj) or (ts[-1] - ts[0]) or 1.0
+    have = last_cycle_snapshots(traj)
+    if len(have) < n:
+        import warnings
+        warnings.warn(f"only {len(have)} distinct shape snapshot(s) in the last cycle, {n} asked for: "
+                      f"run with a snapshot every {P / n:.3g} time units or less "
+                      f"(bisolver run --snapshot-every)", UserWarning, stacklevel=2)
+        pick = have
+    else:
+        targets = np.linspace(ts[have[0]], ts[have[-1]], n)
+        pick = have[np.unique([np.argmin(np.abs(ts[have] - x)) for x in targets])]
+    m = max(len(pick), 1)
+    fig, axes = new_figure(1, m, figsize=(1.7 * m, 2.0), squeeze=False)
+    for ax, i in zip(axes[0], pick):
         v = np.asarray(traj.shape_vertices[i])
         ax.scatter(v[:, 0], v[:, 1], s=1, c=v[:, 2], cmap="viridis")
         ax.set_aspect("equal")
         ax.set_xlim(-2, 2)
         ax.set_ylim(-2, 2)
         ax.set_axis_off()
-        ax.set_title(f"{((ts[i] / P) % 1):.2f} T", fontsize=8)
+        ax.set_title(f"t = {ts[i] / P:.2f} T", fontsize=8)
     fig.tight_layout()
-    out = Path(out)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
-    return out
+    return save_figure(fig, out)

@@ -91,8 +91,8 @@ class SweepSpec:
     points: list[SweepPoint] = field(init=False)
 
     def __post_init__(self) -> None:
-        if not 0 < self.nu <= 1:
-            raise ValueError(f"nu must be in (0, 1], got {self.nu}")
+        from ..ranges import LEVEL_RANGE, check_nu
+        check_nu(self.nu, "nu")
         if not self.lam > 0:
             raise ValueError(f"lam must be > 0, got {self.lam}")
         if self.model not in MODELS:
@@ -110,8 +110,9 @@ class SweepSpec:
         for name, vals in (("Ca", self.Ca), ("De", self.De)):
             if not vals or not all(np.isfinite(x) and x > 0 for x in vals):
                 raise ValueError(f"{name}: every grid value must be a finite number > 0, got {vals[:8]}")
-        if self.model == "bi" and not (isinstance(self.level, (int, np.integer)) and 1 <= int(self.level) <= 5):
-            raise ValueError(f"level must be an integer in 1..5 for the BI model, got {self.level!r}")
+        lo, hi = LEVEL_RANGE
+        if self.model == "bi" and not (isinstance(self.level, (int, np.integer)) and lo <= int(self.level) <= hi):
+            raise ValueError(f"level must be an integer in {lo}..{hi} for the BI model, got {self.level!r}")
         self.points = [SweepPoint(self.nu, self.lam, c, d, self.model, self.level, self.cycles, self.A0, self.tol,
                                   int(self.settle_blocks)) for d in self.De for c in self.Ca]
 
@@ -258,21 +259,19 @@ def run_sweep(spec: SweepSpec, out: str | Path, workers: int | None = None, sche
     return pd.read_csv(out)
 
 
-def plot_phase_diagram(table: Any, out: str | Path, lam: float | None = None) -> Path:
-    """Regimes in the (De, Ca) plane with the analytic boundaries (Eqs. CaDe1, CaDe2).
+def plot_phase_diagram(table: Any, out: str | Path | None = None, lam: float | None = None):
+    """Regimes in the (De, Ca) plane with the analytic boundaries (Eqs. CaDe1, CaDe2); returns
+    the Figure (also written to ``out`` when given).
 
     D0 for the analytic lines is the largest D_max of the runs (the paper takes it from its
     runs at the highest Ca and De).
     """
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    from .plots import new_figure, save_figure
     from .quasispherical import phase_boundaries
 
     df = table[table["regime"] != "failed"]
     lam = float(df["lam"].iloc[0]) if lam is None else lam
-    fig, ax = plt.subplots(figsize=(5, 4))
+    fig, ax = new_figure(figsize=(5, 4))
     style = {"symmetrical": ("o", "tab:blue"), "reorienting": ("s", "tab:orange"), "pulsating": ("^", "tab:green")}
     for reg, (m, c) in style.items():
         d = df[df["regime"] == reg]
@@ -290,7 +289,4 @@ def plot_phase_diagram(table: Any, out: str | Path, lam: float | None = None) ->
     ax.set_ylabel("Ca")
     ax.legend(fontsize=7, loc="upper left")
     fig.tight_layout()
-    out = Path(out)
-    fig.savefig(out, dpi=120)
-    plt.close(fig)
-    return out
+    return save_figure(fig, out, dpi=120)
