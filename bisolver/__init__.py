@@ -20,6 +20,7 @@ __version__ = "0.1.0"
 
 __getattr__, __dir__, __all__ = lazy_loader.attach(__name__, submodules=["files"], submod_attrs={
     "errors": ["SimulationError"],
+    "ranges": ["NU_RANGE", "LEVEL_RANGE"],   # the nu and level ranges of every command and scene
     "subcommands": ["CLIError", "run_subcommands"],   # the command-line dispatcher both packages use
     "surface.vesicle": ["Vesicle"],
     "surface.construction": ["make_vesicle"],

@@ -6,17 +6,23 @@ import time
 
 import numpy as np
 
+from ..ranges import LEVEL_RANGE, NU_RANGE, check_level, check_nu
+
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--nu", type=float, required=True, help="reduced volume in (0, 1]")
-    p.add_argument("--level", type=int, default=3, help="icosphere subdivision level 0..6 (3: 642 vertices)")
-    p.add_argument("--shape", default="prolate", help="prolate (long axis x) | oblate (axis z) | sphere (nu = 1)")
+    p.add_argument("--nu", type=float, required=True,
+                   help=f"reduced volume, {NU_RANGE[0]:g} <= nu <= {NU_RANGE[1]:g}")
+    p.add_argument("--level", type=int, default=3,
+                   help=f"icosphere subdivision level {LEVEL_RANGE[0]}..{LEVEL_RANGE[1]} (default 3: 642 vertices)")
+    p.add_argument("--shape", default="prolate",
+                   help="prolate (long axis x) | oblate (axis z) | sphere (nu = 1) (default prolate)")
     p.add_argument("--no-relax", action="store_true", help="keep the spheroid, do not relax")
     p.add_argument("--tol", type=float, default=1e-4, help="relaxation tolerance (relative predicted energy decrease)")
     p.add_argument("--max-iter", type=int, default=2000, help="maximum relaxation iterations")
-    p.add_argument("--out", default=None, help="mesh file to write: .vtk, .vtu, .ply or .obj")
+    p.add_argument("--out", default=None, help="mesh file to write: .vtk, .vtu, .ply or .obj (default: none, describe only)")
     p.add_argument("--overwrite", action="store_true", help="replace an existing --out file")
-    p.add_argument("--no-progress", "--quiet", dest="no_progress", action="store_true", help="no progress bar")
+    p.add_argument("--no-progress", dest="no_progress", action="store_true", help="no progress bar")
+    p.add_argument("--quiet", dest="no_progress", action="store_true", help=argparse.SUPPRESS)   # the old spelling
 
 
 def run(args: argparse.Namespace) -> int:
@@ -27,6 +33,8 @@ def run(args: argparse.Namespace) -> int:
     from ..files import check_output_path
     if args.out is not None:
         check_output_path(args.out, "--out", overwrite=args.overwrite, suffixes=tuple(sorted(FORMATS)))
+    check_nu(args.nu, "--nu")
+    check_level(args.level, "--level")
     if not args.tol > 0:
         raise ValueError(f"tol must be > 0, got {args.tol}")
     if args.max_iter < 1:

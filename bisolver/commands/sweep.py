@@ -9,14 +9,17 @@ import argparse
 import time
 from pathlib import Path
 
+from ..ranges import LEVEL_RANGE, NU_RANGE
+
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--nu", type=float, required=True, help="reduced volume (0, 1]")
+    p.add_argument("--nu", type=float, required=True, help=f"reduced volume, {NU_RANGE[0]:g} <= nu <= {NU_RANGE[1]:g}")
     p.add_argument("--ca", required=True, help="Ca grid: start:stop:count[:log] or a,b,c")
     p.add_argument("--de", required=True, help="De grid: start:stop:count[:log] or a,b,c")
     p.add_argument("--lam", type=float, default=1.0, help="viscosity ratio (default 1)")
     p.add_argument("--cycles", type=float, default=6.0, help="flow cycles per point (default 6)")
-    p.add_argument("--level", type=int, default=3, help="mesh level for the BI model (default 3)")
+    p.add_argument("--level", type=int, default=3,
+                   help=f"mesh level for the BI model, {LEVEL_RANGE[0]}..{LEVEL_RANGE[1]} (default 3)")
     p.add_argument("--tol", type=float, default=2e-4,
                    help="BI step tolerance (default 2e-4; near the reorienting/symmetrical line use <= 5e-5, docs/sweeps.md)")
     p.add_argument("--settle-blocks", type=int, default=0,
@@ -25,7 +28,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--model", choices=("bi", "qs"), default="bi",
                    help="bi: boundary integral (default); qs: quasi-spherical theory (seconds)")
     p.add_argument("--out", required=True, help="CSV table; finished points in it are skipped (the sweep resumes)")
-    p.add_argument("--plot", default=None, help="also write the phase diagram PNG here")
+    p.add_argument("--plot", default=None, help="also write the phase diagram PNG here (default: none)")
     p.add_argument("--overwrite", action="store_true", help="replace an existing --plot file")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--workers", type=int, default=None, help="local processes (default: all cores)")

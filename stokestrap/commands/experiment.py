@@ -9,7 +9,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("scene", help="scene TOML file (see data/scenes/)")
     p.add_argument("--out", required=True, help="HDF5 record, written as the run goes")
     p.add_argument("--plot", default=None, help="figure PNG (default: beside --out)")
-    p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
 def run(args: argparse.Namespace) -> int:

@@ -12,15 +12,17 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--cycles", type=float, default=3.0, help="number of LAOE cycles")
     p.add_argument("--radius", type=float, default=10.0, help="vesicle radius (um)")
     p.add_argument("--controller", default="mpc", help="mpc | pi | none")
-    p.add_argument("--regulators", default="lagged", help="lagged | ideal")
+    p.add_argument("--regulators", default="lagged", help="lagged (20 ms rise, 300 ms settle) | ideal")
     p.add_argument("--noise", type=float, default=0.02, help="centroid noise, 1 sigma per axis (um)")
     p.add_argument("--seed", type=int, default=0, help="random seed")
     p.add_argument("--control-period", type=float, default=0.030, help="control period (s)")
     p.add_argument("--latency", type=float, default=0.020, help="image-to-actuation latency (s)")
-    p.add_argument("--horizon", type=int, default=None, help="MPC horizon (steps)")
-    p.add_argument("--solver", default=None, help="MPC QP solver: qpoases | osqp | qrqp | proxqp | highs | ipopt")
+    p.add_argument("--horizon", type=int, default=None, help="MPC horizon (steps; default: MPCConfig's, 10)")
+    p.add_argument("--solver", default=None,
+                   help="MPC QP solver: qpoases | osqp | qrqp | proxqp | highs | ipopt (default: MPCConfig's, qpoases)")
     p.add_argument("--pressure-noise", type=float, default=0.0, help="pressure noise (Pa)")
     p.add_argument("--json", action="store_true", help="print the metrics as JSON")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -36,8 +38,12 @@ def run(args: argparse.Namespace) -> int:
                      controller=args.controller, regulators=args.regulators, centroid_noise_um=args.noise,
                      seed=args.seed, control_period_s=args.control_period, latency_s=args.latency,
                      pressure_noise_pa=args.pressure_noise, mpc=MPCConfig(**mpc_kw))
+    from tqdm.auto import tqdm
+
+    n_steps = int(round(cfg.settle_s / cfg.control_period_s)) + int(round(cfg.cycles * cfg.period_s / cfg.control_period_s))
     t0 = time.perf_counter()
-    m = run_trap(config=cfg).metrics
+    with tqdm(total=n_steps, desc="trap", unit="step", disable=args.no_progress, leave=False) as bar:
+        m = run_trap(config=cfg, on_step=lambda step: bar.update(1)).metrics
     wall = time.perf_counter() - t0
     if args.json:
         print(json.dumps(m, indent=1, default=float))
