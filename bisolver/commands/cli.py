@@ -15,6 +15,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "run": ("run", "simulate a vesicle in LAOE or planar extension; write HDF5"),
     "sweep": ("sweep", "phase diagram over a (Ca, De) grid"),
     "plot": ("plot", "plot a trajectory file"),
+    "export": ("export", "write a run's shape history as an XDMF time series for ParaView"),
     "accuracy": ("accuracy", "accuracy-versus-cost study of the solver"),
 }
 

@@ -8,8 +8,12 @@ from pathlib import Path
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("path", help="trajectory HDF5 file written by bisolver run")
     p.add_argument("--out", default=None, help="PNG to write (default: beside the input)")
-    p.add_argument("--snapshots", default=None, help="also write shape snapshots over the last cycle here")
+    p.add_argument("--snapshots", default=None,
+                   help="also write 8 shape snapshots over the last cycle here (default: none); warns when "
+                        "the file holds fewer")
     p.add_argument("--overwrite", action="store_true", help="replace existing --out / --snapshots files")
+    p.add_argument("--no-progress", action="store_true",
+                   help="accepted as by every command (plot is quick and shows no progress bar)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -34,7 +38,13 @@ def run(args: argparse.Namespace) -> int:
     plot_trajectory(traj, out)
     msg = f"plot: {len(traj)} rows, t = {traj.t[0]:.4g}..{traj.t[-1]:.4g} -> {out}"
     if args.snapshots:
-        plot_snapshots(traj, args.snapshots)
+        import sys
+        import warnings
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", UserWarning)
+            plot_snapshots(traj, args.snapshots)
+        for w in caught:
+            print(f"bisolver plot: warning: {w.message}", file=sys.stderr)
         msg += f" and {args.snapshots}"
     print(msg)
     return 0

@@ -12,39 +12,58 @@ import math
 import time
 from pathlib import Path
 
+from ..ranges import LEVEL_RANGE, NU_RANGE, check_level, check_nu
+
+SNAPSHOTS_PER_CYCLE = 16
+"""Default shape snapshots per flow period T (LAOE) or per run (planar), each taken at the
+first step on or after its time (so a little fewer with coarse steps): enough for ``bisolver
+plot --snapshots`` (8 over the last cycle) and for a smooth animation of ``bisolver export``."""
+
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--nu", type=float, default=0.85, help="reduced volume, 0.6 <= nu <= 1 (default 0.85)")
+    p.add_argument("--nu", type=float, default=0.85,
+                   help=f"reduced volume, {NU_RANGE[0]:g} <= nu <= {NU_RANGE[1]:g} (default 0.85)")
     p.add_argument("--ca", type=float, default=10.0, help="capillary number Ca > 0 (default 10)")
     p.add_argument("--de", type=float, default=1.0, help="Deborah number De > 0 (LAOE; default 1)")
     p.add_argument("--lam", type=float, default=1.0, help="viscosity ratio mu_in/mu_out >= 0 (default 1)")
     p.add_argument("--cycles", type=float, default=1.0, help="number of flow cycles > 0 (default 1)")
-    p.add_argument("--level", type=int, default=3, help="icosphere level 1..5 (level 3: 642 vertices)")
+    p.add_argument("--level", type=int, default=3,
+                   help=f"icosphere level {LEVEL_RANGE[0]}..{LEVEL_RANGE[1]} (default 3: 642 vertices)")
     p.add_argument("--flow", choices=("laoe", "planar"), default="laoe",
                    help="laoe (default) or planar (steady extension; runs cycles/De time units)")
-    p.add_argument("--shape", choices=("prolate", "oblate"), default="prolate", help="initial shape family")
+    p.add_argument("--shape", choices=("prolate", "oblate"), default="prolate", help="initial shape family (default prolate)")
     p.add_argument("--out", type=Path, required=True, help="output HDF5 file")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--resume", action="store_true",
                    help="continue a killed run from its last checkpoint (the same command line plus --resume)")
     g.add_argument("--overwrite", action="store_true", help="replace an existing --out file")
-    p.add_argument("--dt", type=float, default=None, help="fixed time step (turns adaptivity off unless --tol)")
+    p.add_argument("--dt", type=float, default=None,
+                   help="fixed time step (turns adaptivity off unless --tol; default: none, adaptive steps)")
     p.add_argument("--tol", type=float, default=None, help="local error tolerance per step (default 2e-4)")
     p.add_argument("--scheme", choices=("sbdf2", "semi-implicit", "explicit"), default="sbdf2",
                    help="sbdf2 (second order, default), semi-implicit (Euler) or explicit (reference)")
     p.add_argument("--fit-ridge", type=float, default=0.0,
                    help="ridge 0..1 on the curvature fits (default 0; 1e-3 with --scheme semi-implicit gets "
                         "level-4 vesicles through LAOE flow reversals, docs/solver.md)")
-    p.add_argument("--snapshot-every", type=float, default=None, help="time between shape snapshots")
+    p.add_argument("--snapshot-every", type=float, default=None,
+                   help=f"time between shape snapshots (default: T/{SNAPSHOTS_PER_CYCLE} = 1/({SNAPSHOTS_PER_CYCLE} De) "
+                        f"for LAOE, the run's duration/{SNAPSHOTS_PER_CYCLE} for planar)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def snapshot_every(args: argparse.Namespace) -> float:
+    """--snapshot-every, or its default: 16 snapshots per LAOE period (per run for planar flow)."""
+    if args.snapshot_every is not None:
+        return args.snapshot_every
+    span = 1.0 / args.de if args.flow == "laoe" else args.cycles / args.de
+    return span / SNAPSHOTS_PER_CYCLE
 
 
 def _check(args: argparse.Namespace) -> None:
     def bad(name: str, rng: str, val) -> None:
         raise ValueError(f"--{name} must be {rng}, got {val}")
 
-    if not (math.isfinite(args.nu) and 0.6 <= args.nu <= 1.0):
-        bad("nu", "in [0.6, 1]", args.nu)
+    check_nu(args.nu, "--nu")
     if not (math.isfinite(args.ca) and args.ca > 0):
         bad("ca", "> 0", args.ca)
     if not (math.isfinite(args.de) and args.de > 0):
@@ -53,8 +72,7 @@ def _check(args: argparse.Namespace) -> None:
         bad("lam", ">= 0", args.lam)
     if not (math.isfinite(args.cycles) and args.cycles > 0):
         bad("cycles", "> 0", args.cycles)
-    if not 1 <= args.level <= 5:
-        bad("level", "in 1..5", args.level)
+    check_level(args.level, "--level")
     if args.dt is not None and not (math.isfinite(args.dt) and args.dt > 0):
         bad("dt", "> 0", args.dt)
     if args.tol is not None and not (math.isfinite(args.tol) and args.tol > 0):
@@ -118,7 +136,7 @@ def run(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     try:
         traj = bisolver.simulate(v, flow, lam=args.lam, t_end=t_end, dt=args.dt, scheme=args.scheme, tol=args.tol,
-                                 output=args.out, snapshot_every=args.snapshot_every, progress=not args.no_progress,
+                                 output=args.out, snapshot_every=snapshot_every(args), progress=not args.no_progress,
                                  resume=args.resume, settings=SolverSettings(fit_ridge=args.fit_ridge))
     except bisolver.SimulationError as exc:
         import sys
