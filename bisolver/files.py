@@ -12,6 +12,9 @@ Rules (README, "Files and exit codes"), shared by both packages' writers and com
 * ``atomic_write``: a whole-file output (CSV, PNG) is written to a temporary file in the same
   folder and renamed into place, so that a reader never sees half a file and a crash leaves
   the old file (or none).
+* ``label_axes``: the axes of a dataset named by HDF5 dimension scales, with ``units``, as
+  netCDF-4 lays them out, so that ``xarray.open_dataset(path, engine="h5netcdf")`` gives named
+  dimensions and units while h5py readers see the same datasets as before.
 """
 from __future__ import annotations
 
@@ -166,6 +169,40 @@ def hdf5_attribute(value: Any) -> Any:
     return json.dumps(value, default=str)
 
 
+def dimension_scale(group: Any, name: str, values: Any = None) -> Any:
+    """The dimension scale ``name`` in ``group``: an existing dataset made a scale, or a new one
+    holding ``values`` (labels as strings, or numbers)."""
+    import h5py
+    import numpy as np
+    if name not in group:
+        vals = list(values)
+        if vals and isinstance(vals[0], str):
+            group.create_dataset(name, data=np.array(vals, dtype=object), dtype=h5py.string_dtype())
+        else:
+            group.create_dataset(name, data=np.asarray(vals))
+    ds = group[name]
+    if not ds.is_scale:
+        ds.make_scale(name)
+    return ds
+
+
+def label_axes(group: Any, name: str, dims: tuple[str | None, ...], coords: dict[str, Any] | None = None,
+               attrs: dict[str, str] | None = None) -> None:
+    """Attach to each axis of dataset ``group[name]`` the dimension scale named in ``dims`` (None:
+    leave the axis), made from ``coords[dim]`` or 0..n-1 when ``group`` has no such dataset yet,
+    and set ``attrs`` (e.g. units, long_name). Idempotent; the dataset's values are untouched."""
+    d = group[name]
+    for axis, dim in enumerate(dims):
+        if dim is None or dim == name:
+            continue
+        scale = dimension_scale(group, dim, (coords or {}).get(dim, range(d.shape[axis])))
+        if not any(s == scale for s in d.dims[axis]):
+            d.dims[axis].attach_scale(scale)
+    for k, v in (attrs or {}).items():
+        if k not in d.attrs or d.attrs[k] != v:
+            d.attrs[k] = v
+
+
 class HDF5Table:
     """Equal-length float64 series in an HDF5 file, grown one row at a time by one writer.
 
@@ -212,6 +249,17 @@ class HDF5Table:
             d.resize((n_rows,) + d.shape[1:])
         self.n = n_rows
         self.h.attrs["n_rows"] = n_rows
+
+    def label(self, index: str, dims: dict[str, tuple[str, ...]] | None = None, coords: dict[str, Any] | None = None,
+              attrs: dict[str, dict[str, str]] | None = None) -> None:
+        """Name every column's axes for netCDF-4 readers (xarray): the ``index`` column becomes
+        the scale of axis 0, ``dims[column]`` names its trailing axes (scales from ``coords``
+        labels, or 0..n-1), ``attrs[column]`` (units, long_name) become its attributes."""
+        dimension_scale(self.h, index)
+        for name, trailing in self.columns.items():
+            label_axes(self.h, name, (index,) + tuple((dims or {}).get(name, (None,) * len(trailing))), coords,
+                       (attrs or {}).get(name))
+        self.h.flush()
 
     def set_attributes(self, attrs: dict[str, Any]) -> None:
         """Root attributes (``hdf5_attribute`` encoding)."""

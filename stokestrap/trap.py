@@ -172,6 +172,28 @@ class TrapResult:
     escaped_at_s: Optional[float]
     metrics: dict = field(default_factory=dict)
 
+    def __repr__(self) -> str:
+        c, m = self.config, self.metrics
+        state = "trapped" if m.get("trapped", self.escaped_at_s is None) else f"ESCAPED at t = {self.escaped_at_s:.3g} s"
+        rms = m.get("rms_position_error_um", float("nan"))
+        strain = m.get("strain_rate_rel_rms_error", float("nan"))
+        return (f"TrapResult({c.controller}, T = {c.period_s:g} s, eps0 = {c.eps0_per_s:g} 1/s, {c.cycles:g} cycles: "
+                f"{len(self.t_s)} control steps, {len(self.t_fine_s)} fine steps, {state}, RMS position error "
+                f"{rms:.4f} um, strain-rate error {100 * strain:.2f} %)")
+
+    def to_dataframe(self):
+        """The control-step records as a ``pandas.DataFrame`` indexed by t_s (position, measured
+        and estimated centre as x/y columns in um, the four commands in Pa, solve_ms)."""
+        import pandas as pd
+        cols = {}
+        for name in ("position_um", "measured_um", "estimate_um"):
+            for k, axis in enumerate("xy"):
+                cols[f"{name[:-3]}_{axis}_um"] = self.__dict__[name][:, k]
+        for k, port in enumerate(("left", "right", "bottom", "top")):
+            cols[f"command_{port}_pa"] = self.command_pa[:, k]
+        cols["solve_ms"] = self.solve_ms
+        return pd.DataFrame(cols, index=pd.Index(self.t_s, name="t_s"))
+
 
 def _make_regulator(cfg: TrapConfig) -> PressureRegulator:
     if cfg.regulator is not None:

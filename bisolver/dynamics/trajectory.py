@@ -3,7 +3,8 @@
 HDF5 layout (CONTRACT.md): root datasets ``t, D, lx, ly, lz, area, volume, Ca_x, N1, N2`` (n,)
 and ``S`` (n, 3, 3); group ``shapes/`` with ``t`` (k,), ``vertices`` (k, N, 3), ``faces`` (M, 3);
 root attributes ``nu, Ca, De, lam, level`` and every solver setting, plus the package version.
-``TrajectoryWriter`` appends and flushes row by row, so a run that dies keeps what it wrote;
+The axes carry netCDF-4 dimension scales and units (``labels``), so xarray opens the file with
+named dimensions (``xarray.open_dataset(path, engine="h5netcdf")``). ``TrajectoryWriter`` appends and flushes row by row, so a run that dies keeps what it wrote;
 a ``checkpoint/`` group holds the latest full state for ``--resume``; one writer at a time
 (``bisolver.files``: a second one is refused before it touches the file).
 """
@@ -100,6 +101,25 @@ class Trajectory:
             raise ValueError("empty trajectory has no final shape")
         return Vesicle(vertices=self.final_vertices.copy(), faces=np.asarray(self.faces).copy())
 
+    def __repr__(self) -> str:
+        a = self.attrs
+        span = f"t = {self.rows[0]['t']:.4g}..{self.rows[-1]['t']:.4g}" if self.rows else "empty"
+        phys = ", ".join(f"{k}={a[k]:.4g}" if isinstance(a[k], float) else f"{k}={a[k]}"
+                         for k in ("nu", "Ca", "De", "lam", "level") if k in a)
+        return (f"Trajectory({len(self.rows)} rows, {span}, {len(self.shape_t)} snapshots"
+                + (f"; {phys}" if phys else "") + ")")
+
+    def to_xarray(self):
+        """The run as a labelled ``xarray.Dataset`` (dimension t; S on t, i, j; snapshots on
+        t_shape, vertex, xyz; units as attributes). Needs xarray (``pip install stokestrap[xarray]``)."""
+        from .labels import trajectory_dataset
+        return trajectory_dataset(self)
+
+    def to_dataframe(self):
+        """The series as a ``pandas.DataFrame`` indexed by t (S as nine columns S_xx..S_zz)."""
+        from .labels import trajectory_dataframe
+        return trajectory_dataframe(self)
+
     def drift(self) -> tuple[float, float]:
         """Largest relative area and volume change from the first row."""
         a, v = self.area, self.volume
@@ -163,6 +183,9 @@ class TrajectoryWriter:
         self.table.set_attributes(attrs or {})
         if faces is not None and "shapes/faces" not in h:
             h["shapes"].create_dataset("faces", data=np.asarray(faces, dtype=np.int64))
+        from .labels import COORDS, SERIES_ATTRS, SERIES_DIMS, label_shapes
+        self.table.label("t", SERIES_DIMS, COORDS, SERIES_ATTRS)   # named dimensions and units (xarray)
+        label_shapes(h["shapes"])
         h.flush()
 
     @property
@@ -202,6 +225,9 @@ class TrajectoryWriter:
         g["vertices"].resize((k + 1,) + v.shape)
         g["vertices"][k] = v
         g.attrs["n_shapes"] = k + 1
+        if k == 0:
+            from .labels import label_shapes
+            label_shapes(g)
         self.h.flush()
 
     def write_final(self, vertices: np.ndarray) -> None:

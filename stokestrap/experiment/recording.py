@@ -4,7 +4,9 @@ the run goes (flushed every 10 rows, so a killed run keeps what it wrote).
 File layout: one root dataset per ExperimentRow field (``SERIES``: name -> width, float64,
 (n,) or (n, width)), root attributes ``scene`` (JSON), ``package_version``, ``n_rows`` (rows
 complete), and at the end ``metrics``, ``effects``, ``timings_s`` (JSON) and an optional
-``frames`` dataset (n_frames, H, W).
+``frames`` dataset (n_frames, H, W). Every dataset's axes carry netCDF-4 dimension scales
+(``t_s``; ``xy`` = x, y; ``port`` = left, right, bottom, top; ``frame``, ``row``, ``col``) and
+``units``, so ``xarray.open_dataset(path, engine="h5netcdf")`` gives a labelled dataset.
 """
 from __future__ import annotations
 
@@ -60,6 +62,34 @@ class ExperimentRow:
 SERIES: dict[str, int] = {f.name: f.metadata.get("width", 1) for f in fields(ExperimentRow)}
 """Series name -> width (1: scalar) of the record, in file order."""
 
+PORTS = ("left", "right", "bottom", "top")
+COORDS: dict[str, tuple[str, ...]] = {"xy": ("x", "y"), "port": PORTS}
+DIMS: dict[str, tuple[str, ...]] = {name: (("xy",) if w == 2 else ("port",)) for name, w in SERIES.items() if w > 1}
+"""Trailing dimension of each (n, width) series: xy (x, y in the lab frame, um) or port (the four pressures)."""
+
+LONG_NAMES: dict[str, str] = {
+    "t_s": "start of the control period (t < 0: equilibration)", "position_um": "true vesicle centre",
+    "measured_um": "centre the sensor measured (NaN: missed frame)", "estimate_um": "Kalman estimate of the centre",
+    "command_pa": "commanded reservoir pressures", "pressure_pa": "realised pressures at the period's end",
+    "eps_x_per_s": "realised strain rate du/dx at the period's end", "eps_ref_per_s": "LAOE reference strain rate",
+    "D_true": "deformation of the model vesicle", "D_measured": "deformation measured from the frame",
+    "nu_true": "reduced volume of the model vesicle", "nu_measured": "reduced volume measured from the frame",
+    "a_true_um": "equivalent radius of the model vesicle", "a_measured_um": "equivalent radius measured",
+    "solve_ms": "controller time for the period",
+}
+
+
+def units_of(name: str) -> str:
+    """The unit a series name carries in its suffix (SI names: _um, _pa, _per_s, _ms, _s; "1" none)."""
+    for suffix, unit in (("_per_s", "1/s"), ("_um", "um"), ("_pa", "Pa"), ("_ms", "ms"), ("_s", "s")):
+        if name.endswith(suffix):
+            return unit
+    return "1"
+
+
+SERIES_ATTRS: dict[str, dict[str, str]] = {name: {"units": units_of(name), "long_name": LONG_NAMES.get(name, name)}
+                                           for name in SERIES}
+
 
 def stack_rows(rows: list[ExperimentRow]) -> dict[str, np.ndarray]:
     """The record as arrays: SERIES name -> (n,) or (n, width) float64."""
@@ -76,6 +106,7 @@ class ExperimentWriter:
         self.path = Path(path)
         columns = {name: (() if w == 1 else (w,)) for name, w in SERIES.items()}
         self.table = files.HDF5Table(self.path, columns, "w", version=__version__, flush_every=10)
+        self.table.label("t_s", DIMS, COORDS, SERIES_ATTRS)   # named dimensions and units (xarray)
         self.h = self.table.h
         self.table.set_attributes({"scene": json.dumps(scene.to_dict())})
         self.table.flush()
@@ -92,7 +123,10 @@ class ExperimentWriter:
         """Write the closing attributes (numbers and strings as they are, the rest as JSON) and frames."""
         self.table.set_attributes(attrs)
         if frames:
+            from bisolver import files
             self.h.create_dataset("frames", data=np.asarray(frames), compression="gzip", compression_opts=1)
+            files.label_axes(self.h, "frames", ("frame", "row", "col"), None,
+                             {"units": "ADU", "long_name": "rendered camera frames, in the order taken"})
         self.table.flush()
 
     def close(self) -> None:
@@ -108,3 +142,42 @@ def read_experiment(path: str | Path) -> dict[str, np.ndarray]:
         out = {k: h[k][:n] for k in SERIES if k in h}
         out["attrs"] = dict(h.attrs)
     return out
+
+
+def series_dataframe(series: dict[str, np.ndarray]) -> Any:
+    """The record as a ``pandas.DataFrame`` indexed by t_s, one column per scalar series and one
+    per component of the others (``position_x_um``, ``command_left_pa``, ...); ``df.attrs["units"]``
+    names each column's unit."""
+    import pandas as pd
+    cols: dict[str, np.ndarray] = {}
+    units: dict[str, str] = {"t_s": "s"}
+    for name, width in SERIES.items():
+        if name == "t_s":
+            continue
+        values = np.asarray(series[name], dtype=float)
+        if width == 1:
+            cols[name] = values
+            units[name] = units_of(name)
+            continue
+        suffix = next((x for x in ("_um", "_pa") if name.endswith(x)), "")
+        stem, unit = name[: len(name) - len(suffix)], suffix
+        for k, label in enumerate(COORDS[DIMS[name][0]]):
+            cols[f"{stem}_{label}{unit}"] = values[:, k]
+            units[f"{stem}_{label}{unit}"] = units_of(name)
+    df = pd.DataFrame(cols, index=pd.Index(np.asarray(series["t_s"], dtype=float), name="t_s"))
+    df.attrs["units"] = units
+    return df
+
+
+def series_dataset(series: dict[str, np.ndarray], attrs: dict[str, Any] | None = None) -> Any:
+    """The record as an ``xarray.Dataset`` on t_s (xy and port as labelled dimensions), with units."""
+    import xarray as xr
+    data = {}
+    for name, width in SERIES.items():
+        if name == "t_s":
+            continue
+        dims = ("t_s",) + (DIMS[name] if width > 1 else ())
+        data[name] = (dims, np.asarray(series[name], dtype=float), dict(SERIES_ATTRS[name]))
+    coords = {"t_s": ("t_s", np.asarray(series["t_s"], dtype=float), dict(SERIES_ATTRS["t_s"])),
+              **{k: list(v) for k, v in COORDS.items()}}
+    return xr.Dataset(data, coords=coords, attrs=dict(attrs or {}))

@@ -18,7 +18,7 @@ from ..constants import MS_PER_S
 from ..scene import Scene
 from .build import build_components
 from .metrics import ComponentTimer, shape_error_metrics, simulated_effects
-from .recording import SERIES, ExperimentRow, ExperimentWriter, stack_rows
+from .recording import SERIES, ExperimentRow, ExperimentWriter, series_dataframe, series_dataset, stack_rows
 
 
 @dataclass
@@ -34,6 +34,33 @@ class ExperimentResult:
     timings_s: dict[str, float]
     trap: Any = None
     path: Path | None = None
+
+    def __repr__(self) -> str:
+        m = self.metrics
+        n = len(self.series.get("t_s", ()))
+        trapped = "trapped" if m.get("trapped") else "ESCAPED"
+        d = m.get("D_rms_error", float("nan"))
+        d_txt = f", D RMS error {d:.4f}" if np.isfinite(d) else ""
+        return (f"ExperimentResult({self.scene.name!r}: {self.scene.vesicle.model} vesicle, {n} control periods, "
+                f"{trapped}, RMS position error {m.get('rms_position_error_um', float('nan')):.3f} um{d_txt}, "
+                f"{m.get('simulated_s', float('nan')):.3g} s simulated in {m.get('wall_s', float('nan')):.3g} s"
+                + (f"; {self.path}" if self.path is not None else "") + ")")
+
+    def to_dataframe(self):
+        """One row per control period, indexed by t_s: every series, the (n, 2) and (n, 4) ones
+        as a column per component (position_x_um, ..., command_left_pa, ...); units in
+        ``df.attrs["units"]``."""
+        df = series_dataframe(self.series)
+        df.attrs["scene"] = self.scene.name
+        return df
+
+    def to_xarray(self):
+        """The record as a labelled ``xarray.Dataset`` (dimensions t_s, xy, port; units), with the
+        metrics as attributes. Needs xarray (``pip install stokestrap[xarray]``)."""
+        attrs = {"scene": self.scene.name}
+        attrs.update({k: (int(v) if isinstance(v, bool) else v) for k, v in self.metrics.items()
+                      if isinstance(v, (int, float, str, bool))})
+        return series_dataset(self.series, attrs)
 
     def to_hdf5(self, path: str | Path) -> Path:
         """Write (or copy) the full record to ``path``."""
