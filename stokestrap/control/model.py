@@ -23,7 +23,7 @@ from scipy.linalg import block_diag
 
 from ..constants import M_PER_UM, PA_PER_KPA
 from ..device.crossslot import CrossSlot
-from ..device.lti import DiscreteLTI
+from ..device.lti import DiscreteLTI, import_control
 from ..device.regulator import PressureRegulator
 
 KPA = PA_PER_KPA   # Pa per internal pressure unit (kPa)
@@ -94,6 +94,26 @@ class TrapModel:
         B[1] = by * GD[1]
         A[2, 2] = A[3, 3] = 1.0
         return A, B
+
+    def to_control(self, eps_x_per_s: float = 0.0):
+        """The trap linearised at a constant strain rate eps_x_per_s (1/s), as a discrete-time
+        python-control ``StateSpace`` on the control period: inputs the four commanded
+        pressures (Pa: left, right, bottom, top), outputs the centre x, y (um) at the start of
+        each period and the period's mean strain rate eps_x (1/s); states as this model's
+        (x, y in um, drift in um/s, the regulators' states and input buffers in kPa). This is
+        the prediction model of the MPC and the Kalman filter. Needs python-control."""
+        ct = import_control()
+        A, B = self.matrices(eps_x_per_s)
+        n = self.n_states
+        C = np.zeros((3, n))
+        C[0, 0] = C[1, 1] = 1.0
+        C[2, 4:] = self.g_s @ self.reg.Cavg
+        D = np.zeros((3, 4))
+        D[2] = self.g_s @ self.reg.Davg
+        states = ["x_um", "y_um", "drift_x_um_per_s", "drift_y_um_per_s"] + [f"regulator_{i}" for i in range(n - 4)]
+        return ct.ss(A, B / KPA, C, D / KPA, self.Ts_s, name="trap",
+                     inputs=[f"command_{p}_pa" for p in ("left", "right", "bottom", "top")],
+                     outputs=["x_um", "y_um", "eps_x_per_s"], states=states)
 
     def mean_pressure_kpa(self, s: np.ndarray, u_kpa: np.ndarray) -> np.ndarray:
         return self.reg.Cavg @ s[4:] + self.reg.Davg @ u_kpa

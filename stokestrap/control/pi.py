@@ -70,6 +70,22 @@ class PIController(FeedforwardController):
         self.integral = np.zeros(2)          # um s
         self._u_max = 0.5 * (limits.p_max_pa - limits.p_min_pa) * np.abs(crossslot.translation_gain[0, 0]) * UM_PER_M
 
+    def to_control(self):
+        """The PI position loop as a discrete-time python-control ``StateSpace`` on the control
+        period, exactly as ``command`` computes it away from the pressure bounds and slew
+        limit: inputs the measured centre minus the target (x, y in um), outputs the four
+        pressures (Pa: left, right, bottom, top) added to the strain feedforward, states the
+        error integrals (um s). Needs python-control (``pip install stokestrap[control]``)."""
+        from ..device.lti import import_control
+        ct = import_control()
+        M = np.vstack([self.cs.strain_gain, self.cs.translation_gain, np.full(4, 0.25)])
+        K = np.linalg.inv(M)[:, 1:3] * M_PER_UM          # Pa per (um/s) of desired translation
+        kp, ki = self.cfg.k_p_per_s, self.cfg.k_i_per_s2
+        return ct.ss(np.eye(2), self.Ts * np.eye(2), -ki * K, -kp * K, self.Ts, name="pi",
+                     inputs=["error_x_um", "error_y_um"],
+                     outputs=[f"pressure_{p}_pa" for p in ("left", "right", "bottom", "top")],
+                     states=["integral_x_um_s", "integral_y_um_s"])
+
     def desired_translation_m_per_s(self, t_s: float, obs: Observation) -> np.ndarray:
         pos = obs.measured_um if obs.measured_um is not None else obs.position_um
         e = np.asarray(pos, dtype=float) - self.target

@@ -36,6 +36,16 @@ class DiscreteLTI:
         return np.linalg.lstsq(lhs, self.Bd @ u, rcond=None)[0]
 
 
+def import_control():
+    """python-control, imported when asked for (the optional extra ``stokestrap[control]``)."""
+    try:
+        import control
+    except ImportError:   # pragma: no cover - depends on the environment
+        raise ImportError("to_control() needs python-control: pip install stokestrap[control] "
+                          "(or pip install control)") from None
+    return control
+
+
 def _integrals(A: np.ndarray, B: np.ndarray, h: float) -> tuple[np.ndarray, ...]:
     """Phi = e^{Ah}, Gam = int_0^h e^{As} ds B, Psi = int_0^h e^{As} ds, Lam = int_0^h Gam(s) ds."""
     n, m = B.shape

@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import brentq, least_squares
 
-from .lti import DiscreteLTI, discretize
+from .lti import DiscreteLTI, discretize, import_control
 
 KINDS = ("lagged", "ideal")
 
@@ -141,6 +141,43 @@ class PressureRegulator:
         """Exact ZOH model on steps of Ts (s), with dead time plus an extra input delay (s)."""
         A, B, C, D = self.state_space()
         return discretize(A, B, C, D, Ts, self.dead_time_s + extra_delay_s)
+
+    def to_control(self, dt_s: float | None = None, pade_order: int = 5):
+        """The regulator as a python-control ``StateSpace`` (commanded -> effective pressure, Pa -> Pa).
+
+        dt_s None: continuous, G(s) of the module docstring with the dead time as a Pade
+        approximant of ``pade_order`` (its magnitude is exact, its phase and the first few
+        milliseconds of the step are approximate; 0 leaves the delay out). dt_s > 0: the
+        exact zero-order-hold model on steps of dt_s with the dead time as an input buffer
+        (``discrete``), whose samples equal ``step_response`` at k dt_s. Needs python-control
+        (``pip install stokestrap[control]``)."""
+        ct = import_control()
+        names = dict(inputs=["command_pa"], outputs=["pressure_pa"], name="regulator")
+        if dt_s is not None:
+            if not dt_s > 0:
+                raise ValueError(f"dt_s: must be > 0 s, got {dt_s}")
+            if self.kind == "ideal":
+                return ct.ss(np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), np.ones((1, 1)), dt_s, **names)
+            d = self.discrete(dt_s)
+            C = np.zeros((1, d.n_states))
+            C[0, :3] = self.state_space()[2][0]        # the output at the sample, not its step mean
+            return ct.ss(d.Ad, d.Bd, C, np.zeros((1, 1)), dt_s, **names)
+        A, B, C, D = self.state_space()
+        if self.kind == "ideal":
+            return ct.ss(A, B, C, D, **names)
+        states = ["fast_1_pa", "fast_2_pa", "slow_pa"]
+        if not (pade_order and self.dead_time_s > 0):
+            return ct.ss(A, B, C, D, states=states, **names)
+        from scipy.linalg import matrix_balance
+        num, den = ct.pade(self.dead_time_s, int(pade_order))
+        p = ct.tf2ss(ct.tf(num, den))
+        Ap, T = matrix_balance(p.A, permute=False)        # the companion form spans 1e-3 .. 1e17
+        Bp, Cp, Dp = np.linalg.solve(T, p.B), p.C @ T, p.D
+        n, m = A.shape[0], Ap.shape[0]
+        As = np.block([[A, B @ Cp], [np.zeros((m, n)), Ap]])  # delay (Pade) -> regulator
+        Bs = np.vstack([B @ Dp, Bp])
+        Cs = np.hstack([C, D @ Cp])
+        return ct.ss(As, Bs, Cs, D @ Dp, states=states + [f"delay_{i + 1}" for i in range(m)], **names)
 
     def step_response(self, t_s) -> np.ndarray:
         """Response to a unit step commanded at t = 0, at times t_s (s); analytic."""
