@@ -92,7 +92,7 @@ class _Progress:
     """tqdm bar over simulated time with t, dt, D and the area/volume drift."""
 
     def __init__(self, t_end: float, t0: float) -> None:
-        from tqdm import tqdm
+        from tqdm.auto import tqdm   # a widget bar in a notebook, text in a terminal
         self.bar = tqdm(total=float(t_end), unit="t",
                         bar_format="{l_bar}{bar}| {n:.4g}/{total:.4g} [{elapsed}<{remaining}]{postfix}")
         self.bar.update(t0)
