@@ -121,3 +121,9 @@ def test_experiment_file_opens_in_xarray_with_dimensions_and_units(tmp_path):
         text = repr(obj)
         assert text.startswith(head) and "\n" not in text and len(text) < 300
     assert len(res.trap.to_dataframe()) == len(res.trap.t_s)
+
+
+def test_a_sweep_spec_prints_its_grid_not_its_points():
+    from bisolver.analysis.sweep import SweepSpec
+    spec = SweepSpec(nu=0.8, Ca=[float(c) for c in range(1, 9)], De=[float(d) for d in range(1, 9)], model="qs")
+    assert len(spec.points) == 64 and "SweepPoint" not in repr(spec) and len(repr(spec)) < 300

@@ -88,7 +88,7 @@ class SweepSpec:
     A0: float = 0.5
     tol: float = DEFAULT_TOL
     settle_blocks: int = 0
-    points: list[SweepPoint] = field(init=False)
+    points: list[SweepPoint] = field(init=False, repr=False)   # 64 points would fill the screen
 
     def __post_init__(self) -> None:
         from ..ranges import LEVEL_RANGE, check_nu
