@@ -1,12 +1,16 @@
 """Small LAOE runs behind notebooks/laoe_science.ipynb, written to data/runs/*.h5.
 
-nu = 0.8, lambda = 1, De = 1 at level 2 (step tolerance 1e-3), three flow cycles, one case per
-regime (pulsating Ca = 1 < 2 De, reorienting Ca = 3.3, symmetrical Ca = 6 > 3.33 De) plus the
-symmetrical case from an oblate start. The reorienting case sits between the level-2 boundaries
-(2.9 and 4.05 De, docs/phase_diagram_nu08.md), not at the paper's 2.6: at level 2, Ca = 2.6 ends
-pulsating by its third cycle. No run reaches its limit cycle in three cycles (cycle-to-cycle
-change of D above 5e-3), and longer level-2 runs do not help: at Ca = 1 the mesh degenerates
-(min angle < 2 deg) at t = 7.6; after six cycles none of Ca = 1, 3.3, 6 had settled either. Shape snapshots every 0.05 time
+nu = 0.8, lambda = 1, De = 1 at level 2 (step tolerance 1e-3, the default sbdf2 scheme), three
+flow cycles, one case per regime (pulsating Ca = 1 < 2 De, reorienting Ca = 3.3, symmetrical
+Ca = 6 > 3.33 De) plus the symmetrical case from an oblate start. The runs shipped before
+2026-12-19 were made with the semi-implicit scheme, then the default, and at the paper's
+Ca = 2.6 the reorienting case ended pulsating; with today's solver Ca = 2.6 is only marginally
+reorienting after three cycles (D_min = -0.026, still drifting), so the case is Ca = 3.3: inside
+the paper's reorienting band 2 < Ca/De < 3.33 and below this solver's reorienting/symmetrical
+line (3.73 at level 3, docs/phase_diagram_nu08.md). No run reaches its limit cycle in three
+cycles (cycle-to-cycle change of D above 5e-3), and longer level-2 runs are no cheap fix: after
+six cycles at Ca = 6 the change levels off near 8e-3, and at Ca = 1 the mesh degenerates (min
+angle < 2 deg) at t = 7.6. Shape snapshots every 0.05 time
 units (level-2 meshes, a few kB each). A finished file is kept; rerun with --force to redo.
 
     python benchmarks/make_science_runs.py [--force] [--only NAME ...]
@@ -22,7 +26,7 @@ import bisolver
 OUT = Path(__file__).resolve().parents[1] / "data" / "runs"
 CASES = {   # name: (Ca, shape); nu = 0.8, lambda = 1, De = 1
     "pulsating": (1.0, "prolate"),
-    "reorienting": (3.3, "prolate"),     # between the level-2 boundaries 2.9 and 4.05 De
+    "reorienting": (3.3, "prolate"),     # 2 < Ca/De < 3.33; at 2.6 only marginally reorienting at level 2
     "symmetrical_oblate": (6.0, "oblate"),
     "symmetrical": (6.0, "prolate"),
 }
