@@ -133,3 +133,21 @@ def test_the_command_line_alone_picks_agg():
              "import matplotlib; print(matplotlib.get_backend())\n")
     out = subprocess.run([sys.executable, "-c", code2], capture_output=True, text=True, env=env, cwd=ROOT)
     assert out.stdout.strip().lower() == "agg", out.stderr   # ... and picks Agg before it is imported
+
+
+def test_gitignore_covers_what_the_demo_and_the_readme_commands_write():
+    import shutil
+    if shutil.which("git") is None or not (ROOT / ".git").exists():
+        pytest.skip("not a git checkout")
+    readme = (ROOT / "README.md").read_text()
+    table = readme[readme.index("## What you can run"):readme.index("### Files and exit codes")]
+    names = set(re.findall(r"--out (\w[\w.]*)", table)) | {"demo.h5", "demo.png", "exp.png", "tuning.png", "run.png",
+                                                           "run.xdmf.h5", "run.h5.lock", "accuracy.csv",
+                                                           "accuracy.md", "accuracy.png", ".demo.123.partial.png"}
+    assert {"exp.h5", "tuning.csv", "table.csv", "vesicle.vtk", "run.h5", "run.png", "run.xdmf", "phase.csv"} <= names
+    out = subprocess.run(["git", "check-ignore", "--no-index", *sorted(names)], cwd=ROOT, capture_output=True, text=True)
+    ignored = set(out.stdout.split())
+    assert names <= ignored, f"not ignored: {sorted(names - ignored)}"
+    tracked = subprocess.run(["git", "check-ignore", "--no-index", "docs/accuracy.md", "data/tune/default.toml"],
+                             cwd=ROOT, capture_output=True, text=True).stdout.split()
+    assert not tracked        # the tracked docs table of the same name is not hidden

@@ -4,7 +4,8 @@ HDF5 layout (CONTRACT.md): root datasets ``t, D, lx, ly, lz, area, volume, Ca_x,
 and ``S`` (n, 3, 3); group ``shapes/`` with ``t`` (k,), ``vertices`` (k, N, 3), ``faces`` (M, 3);
 root attributes ``nu, Ca, De, lam, level`` and every solver setting, plus the package version.
 The axes carry netCDF-4 dimension scales and units (``labels``), so xarray opens the file with
-named dimensions (``xarray.open_dataset(path, engine="h5netcdf")``). ``TrajectoryWriter`` appends and flushes row by row, so a run that dies keeps what it wrote;
+named dimensions (``xarray.open_dataset(path, engine="h5netcdf")``). ``TrajectoryWriter``
+appends and flushes row by row, so a run that dies keeps what it wrote;
 a ``checkpoint/`` group holds the latest full state for ``--resume``; one writer at a time
 (``bisolver.files``: a second one is refused before it touches the file).
 """
