@@ -19,7 +19,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", required=True, help="HDF5 record, written as the run goes")
     p.add_argument("--plot", default=None, help="figure PNG (default: beside --out)")
     p.add_argument("--overwrite", action="store_true", help="replace existing --out / --plot files")
-    p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
 def recorded(out: str | Path) -> str:

@@ -9,9 +9,13 @@ from pathlib import Path
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("config", nargs="?", default=None,
                    help="TOML with [trap], [tune], [mpc], [pi] tables (docs/tuning.md); built-in defaults if omitted")
-    p.add_argument("--out", default="tuning.csv", help="CSV table to write (the plot goes beside it as .png)")
-    p.add_argument("--seeds", type=int, default=None, help="override: average each point over this many seeds")
-    p.add_argument("--cycles", type=float, default=None, help="override: LAOE cycles per run")
+    p.add_argument("--out", default="tuning.csv", help="CSV table to write (default tuning.csv; the plot goes beside it as .png)")
+    p.add_argument("--seeds", type=int, default=None,
+                   help="override: average each point over this many seeds (default: the config's, 1 built in)")
+    p.add_argument("--cycles", type=float, default=None, help="override: LAOE cycles per run (default: the config's, 2 built in)")
+    p.add_argument("--workers", type=int, default=None,
+                   help="local processes running the points (default: all cores; 1 runs them in this process; "
+                        "the solver_ms columns are wall clock and grow with the load, solver_cpu_ms do not)")
     p.add_argument("--overwrite", action="store_true", help="replace an existing table and figure")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
@@ -59,7 +63,9 @@ def run(args: argparse.Namespace) -> int:
             raise ValueError(f"{option}: {p} is the config file; write the output elsewhere")
         check_output_path(p, option, overwrite=args.overwrite, suffixes=suffixes)
     t0 = time.perf_counter()
-    df = run_tuning(cfg, progress=not args.no_progress)
+    if args.workers is not None and args.workers < 1:
+        raise ValueError(f"--workers: must be >= 1, got {args.workers}")
+    df = run_tuning(cfg, progress=not args.no_progress, workers=args.workers)
     with atomic_write(out) as tmp:
         df.to_csv(tmp, index=False)
     with atomic_write(png) as tmp:
