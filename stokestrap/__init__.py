@@ -21,6 +21,7 @@ __getattr__, __dir__, __all__ = lazy_loader.attach(__name__, submod_attrs={
     "camera": ["Camera", "render_frame"],
     "imaging.measure": ["measure"],
     "imaging.detect": ["detect_vesicles"],
+    "imaging.fields": ["detect_stack"],
     "imaging.stack": ["read_stack"],
     "imaging.analyze": ["analyze_stack"],
     # virtual experiments

@@ -14,6 +14,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "demo": ("demo", "the README's main job: a virtual experiment on built-in defaults"),
     "experiment": ("experiment", "run a closed-loop virtual experiment from a scene TOML"),
     "analyze": ("analyze", "measure D, nu and a in every frame of a microscopy stack"),
+    "detect": ("detect", "every vesicle of a field (and of every frame of a field stack): centre, radius, D, nu, a"),
     "tune": ("tune", "controller tuning study: sweep horizon, weights, period, lag"),
     "trap": ("trap", "closed-loop trap with a point vesicle; print the metrics"),
 }

@@ -26,6 +26,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="object-space pixel size in um (default: from the file's metadata)")
     p.add_argument("--channel", type=int, default=None, help="channel of a multi-channel file (default 0)")
     p.add_argument("--modes", type=int, default=None, help="Fourier modes of the contour (4..40; default: adapted to the elongation)")
+    p.add_argument("--at", default=None, metavar="X,Y",
+                   help="follow the vesicle at X,Y um from the image's top-left corner (as Fiji shows positions, "
+                        "and as the x, y columns of stokestrap detect); default: the largest ring of the first frame")
     p.add_argument("--out", required=True, help="output table: .csv, or .h5/.hdf5 (one dataset per column)")
     p.add_argument("--overlay", default=None, metavar="PNG",
                    help="also write the first and last frames with their measured contours (PNG)")
@@ -71,6 +74,7 @@ def _write_overlay(args, table, path: Path) -> None:
     from bisolver import files
     atomic_write = files.atomic_write
 
+    from stokestrap.imaging.analyze import FIELD_TRACK_SETTINGS, field_seed
     from stokestrap.imaging.measure import measure
     from stokestrap.imaging.overlay import measurement_overlay, save_png
     from stokestrap.imaging.stack import read_stack
@@ -79,12 +83,32 @@ def _write_overlay(args, table, path: Path) -> None:
         warnings.simplefilter("ignore", RuntimeWarning)
         frames, _ = read_stack(args.stack, channel=args.channel)
     px = table.attrs["pixel_size_um"]
+    at = getattr(args, "at_um", None)
+    seen = table[np.isfinite(table["x_px"].to_numpy(dtype=float))]
     panels = []
     for i in sorted({0, len(frames) - 1}):
-        m = measure(frames[i], px, n_modes=args.modes)
+        seed = None
+        if at is not None and (table.attrs.get("rings_in_first_frame") or 0) > 1:   # as analyze_stack followed it
+            where = (at[0] / px - 0.5, at[1] / px - 0.5) if i == 0 or not len(seen) else \
+                (seen["x_px"].iloc[-1], seen["y_px"].iloc[-1])
+            seed = field_seed(frames[i], px, where)
+        m = measure(frames[i], px, n_modes=args.modes, previous=seed,
+                    settings=None if seed is None else FIELD_TRACK_SETTINGS)
         panels.append(measurement_overlay(frames[i], m, px))
     with atomic_write(path) as tmp:
         save_png(tmp, np.hstack(panels))
+
+
+def parse_at(text: str) -> tuple[float, float]:
+    """``--at X,Y`` as two finite numbers (um)."""
+    parts = str(text).split(",")
+    try:
+        x, y = (float(v) for v in parts)
+    except ValueError:
+        raise ValueError(f"--at: must be X,Y in um (two numbers and a comma, e.g. --at 120.5,88), got {text!r}"[:200]) from None
+    if not (math.isfinite(x) and math.isfinite(y)):
+        raise ValueError(f"--at: must be finite numbers (um), got {text!r}"[:200])
+    return x, y
 
 
 def _check(args: argparse.Namespace) -> list[Path]:
@@ -104,6 +128,8 @@ def _check(args: argparse.Namespace) -> list[Path]:
         raise ValueError(f"--modes: must be in [4, 40], got {args.modes}")
     if args.channel is not None and args.channel < 0:
         raise ValueError(f"--channel: must be an integer >= 0, got {args.channel}")
+    if args.at is not None:
+        args.at_um = parse_at(args.at)
     outs = [("--out", Path(args.out), TABLES)]
     if args.overlay:
         outs.append(("--overlay", Path(args.overlay), (".png",)))
@@ -137,10 +163,10 @@ def run(args: argparse.Namespace) -> int:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", RuntimeWarning)     # printed below from the table
                 table = analyze_stack(args.stack, pixel_size_um=args.pixel_size, channel=args.channel,
-                                      n_modes=args.modes, progress=bar)
+                                      n_modes=args.modes, progress=bar, at_um=getattr(args, "at_um", None))
         except ValueError as exc:
             msg = str(exc)
-            for api, cli in (("path:", "stack:"), ("pixel_size_um:", "--pixel-size:"), ("channel:", "--channel:")):
+            for api, cli in (("path:", "stack:"), ("pixel_size_um:", "--pixel-size:"), ("channel:", "--channel:"), ("at_um:", "--at:")):
                 if msg.startswith(api):
                     msg = cli + msg[len(api):]
                     break
@@ -159,6 +185,17 @@ def run(args: argparse.Namespace) -> int:
     ok = table[table["ok"]]
     for w in table.attrs.get("warnings", []):
         print(f"warning: {w}")
+    rings = table.attrs.get("rings_in_first_frame")
+    if rings and rings > 1:
+        seen = table[np.isfinite(table["x_px"])]
+        followed = seen.iloc[0] if len(seen) else None
+        where = ("" if followed is None else f"the one at x = {(followed.x_px + 0.5) * table.attrs['pixel_size_um']:.1f}, "
+                 f"y = {(followed.y_px + 0.5) * table.attrs['pixel_size_um']:.1f} um from the top-left corner, ")
+        how = "chosen by --at" if getattr(args, "at_um", None) else "the largest ring"
+        if followed is not None and not followed.ok:
+            how += f" (not ok: {followed.flags}; in a crowded field stokestrap detect measures touching vesicles)"
+        print(f"note: the first frame is a field of {rings} vesicles; following {where}{how}. Choose another with "
+              f"--at X,Y, or measure them all with stokestrap detect")
     if len(ok):
         print(f"analyze: {len(table)} frames of {args.stack}, {len(ok)} ok; D {ok['D'].mean():+.4f} "
               f"(sd {ok['D'].std(ddof=0):.4f}), nu {ok['nu'].mean():.4f}, a {ok['a_um'].mean():.2f} um; "

@@ -12,31 +12,46 @@ frame whose page could not be read keeps its place as a row with ok = False and 
 """
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Iterable
 
 import numpy as np
 import pandas as pd
 
-from .measure import Measurement, check_pixel_size, measure
+from ..config import show
+from .contour import RingContour, fourier_design
+from .detect import detect_field, detect_vesicles
+from .measure import Measurement, MeasureSettings, check_pixel_size, coarse_find, measure
 from .stack import StackMeta, read_stack
 
 COLUMNS = ["frame", "x_um", "y_um", "lx_um", "ly_um", "D", "nu", "a_um", "ok", "flags",
            "sigma_x_um", "sigma_y_um", "sigma_lx_um", "sigma_ly_um", "sigma_D", "sigma_nu",
            "sigma_a_um", "x_px", "y_px", "axis_angle_deg", "residual_um", "snr", "n_rays", "page"]
 
+# tracking a vesicle of a crowded field (analyze_stack's at_um): the track holds while the rays
+# that see the ring are as many as measure's incomplete_ring flag allows
+FIELD_TRACK_SETTINGS = MeasureSettings(track_min_ray_fraction=MeasureSettings().incomplete_ray_fraction)
+
 
 def analyze_frames(frames: np.ndarray, pixel_size_um: float, *, n_modes: int | None = None,
-                   progress: Callable[[Iterable], Iterable] | None = None) -> pd.DataFrame:
-    """Measure one tracked vesicle in every frame of an (n, H, W) array; one row per frame."""
+                   progress: Callable[[Iterable], Iterable] | None = None,
+                   guess_px: tuple[float, float] | None = None, seed: Measurement | None = None) -> pd.DataFrame:
+    """Measure one tracked vesicle in every frame of an (n, H, W) array; one row per frame.
+
+    guess_px: (col, row) of the vesicle to follow in the first frame (default: the largest ring);
+    seed: a Measurement whose contour the first frame's search starts from (field_seed); then
+    a frame's track is kept while 70 % of its rays (not 90 %) find the ring, since a touching
+    neighbour takes the rest, and the cold start's coarse blob would merge the two."""
+    settings = None if seed is None else FIELD_TRACK_SETTINGS
     frames = np.asarray(frames)
     if frames.ndim == 2:
         frames = frames[None]
     if frames.ndim != 3 or frames.shape[0] == 0:
         raise ValueError(f"frames: must be an (n, H, W) array with n >= 1, got shape {frames.shape}")
-    rows, guess, last = [], None, None
+    rows, guess, last = [], guess_px, seed
     it = range(frames.shape[0])
     for i in (progress(it) if progress else it):
-        m = measure(frames[i], pixel_size_um, n_modes=n_modes, guess_px=guess, previous=last)
+        m = measure(frames[i], pixel_size_um, n_modes=n_modes, guess_px=guess, previous=last, settings=settings)
         if m.ok:
             guess, last = (m.x_px, m.y_px), m
         d = m.as_dict()
@@ -45,12 +60,55 @@ def analyze_frames(frames: np.ndarray, pixel_size_um: float, *, n_modes: int | N
     return pd.DataFrame(rows, columns=COLUMNS)
 
 
+def field_seed(frame: np.ndarray, pixel_size_um: float, at_px: tuple[float, float]) -> Measurement | None:
+    """The ring of a field that holds ``at_px`` (col, row), found by detect_field, as a Measurement
+    whose contour seeds measure's tracking (``previous``): in a crowded field the cold start's
+    coarse blob merges touching vesicles, the seeded search stays on this ring's own membrane.
+    None when no ring holds the point."""
+    res = detect_field(frame, pixel_size_um)
+    if not len(res.vesicles):
+        return None
+    v = res.vesicles
+    d = np.hypot(v["x_px"].to_numpy() - at_px[0], v["y_px"].to_numpy() - at_px[1])
+    i = int(np.argmin(d))
+    if d[i] > v["r_px"].iloc[i]:
+        return None
+    cx, cy = float(v["x_px"].iloc[i]), float(v["y_px"].iloc[i])
+    pts = res.contours_px[i]
+    th = np.arctan2(pts[:, 1] - cy, pts[:, 0] - cx)
+    r = np.hypot(pts[:, 0] - cx, pts[:, 1] - cy)
+    coef = np.linalg.lstsq(fourier_design(th, 8), r, rcond=None)[0]
+    found = coarse_find(np.asarray(frame, dtype=np.float32), at_px)
+    if found is None:
+        return None
+    _, bg, noise = found
+    ring = RingContour(cx=cx, cy=cy, coef=coef, theta=th, r=r, residual_px=0.0,
+                       n_rays=int(np.clip(round(math.pi * float(coef[0])), 96, 720)),
+                       peak_contrast=float(v["contrast"].iloc[i]), noise=noise)
+    return Measurement(ok=True, ring_px=ring, background_adu=bg, noise_adu=noise)
+
+
+def count_rings(frame: np.ndarray, pixel_size_um: float) -> int | None:
+    """How many vesicles detect_vesicles finds in a frame (None: the field detector cannot search it)."""
+    import cv2
+    try:
+        return len(detect_vesicles(frame, pixel_size_um))
+    except (ValueError, cv2.error):
+        return None
+
+
 def analyze_stack(path, pixel_size_um: float | None = None, *, channel: int | None = None,
-                  n_modes: int | None = None, progress: Callable[[Iterable], Iterable] | None = None) -> pd.DataFrame:
+                  n_modes: int | None = None, progress: Callable[[Iterable], Iterable] | None = None,
+                  at_um: tuple[float, float] | None = None) -> pd.DataFrame:
     """Read a stack (read_stack) and measure the tracked vesicle in every frame.
 
     pixel_size_um overrides the file's metadata; it is required when the file has none.
-    The returned DataFrame carries ``attrs``: path, pixel_size_um, n_frames, warnings.
+    at_um: (x, y) in um from the image's top-left corner (as Fiji shows positions, and as the
+    ``x``, ``y`` columns of ``stokestrap detect``): follow the vesicle there instead of the
+    largest ring; ValueError naming at_um when the first ring measured is not there.
+    The returned DataFrame carries ``attrs``: path, pixel_size_um, n_frames, warnings,
+    missing_frames and rings_in_first_frame (the vesicles detect_vesicles finds in the first
+    frame: more than one means a field, of which one vesicle is followed).
     """
     if isinstance(path, np.ndarray):
         frames, meta = path, StackMeta(path="<array>", pixel_size_um=None, axes="", shape=path.shape,
@@ -61,7 +119,30 @@ def analyze_stack(path, pixel_size_um: float | None = None, *, channel: int | No
     if px is None:
         raise ValueError("pixel_size_um: not in the file's metadata; pass it (e.g. --pixel-size 0.16)")
     check_pixel_size(px)
-    table = analyze_frames(frames, float(px), n_modes=n_modes, progress=progress)
+    px = float(px)
+    guess = None
+    if at_um is not None:
+        try:
+            ax, ay = (float(v) for v in at_um)
+        except (TypeError, ValueError):
+            raise ValueError(f"at_um: must be a pair (x, y) of numbers in um, got {show(at_um)}") from None
+        H, W = frames.shape[-2:]
+        if not (math.isfinite(ax) and math.isfinite(ay) and 0 <= ax <= W * px and 0 <= ay <= H * px):
+            raise ValueError(f"at_um: ({ax:g}, {ay:g}) um is outside the image (0..{W * px:.4g}, 0..{H * px:.4g} um "
+                             "from its top-left corner)")
+        guess = (ax / px - 0.5, ay / px - 0.5)
+    first_frame = frames[0] if frames.ndim == 3 else frames
+    rings = count_rings(first_frame, px)
+    seed = field_seed(first_frame, px, guess) if guess is not None and rings and rings > 1 else None
+    table = analyze_frames(frames, px, n_modes=n_modes, progress=progress, guess_px=guess, seed=seed)
+    if guess is not None:
+        first = table[np.isfinite(table["x_px"].to_numpy(dtype=float))]
+        if len(first):
+            r = first.iloc[0]
+            if math.hypot(r.x_px - guess[0], r.y_px - guess[1]) * px > max(r.a_um, 2.0):
+                raise ValueError(f"at_um: no vesicle at ({ax:g}, {ay:g}) um; the nearest ring measured is centred "
+                                 f"at ({(r.x_px + 0.5) * px:.4g}, {(r.y_px + 0.5) * px:.4g}) um (from the top-left "
+                                 f"corner; stokestrap detect lists them all)")
     if len(meta.frame_numbers) == len(table):     # the file's own numbering (a damaged page leaves a gap)
         table["frame"] = np.asarray(meta.frame_numbers, dtype=table["frame"].dtype)
         table["page"] = np.asarray(meta.pages, dtype=table["page"].dtype)
@@ -73,5 +154,6 @@ def analyze_stack(path, pixel_size_um: float | None = None, *, channel: int | No
     if meta.frame_interval_s and not meta.flattened:
         table.insert(1, "t_s", table["frame"] * meta.frame_interval_s)
     table.attrs.update(path=meta.path, pixel_size_um=float(px), n_frames=len(table),
-                       warnings=list(meta.warnings), missing_frames=list(meta.missing_frames))
+                       warnings=list(meta.warnings), missing_frames=list(meta.missing_frames),
+                       rings_in_first_frame=rings)
     return table

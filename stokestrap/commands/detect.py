@@ -1,0 +1,141 @@
+"""``stokestrap detect field.tif [--pixel-size UM] --out table.csv|table.h5 [--overlay o.png]``:
+every vesicle of a field (and of every frame of a field stack): centre, radius, D, nu, a, flags.
+
+Outputs follow README "Files and exit codes" as ``analyze``'s do: checked before any work, never
+the input, an existing file only with --overwrite, locked, written to a temporary file and renamed.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import warnings
+from contextlib import ExitStack
+from pathlib import Path
+
+import numpy as np
+
+from .analyze import TABLES, write_table
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("stack", help="TIFF / ImageJ / OME-TIFF field (one frame or a stack of frames)")
+    p.add_argument("--pixel-size", type=float, default=None, metavar="UM",
+                   help="object-space pixel size in um (default: from the file's metadata)")
+    p.add_argument("--channel", type=int, default=None, help="channel of a multi-channel file (default 0)")
+    p.add_argument("--min-radius", type=float, default=1.5, metavar="UM", help="smallest vesicle radius (um)")
+    p.add_argument("--max-radius", type=float, default=30.0, metavar="UM", help="largest vesicle radius (um)")
+    p.add_argument("--out", required=True, help="output table: .csv, or .h5/.hdf5 (one dataset per column)")
+    p.add_argument("--overlay", default=None, metavar="PNG",
+                   help="also write the first (and last) frame with every contour found (PNG; default: none)")
+    p.add_argument("--overwrite", action="store_true", help="replace existing output files")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def interrupted(args: argparse.Namespace) -> str:
+    return (f"nothing was written ({args.out} is written only when every frame is searched, and an older "
+            f"{Path(args.out).name} is left as it was); run the same command again")
+
+
+def _outputs(args: argparse.Namespace) -> list[tuple[str, Path, tuple[str, ...]]]:
+    outs = [("--out", Path(args.out), TABLES)]
+    if args.overlay:
+        outs.append(("--overlay", Path(args.overlay), (".png",)))
+    return outs
+
+
+def check(args: argparse.Namespace, outs: list[tuple[str, Path, tuple[str, ...]]]) -> list[Path]:
+    """Every check that needs no frame searched; the output paths to write."""
+    from bisolver import files
+
+    src = Path(args.stack)
+    if not src.is_file():
+        raise ValueError(f"stack: no such file: {str(src)[:300]}")
+    if not os.access(src, os.R_OK):
+        raise ValueError(f"stack: {src} is not readable (permissions)")
+    if args.pixel_size is not None and not (math.isfinite(args.pixel_size) and args.pixel_size > 0):
+        raise ValueError(f"--pixel-size: must be a number > 0 (um), got {args.pixel_size}")
+    if args.channel is not None and args.channel < 0:
+        raise ValueError(f"--channel: must be an integer >= 0, got {args.channel}")
+    for option in ("min_radius", "max_radius"):
+        v = getattr(args, option, None)
+        if v is not None and not (math.isfinite(v) and v > 0):
+            raise ValueError(f"--{option.replace('_', '-')}: must be a number > 0 (um), got {v}")
+    if getattr(args, "min_radius", None) is not None and not args.min_radius < args.max_radius:
+        raise ValueError(f"--min-radius: must be below --max-radius ({args.max_radius}), got {args.min_radius}")
+    for option, path, suffixes in outs:
+        if path.exists() and files.same_file(path, src):    # before "exists": the input is never replaced
+            raise ValueError(f"{option}: {path} is the input stack; write the output elsewhere")
+        files.check_output_path(path, option, overwrite=args.overwrite, suffixes=suffixes)
+    for i, (oa, pa, _) in enumerate(outs):
+        for ob, pb, _ in outs[i + 1:]:
+            if pa.exists() and pb.exists() and files.same_file(pa, pb) or pa.resolve() == pb.resolve():
+                raise ValueError(f"{ob}: {pb} is also {oa}")
+    return [path for _, path, _ in outs]
+
+
+def api_error(exc: ValueError) -> ValueError:
+    """The library's message with the parameter renamed to the option that sets it."""
+    msg = str(exc)
+    for api, cli in (("path:", "stack:"), ("pixel_size_um:", "--pixel-size:"), ("channel:", "--channel:"),
+                     ("min_radius_um:", "--min-radius:"), ("max_radius_um:", "--max-radius:"),
+                     ("min_radius_um, max_radius_um:", "--min-radius:")):
+        if msg.startswith(api):
+            return ValueError(cli + msg[len(api):])
+    return ValueError(msg)
+
+
+def _write_overlay(found, path: Path) -> None:
+    """The first and last frames side by side, every ring drawn (field_overlay's colours)."""
+    from bisolver import files
+
+    from stokestrap.imaging.overlay import field_overlay, save_png
+    panels = [field_overlay(found.images[f], found.frames[f]) for f in sorted(found.frames)]
+    with files.atomic_write(path) as tmp:
+        save_png(tmp, np.hstack(panels))
+
+
+def run(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from bisolver import files
+
+    from stokestrap.imaging.fields import detect_fields
+
+    outputs = check(args, _outputs(args))
+    out = outputs[0]
+
+    def bar(it):
+        return tqdm(it, desc="detect", unit="frame", disable=args.no_progress, leave=False)
+
+    with ExitStack() as held:
+        for path in outputs:   # one writer per output, from before the work to the rename
+            held.enter_context(files.WriteLock(path))
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", RuntimeWarning)     # printed below from the table
+                found = detect_fields(args.stack, args.pixel_size, channel=args.channel,
+                                      min_radius_um=args.min_radius, max_radius_um=args.max_radius, progress=bar)
+        except ValueError as exc:
+            raise api_error(exc) from None
+        except OSError as exc:
+            raise ValueError(f"stack: cannot read {args.stack} ({exc})") from None
+        table = found.table
+        try:
+            write_table(table, out)
+        except OSError as exc:
+            raise ValueError(f"--out: cannot write {out} ({exc})") from None
+        if args.overlay:
+            try:
+                _write_overlay(found, Path(args.overlay))
+            except OSError as exc:
+                raise ValueError(f"--overlay: cannot write {args.overlay} ({exc})") from None
+    for w in table.attrs.get("warnings", []):
+        print(f"warning: {w}")
+    n_frames = table.attrs["n_frames"]
+    n_aggr = sum(len(r.aggregates) for r in found.frames.values())
+    print(f"detect: {len(table)} vesicles in {n_frames} frame{'s' if n_frames != 1 else ''} of {args.stack} "
+          f"({int(table['in_focus'].sum())} in focus, {int(table['touching'].sum())} touching, "
+          f"{int(table['ok'].sum())} ok; {n_aggr} aggregates in the first{' and last' if n_frames > 1 else ''} "
+          f"frame); pixel {table.attrs['pixel_size_um']:.4g} um; wrote {out}")
+    return 0

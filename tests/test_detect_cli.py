@@ -1,0 +1,139 @@
+"""``stokestrap detect`` (every vesicle of a field, from the command line) and ``analyze`` on a field."""
+from __future__ import annotations
+
+import warnings
+from dataclasses import replace
+
+import h5py
+import numpy as np
+import pandas as pd
+import pytest
+import tifffile
+
+import bisolver
+import stokestrap
+from stokestrap.cli import main
+
+PX = 0.24
+CAM = replace(stokestrap.Camera(shape=(320, 400), pixel_size_um=PX, sectioning="confocal"),
+              membrane_photons_per_um2_s=6e5)
+# (x, y, radius) um about the image centre: a touching pair and an isolated small vesicle
+TRUTH = [(-20.0, -8.0, 9.0), (-0.5, -8.0, 10.0), (25.0, 15.0, 6.0)]
+
+
+def render_field(truth, rng=0, camera=CAM):
+    v, f = bisolver.icosphere(4)
+    v = np.asarray(v)
+    vs, fs = [], []
+    for k, (x, y, r) in enumerate(truth):
+        vs.append(v * r + np.array([x, y, 0.0]))
+        fs.append(np.asarray(f) + k * len(v))
+    return stokestrap.render_frame(np.vstack(vs), np.vstack(fs), camera, rng=rng)
+
+
+def fiji_um(x_um, y_um, camera=CAM):
+    """Lab um about the image centre -> um from the image's top-left corner (Fiji)."""
+    H, W = camera.shape
+    return x_um + W * camera.pixel_size_um / 2, y_um + H * camera.pixel_size_um / 2
+
+
+@pytest.fixture(scope="module")
+def field_file(tmp_path_factory):
+    p = tmp_path_factory.mktemp("field") / "field.tif"
+    tifffile.imwrite(p, render_field(TRUTH), imagej=True, resolution=(1 / PX, 1 / PX), metadata={"unit": "um"})
+    return p
+
+
+def test_detect_cli_on_a_synthetic_field(field_file, tmp_path, capsys):
+    out, png = tmp_path / "t.csv", tmp_path / "o.png"
+    assert main(["detect", str(field_file), "--out", str(out), "--overlay", str(png), "--no-progress"]) == 0
+    last = capsys.readouterr().out.strip().splitlines()[-1]
+    assert last.startswith("detect: 3 vesicles in 1 frame") and "2 touching" in last
+    t = pd.read_csv(out, keep_default_na=False)
+    assert len(t) == 3 and (t["frame"] == 0).all() and list(t["vesicle"]) == [0, 1, 2]
+    for x, y, r in TRUTH:
+        i = int(np.argmin(np.hypot(t.x_um - x, t.y_um - y)))
+        assert np.hypot(t.x_um[i] - x, t.y_um[i] - y) < 0.3
+        assert abs(t.radius_um[i] / r - 1) < 0.02 and abs(t.a_um[i] / r - 1) < 0.02
+        assert abs(t.D[i]) < 0.01 and abs(t.nu[i] - 1) < 0.01
+        assert ("touching" in t["flags"][i]) == (x < 0)
+    assert png.stat().st_size > 1000
+    # the rules of every command: the table exists -> refused without --overwrite
+    assert main(["detect", str(field_file), "--out", str(out), "--no-progress"]) == 2
+    assert "--overwrite" in capsys.readouterr().err
+    h5 = tmp_path / "t.h5"
+    assert main(["detect", str(field_file), "--out", str(h5), "--no-progress"]) == 0
+    with h5py.File(h5) as h:
+        assert np.array_equal(h["table/x_um"][:], t["x_um"].to_numpy())
+        assert h.attrs["pixel_size_um"] == pytest.approx(PX)
+
+
+@pytest.mark.parametrize("argv,name", [
+    (["--out", "t.txt"], "--out"),
+    (["--pixel-size", "0", "--out", "t.csv"], "--pixel-size"),
+    (["--min-radius", "-1", "--out", "t.csv"], "--min-radius"),
+    (["--min-radius", "40", "--out", "t.csv"], "--min-radius"),
+    (["--overlay", "t.jpg", "--out", "t.csv"], "--overlay"),
+    (["--overlay", "t.csv", "--out", "t.csv"], "--overlay"),
+])
+def test_detect_cli_bad_parameters_exit_2(field_file, tmp_path, capsys, argv, name):
+    argv = [a if not a.startswith("t.") else str(tmp_path / a) for a in argv]
+    assert main(["detect", str(field_file), *argv, "--no-progress"]) == 2
+    assert name in capsys.readouterr().err
+    assert not (tmp_path / "t.csv").exists()
+
+
+def test_detect_cli_refuses_its_input_and_unreadable_files(field_file, tmp_path, capsys):
+    assert main(["detect", str(field_file), "--out", str(field_file), "--overwrite"]) == 2
+    assert "is the input" in capsys.readouterr().err
+    bad = tmp_path / "bad.tif"
+    bad.write_text("not an image")
+    assert main(["detect", str(bad), "--out", str(tmp_path / "o.csv")]) == 2
+    assert "stack:" in capsys.readouterr().err
+    nopx = tmp_path / "nopx.tif"
+    tifffile.imwrite(nopx, np.zeros((32, 32), np.uint16))
+    assert main(["detect", str(nopx), "--out", str(tmp_path / "o.csv")]) == 2
+    assert "--pixel-size" in capsys.readouterr().err
+
+
+def test_analyze_says_it_is_a_field_and_follows_the_vesicle_at(field_file, tmp_path, capsys):
+    out = tmp_path / "a.csv"
+    assert main(["analyze", str(field_file), "--out", str(out), "--no-progress"]) == 0
+    text = capsys.readouterr().out
+    assert "field of 3 vesicles" in text and "--at" in text
+    for k, (x, y, r) in enumerate(TRUTH):
+        fx, fy = fiji_um(x, y)
+        assert main(["analyze", str(field_file), "--out", str(out), "--at", f"{fx + 2.0},{fy - 1.0}",
+                     "--overwrite", "--no-progress"]) == 0
+        assert "chosen by --at" in capsys.readouterr().out
+        row = pd.read_csv(out).iloc[0]
+        assert row.ok and np.hypot(row.x_um - x, row.y_um - y) < 0.3 and abs(row.a_um / r - 1) < 0.02
+    # a point outside every vesicle is refused, naming --at
+    assert main(["analyze", str(field_file), "--out", str(out), "--at", "3,3", "--overwrite", "--no-progress"]) == 2
+    assert "--at" in capsys.readouterr().err
+    assert main(["analyze", str(field_file), "--out", str(out), "--at", "3", "--overwrite", "--no-progress"]) == 2
+    assert "--at: must be X,Y" in capsys.readouterr().err
+    table = stokestrap.analyze_stack(field_file)
+    assert table.attrs["rings_in_first_frame"] == 3
+
+
+@pytest.mark.real_data
+def test_real_field_through_the_command_gives_detect_vesicles_rings(real_guv_dir, tmp_path, capsys):
+    """confocal-field-p1.tif through ``stokestrap detect``: the rings detect_vesicles finds, to the bit."""
+    path = real_guv_dir / "confocal-field-p1.tif"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        frames, meta = stokestrap.read_stack(path)
+    ref = stokestrap.detect_vesicles(frames[0], pixel_size_um=meta.pixel_size_um)
+    out, png = tmp_path / "p1.csv", tmp_path / "p1.png"
+    assert main(["detect", str(path), "--out", str(out), "--overlay", str(png), "--no-progress"]) == 0
+    assert f"detect: {len(ref)} vesicles in 1 frame" in capsys.readouterr().out
+    t = pd.read_csv(out, keep_default_na=False)
+    assert len(t) == len(ref) >= 45
+    for col in ref.columns:
+        if ref[col].dtype == bool:
+            assert (t[col].to_numpy() == ref[col].to_numpy()).all(), col
+        else:
+            assert np.array_equal(t[col].to_numpy(), ref[col].to_numpy()), col     # CSV keeps every bit
+    assert (t["flags"] == "").sum() + t["touching"].sum() >= len(t)       # a clean ring or a touching one, mostly
+    assert png.stat().st_size > 10000
