@@ -57,6 +57,13 @@ def test_detect_cli_on_a_synthetic_field(field_file, tmp_path, capsys):
         assert abs(t.radius_um[i] / r - 1) < 0.02 and abs(t.a_um[i] / r - 1) < 0.02
         assert abs(t.D[i]) < 0.01 and abs(t.nu[i] - 1) < 0.01
         assert ("touching" in t["flags"][i]) == (x < 0)
+    # Fiji coordinates: um from the image's top-left corner, pixel centres at (i + 0.5) pixels
+    for x, y, r in TRUTH:
+        fx, fy = fiji_um(x, y)
+        assert np.hypot(t.x - fx, t.y - fy).min() < 0.3
+    assert np.allclose(t.x, (t.x_px + 0.5) * PX) and np.allclose(t.y, (t.y_px + 0.5) * PX)
+    H, W = CAM.shape
+    assert np.allclose(t.x - t.x_um, W * PX / 2) and np.allclose(t.y - t.y_um, H * PX / 2)
     assert png.stat().st_size > 1000
     # the rules of every command: the table exists -> refused without --overwrite
     assert main(["detect", str(field_file), "--out", str(out), "--no-progress"]) == 2
@@ -108,6 +115,7 @@ def test_analyze_says_it_is_a_field_and_follows_the_vesicle_at(field_file, tmp_p
         assert "chosen by --at" in capsys.readouterr().out
         row = pd.read_csv(out).iloc[0]
         assert row.ok and np.hypot(row.x_um - x, row.y_um - y) < 0.3 and abs(row.a_um / r - 1) < 0.02
+        assert np.hypot(row.x - fx, row.y - fy) < 0.3                      # analyze's Fiji columns
     # a point outside every vesicle is refused, naming --at
     assert main(["analyze", str(field_file), "--out", str(out), "--at", "3,3", "--overwrite", "--no-progress"]) == 2
     assert "--at" in capsys.readouterr().err
@@ -137,3 +145,15 @@ def test_real_field_through_the_command_gives_detect_vesicles_rings(real_guv_dir
             assert np.array_equal(t[col].to_numpy(), ref[col].to_numpy()), col     # CSV keeps every bit
     assert (t["flags"] == "").sum() + t["touching"].sum() >= len(t)       # a clean ring or a touching one, mostly
     assert png.stat().st_size > 10000
+
+
+def test_image_coordinates_fiji_convention():
+    from stokestrap.image_coordinates import image_um_to_pixel, pixel_to_image_um, pixel_to_lab_um
+    assert pixel_to_image_um(0, 0, 0.5) == (0.25, 0.25)                 # the top-left pixel's centre
+    x, y = pixel_to_image_um(np.array([3.0, 10.25]), np.array([7.0, 0.0]), 0.2)
+    assert np.allclose(image_um_to_pixel(x, y, 0.2), ([3.0, 10.25], [7.0, 0.0]))
+    # lab (optical-axis) coordinates put 0 at the image centre, Fiji's at the corner
+    H, W = 40, 60
+    lx, ly = pixel_to_lab_um((W - 1) / 2, (H - 1) / 2, (H, W), 0.2)
+    fx, fy = pixel_to_image_um((W - 1) / 2, (H - 1) / 2, 0.2)
+    assert (lx, ly) == (0.0, 0.0) and np.allclose((fx, fy), (W * 0.1, H * 0.1))

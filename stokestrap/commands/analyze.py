@@ -189,8 +189,8 @@ def run(args: argparse.Namespace) -> int:
     if rings and rings > 1:
         seen = table[np.isfinite(table["x_px"])]
         followed = seen.iloc[0] if len(seen) else None
-        where = ("" if followed is None else f"the one at x = {(followed.x_px + 0.5) * table.attrs['pixel_size_um']:.1f}, "
-                 f"y = {(followed.y_px + 0.5) * table.attrs['pixel_size_um']:.1f} um from the top-left corner, ")
+        where = ("" if followed is None else f"the one at x = {followed.x:.1f}, y = {followed.y:.1f} um from the "
+                 "top-left corner, ")
         how = "chosen by --at" if getattr(args, "at_um", None) else "the largest ring"
         if followed is not None and not followed.ok:
             how += f" (not ok: {followed.flags}; in a crowded field stokestrap detect measures touching vesicles)"

@@ -3,8 +3,9 @@
 The vesicle is the largest ring in the first frame; later frames are searched around the last
 good contour (measure's ``previous``: tracking), falling back to a cold start seeded by the last
 good position (``guess_px``), so a neighbour does not steal the track.
-Columns: frame, t_s (if the file has a frame interval), x_um, y_um (image centre = 0, x along
-columns, y along rows), lx_um, ly_um, D, nu, a_um, ok, flags, the sigma_* uncertainties,
+Columns: frame, t_s (if the file has a frame interval), x, y (um from the image's top-left
+corner, as Fiji reads positions), x_um, y_um (the trap camera's lab coordinates: image centre
+= 0, x along columns, y along rows), lx_um, ly_um, D, nu, a_um, ok, flags, the sigma_* uncertainties,
 x_px, y_px (top-left pixel centre = 0), axis_angle_deg, residual_um, snr, n_rays, page.
 ``frame`` is the frame's number in the file and ``page`` the TIFF page it was read from; a
 frame whose page could not be read keeps its place as a row with ok = False and the flag
@@ -19,12 +20,13 @@ import numpy as np
 import pandas as pd
 
 from ..config import show
+from ..image_coordinates import image_um_to_pixel
 from .contour import RingContour, fourier_design
 from .detect import detect_field, detect_vesicles
 from .measure import Measurement, MeasureSettings, check_pixel_size, coarse_find, measure
 from .stack import StackMeta, read_stack
 
-COLUMNS = ["frame", "x_um", "y_um", "lx_um", "ly_um", "D", "nu", "a_um", "ok", "flags",
+COLUMNS = ["frame", "x", "y", "x_um", "y_um", "lx_um", "ly_um", "D", "nu", "a_um", "ok", "flags",
            "sigma_x_um", "sigma_y_um", "sigma_lx_um", "sigma_ly_um", "sigma_D", "sigma_nu",
            "sigma_a_um", "x_px", "y_px", "axis_angle_deg", "residual_um", "snr", "n_rays", "page"]
 
@@ -56,6 +58,7 @@ def analyze_frames(frames: np.ndarray, pixel_size_um: float, *, n_modes: int | N
             guess, last = (m.x_px, m.y_px), m
         d = m.as_dict()
         d["frame"] = d["page"] = i
+        d["x"], d["y"] = ((m.x_px + 0.5) * pixel_size_um, (m.y_px + 0.5) * pixel_size_um)   # Fiji: um from the corner
         rows.append(d)
     return pd.DataFrame(rows, columns=COLUMNS)
 
@@ -130,7 +133,7 @@ def analyze_stack(path, pixel_size_um: float | None = None, *, channel: int | No
         if not (math.isfinite(ax) and math.isfinite(ay) and 0 <= ax <= W * px and 0 <= ay <= H * px):
             raise ValueError(f"at_um: ({ax:g}, {ay:g}) um is outside the image (0..{W * px:.4g}, 0..{H * px:.4g} um "
                              "from its top-left corner)")
-        guess = (ax / px - 0.5, ay / px - 0.5)
+        guess = tuple(float(v) for v in image_um_to_pixel(ax, ay, px))
     first_frame = frames[0] if frames.ndim == 3 else frames
     rings = count_rings(first_frame, px)
     seed = field_seed(first_frame, px, guess) if guess is not None and rings and rings > 1 else None
@@ -141,7 +144,7 @@ def analyze_stack(path, pixel_size_um: float | None = None, *, channel: int | No
             r = first.iloc[0]
             if math.hypot(r.x_px - guess[0], r.y_px - guess[1]) * px > max(r.a_um, 2.0):
                 raise ValueError(f"at_um: no vesicle at ({ax:g}, {ay:g}) um; the nearest ring measured is centred "
-                                 f"at ({(r.x_px + 0.5) * px:.4g}, {(r.y_px + 0.5) * px:.4g}) um (from the top-left "
+                                 f"at ({r.x:.4g}, {r.y:.4g}) um (from the top-left "
                                  f"corner; stokestrap detect lists them all)")
     if len(meta.frame_numbers) == len(table):     # the file's own numbering (a damaged page leaves a gap)
         table["frame"] = np.asarray(meta.frame_numbers, dtype=table["frame"].dtype)

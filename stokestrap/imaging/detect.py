@@ -28,8 +28,9 @@ there and in docs/imaging.md); ``detect_field(..., settings=DetectorSettings(...
    ring is a vesicle). Tethers: membrane
    components left over after removing rings and aggregates whose minimal rotated rectangle
    is >= 5 um long and <= 8 px wide (straight; the arc of a vesicle cut by the border is wider).
-Coordinates as in measure: x = columns, y = rows, um, image centre at ``center_um``; x_px, y_px
-from the top-left pixel centre.
+Coordinates: x_um, y_um as in measure (the trap camera's lab coordinates: x = columns, y = rows,
+um, image centre at ``center_um``); x, y in um from the image's top-left corner as Fiji reads
+them (image_coordinates.pixel_to_image_um); x_px, y_px from the top-left pixel centre.
 """
 from __future__ import annotations
 
@@ -41,7 +42,7 @@ import numpy as np
 import pandas as pd
 
 from ..config import show
-from ..image_coordinates import lab_to_pixel, pixel_to_lab_um
+from ..image_coordinates import lab_to_pixel, pixel_to_image_um, pixel_to_lab_um
 from .axisymmetric import revolve_contour
 from .contour import ring_contour
 from .measure import MAX_PIXEL_SIZE_UM, _as_image, check_pixel_size
@@ -112,7 +113,7 @@ class DetectorSettings:
     tether_max_width_px: float = 8.0           # ... and at most this wide (an arc is wider)
 
 
-VESICLE_COLUMNS = ["x_um", "y_um", "a_um", "radius_um", "lx_um", "ly_um", "D", "nu", "x_px", "y_px",
+VESICLE_COLUMNS = ["x", "y", "x_um", "y_um", "a_um", "radius_um", "lx_um", "ly_um", "D", "nu", "x_px", "y_px",
                    "r_px", "contrast", "ring_width_um", "coverage", "residual_um", "in_focus", "touching", "ok"]
 
 
@@ -186,7 +187,8 @@ def _refine(sm, bg, noise, cx, cy, r_lo, r_hi, n_modes, min_cover, p, rmin_px, r
     lx, ly = float(np.ptp(X)), float(np.ptp(Y))
     xc, yc = rev.centroid
     xpx, ypx = lab_to_pixel(xc, yc, (H, W), p, center_um)
-    row = dict(x_um=xc, y_um=yc, a_um=rev.a, radius_um=R * p, lx_um=lx, ly_um=ly,
+    x_img, y_img = pixel_to_image_um(xpx, ypx, p)
+    row = dict(x=float(x_img), y=float(y_img), x_um=xc, y_um=yc, a_um=rev.a, radius_um=R * p, lx_um=lx, ly_um=ly,
                D=(lx - ly) / (lx + ly), nu=rev.nu, x_px=xpx, y_px=ypx, r_px=R,
                contrast=ring.peak_contrast, ring_width_um=_ring_width(sm, xpx, ypx, R) * p,
                coverage=cover, residual_um=ring.residual_px * p, in_focus=True, touching=False,
@@ -325,10 +327,10 @@ def detect_field(frame, pixel_size_um: float = 0.24, *, min_radius_um: float = 1
             continue
         cxa, cya = bcen[i]
         x_um, y_um = pixel_to_lab_um(cxa, cya, (H, W), p, center_um)
-        aggs.append(dict(x_um=x_um, y_um=y_um, radius_um=math.sqrt(area / math.pi) * p, x_px=cxa, y_px=cya,
+        aggs.append(dict(x=(cxa + 0.5) * p, y=(cya + 0.5) * p, x_um=x_um, y_um=y_um, radius_um=math.sqrt(area / math.pi) * p, x_px=cxa, y_px=cya,
                          r_px=math.sqrt(area / math.pi)))
         agg_mask[y:y + h, x:x + w][sub] = 1
-    aggregates = pd.DataFrame(aggs, columns=["x_um", "y_um", "radius_um", "x_px", "y_px", "r_px"])
+    aggregates = pd.DataFrame(aggs, columns=["x", "y", "x_um", "y_um", "radius_um", "x_px", "y_px", "r_px"])
     # tethers: thin, long membrane pieces away from the rings and aggregates
     rest = mem.copy()
     band = np.zeros_like(mem)
@@ -355,7 +357,7 @@ def detect_field(frame, pixel_size_um: float = 0.24, *, min_radius_um: float = 1
 def detect_vesicles(frame, pixel_size_um: float = 0.24, *, min_radius_um: float = 1.5,
                     max_radius_um: float = 30.0, center_um: tuple[float, float] = (0.0, 0.0),
                     settings: DetectorSettings | None = None) -> pd.DataFrame:
-    """Every vesicle ring in a field: DataFrame with x_um, y_um, a_um, radius_um, lx_um, ly_um,
+    """Every vesicle ring in a field: DataFrame with x, y (um from the top-left corner, Fiji), x_um, y_um, a_um, radius_um, lx_um, ly_um,
     D, nu, x_px, y_px, r_px, contrast, ring_width_um, residual_um, in_focus, touching, ok.
 
     ``attrs``: n_aggregates, tether_px (membrane pixels classified as tethers), pixel_size_um.
