@@ -157,3 +157,82 @@ def test_image_coordinates_fiji_convention():
     lx, ly = pixel_to_lab_um((W - 1) / 2, (H - 1) / 2, (H, W), 0.2)
     fx, fy = pixel_to_image_um((W - 1) / 2, (H - 1) / 2, 0.2)
     assert (lx, ly) == (0.0, 0.0) and np.allclose((fx, fy), (W * 0.1, H * 0.1))
+
+
+# a time-lapse: A moves down-right, B moves up past it (so the order in which the detector lists
+# them swaps), steps of 2.5 and 3 um, within the default search range (half the median radius, 3.5 um); C stays and elongates (D(t) grows); (x, y, A, B) um with A along x, B the other axes
+N_T = 5
+
+
+def moving(k):
+    a_c = 6.0 * (1.0 + 0.06 * k)
+    return [(-25.0 + 2.0 * k, -6.0 + 1.5 * k, 7.0, 7.0), (8.0, 10.0 - 3.0 * k, 8.0, 8.0),
+            (28.0, -18.0, a_c, (6.0 ** 3 / a_c) ** 0.5)]
+
+
+@pytest.fixture(scope="module")
+def timelapse_file(tmp_path_factory):
+    v, f = bisolver.icosphere(4)
+    v = np.asarray(v)
+    frames = []
+    for k in range(N_T):
+        vs, fs = [], []
+        for j, (x, y, A, B) in enumerate(moving(k)):
+            vs.append(v * np.array([A, B, B]) + np.array([x, y, 0.0]))
+            fs.append(np.asarray(f) + j * len(v))
+        frames.append(stokestrap.render_frame(np.vstack(vs), np.vstack(fs), CAM, rng=k))
+    p = tmp_path_factory.mktemp("timelapse") / "timelapse.tif"
+    tifffile.imwrite(p, np.stack(frames), imagej=True, resolution=(1 / PX, 1 / PX),
+                     metadata={"axes": "TYX", "unit": "um", "finterval": 0.5})
+    return p
+
+
+def test_timelapse_links_every_vesicle_and_gives_D_of_t(timelapse_file, tmp_path, capsys):
+    pytest.importorskip("trackpy")
+    out = tmp_path / "t.csv"
+    assert main(["detect", str(timelapse_file), "--out", str(out), "--no-progress"]) == 0
+    last = capsys.readouterr().out.strip().splitlines()[-1]
+    assert f"in {N_T} frames" in last and "linked into 3 tracks (3 in every frame" in last
+    t = pd.read_csv(out, keep_default_na=False)
+    assert len(t) == 3 * N_T and sorted(t["particle"].unique()) == [0, 1, 2]
+    assert np.allclose(t["t_s"], 0.5 * t["frame"])
+    order = [list(t[t.frame == k].sort_values("vesicle")["particle"]) for k in range(N_T)]
+    assert order[0] != order[-1]               # the detector's order changed: the ids come from linking
+    for j in range(3):
+        truth = [fiji_um(*moving(k)[j][:2]) for k in range(N_T)]
+        track = t[t.particle == t.particle[np.argmin(np.hypot(t.x - truth[0][0], t.y - truth[0][1]))]]
+        track = track.sort_values("frame")
+        assert list(track["frame"]) == list(range(N_T))
+        assert np.hypot(track.x - [p[0] for p in truth], track.y - [p[1] for p in truth]).max() < 0.3
+        D_true = [(m[j][2] - m[j][3]) / (m[j][2] + m[j][3]) for m in map(moving, range(N_T))]
+        assert np.abs(track["D"].to_numpy() - D_true).max() < 0.01
+    grows = t[t.particle == t.loc[t.x.idxmax(), "particle"]].sort_values("frame")["D"].to_numpy()
+    assert (np.diff(grows) > 0).all() and grows[-1] > 0.1          # C's D(t) grows
+    # too short a search range breaks the tracks apart; --no-link leaves them out
+    assert main(["detect", str(timelapse_file), "--out", str(out), "--overwrite", "--search-range", "0.5",
+                 "--memory", "0", "--no-progress"]) == 0
+    assert pd.read_csv(out)["particle"].nunique() > 3
+    capsys.readouterr()
+    assert main(["detect", str(timelapse_file), "--out", str(out), "--overwrite", "--no-link", "--no-progress"]) == 0
+    assert "particle" not in pd.read_csv(out).columns and "linked" not in capsys.readouterr().out
+    assert main(["detect", str(timelapse_file), "--out", str(out), "--overwrite", "--memory", "-1"]) == 2
+    assert "--memory" in capsys.readouterr().err
+
+
+def test_timelapse_without_trackpy_says_so(timelapse_file, monkeypatch):
+    import builtins
+
+    from stokestrap.imaging import fields
+    real_import = builtins.__import__
+
+    def no_trackpy(name, *a, **k):
+        if name == "trackpy" or name.startswith("trackpy."):
+            raise ImportError("No module named 'trackpy'")
+        return real_import(name, *a, **k)
+
+    monkeypatch.setattr(builtins, "__import__", no_trackpy)
+    found = fields.detect_fields(timelapse_file)
+    assert "particle" not in found.table and len(found.table) == 3 * N_T
+    assert any("stokestrap[tracking]" in w for w in found.table.attrs["warnings"])
+    with pytest.raises(ImportError, match=r"stokestrap\[tracking\]"):
+        fields.detect_fields(timelapse_file, link=True)

@@ -25,6 +25,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--channel", type=int, default=None, help="channel of a multi-channel file (default 0)")
     p.add_argument("--min-radius", type=float, default=1.5, metavar="UM", help="smallest vesicle radius (um)")
     p.add_argument("--max-radius", type=float, default=30.0, metavar="UM", help="largest vesicle radius (um)")
+    p.add_argument("--search-range", type=float, default=None, metavar="UM",
+                   help="a stack: the farthest a vesicle moves between frames, um (default: half the median radius)")
+    p.add_argument("--memory", type=int, default=3, metavar="N",
+                   help="a stack: frames a vesicle may be missed and keep its particle number")
+    p.add_argument("--no-link", action="store_true",
+                   help="a stack: do not link the frames into tracks (no particle column; linking needs trackpy)")
     p.add_argument("--out", required=True, help="output table: .csv, or .h5/.hdf5 (one dataset per column)")
     p.add_argument("--overlay", default=None, metavar="PNG",
                    help="also write the first (and last) frame with every contour found (PNG; default: none)")
@@ -63,6 +69,10 @@ def check(args: argparse.Namespace, outs: list[tuple[str, Path, tuple[str, ...]]
             raise ValueError(f"--{option.replace('_', '-')}: must be a number > 0 (um), got {v}")
     if getattr(args, "min_radius", None) is not None and not args.min_radius < args.max_radius:
         raise ValueError(f"--min-radius: must be below --max-radius ({args.max_radius}), got {args.min_radius}")
+    if getattr(args, "search_range", None) is not None and not (math.isfinite(args.search_range) and args.search_range > 0):
+        raise ValueError(f"--search-range: must be a number > 0 (um), got {args.search_range}")
+    if getattr(args, "memory", 0) is not None and not 0 <= getattr(args, "memory", 0) <= 1000:
+        raise ValueError(f"--memory: must be an integer in [0, 1000] (frames), got {args.memory}")
     for option, path, suffixes in outs:
         if path.exists() and files.same_file(path, src):    # before "exists": the input is never replaced
             raise ValueError(f"{option}: {path} is the input stack; write the output elsewhere")
@@ -79,7 +89,8 @@ def api_error(exc: ValueError) -> ValueError:
     msg = str(exc)
     for api, cli in (("path:", "stack:"), ("pixel_size_um:", "--pixel-size:"), ("channel:", "--channel:"),
                      ("min_radius_um:", "--min-radius:"), ("max_radius_um:", "--max-radius:"),
-                     ("min_radius_um, max_radius_um:", "--min-radius:")):
+                     ("min_radius_um, max_radius_um:", "--min-radius:"),
+                     ("search_range_um:", "--search-range:"), ("memory:", "--memory:")):
         if msg.startswith(api):
             return ValueError(cli + msg[len(api):])
     return ValueError(msg)
@@ -115,7 +126,9 @@ def run(args: argparse.Namespace) -> int:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", RuntimeWarning)     # printed below from the table
                 found = detect_fields(args.stack, args.pixel_size, channel=args.channel,
-                                      min_radius_um=args.min_radius, max_radius_um=args.max_radius, progress=bar)
+                                      min_radius_um=args.min_radius, max_radius_um=args.max_radius, progress=bar,
+                                      link=False if args.no_link else None, search_range_um=args.search_range,
+                                      memory=args.memory)
         except ValueError as exc:
             raise api_error(exc) from None
         except OSError as exc:
@@ -134,8 +147,13 @@ def run(args: argparse.Namespace) -> int:
         print(f"warning: {w}")
     n_frames = table.attrs["n_frames"]
     n_aggr = sum(len(r.aggregates) for r in found.frames.values())
+    linked = ""
+    if "particle" in table:
+        per = table.groupby("particle")["frame"].nunique()
+        linked = (f"; linked into {len(per)} tracks ({int((per == n_frames).sum())} in every frame, search range "
+                  f"{table.attrs['search_range_um']:.3g} um)")
     print(f"detect: {len(table)} vesicles in {n_frames} frame{'s' if n_frames != 1 else ''} of {args.stack} "
           f"({int(table['in_focus'].sum())} in focus, {int(table['touching'].sum())} touching, "
           f"{int(table['ok'].sum())} ok; {n_aggr} aggregates in the first{' and last' if n_frames > 1 else ''} "
-          f"frame); pixel {table.attrs['pixel_size_um']:.4g} um; wrote {out}")
+          f"frame){linked}; pixel {table.attrs['pixel_size_um']:.4g} um; wrote {out}")
     return 0

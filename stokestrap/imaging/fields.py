@@ -6,6 +6,13 @@ so a one-frame file gives exactly the rings ``detect_vesicles`` finds in it. Col
 its frame, as the overlay labels it), every column of ``detect_vesicles``, flags (why a ring is
 not ``ok`` or where it is doubtful: ``incomplete_ring``, ``rough_contour``, ``out_of_focus``,
 ``touching``; "" when none) and page (the TIFF page).
+
+A stack of several frames is linked into tracks by trackpy (the optional extra ``[tracking]``):
+``particle`` numbers each vesicle through the frames (0, 1, ... in order of first appearance),
+so ``table.groupby("particle")`` gives D(t), nu(t), a(t) of every vesicle in view. Linking is
+on the Fiji positions ``x``, ``y`` (um); a vesicle may move at most ``search_range_um`` between
+frames (default: half the median ring radius, below which two vesicles' centres never come,
+since vesicles do not overlap) and vanish for up to ``memory`` frames.
 """
 from __future__ import annotations
 
@@ -19,6 +26,7 @@ from .detect import VESICLE_COLUMNS, DetectorSettings, FieldResult, detect_field
 from .measure import check_pixel_size
 from .stack import StackMeta, read_stack
 
+LINK_MEMORY = 3            # frames a vesicle may be missed (out of focus, touching the border) and keep its id
 FIELD_COLUMNS = ["frame", "vesicle", *VESICLE_COLUMNS, "flags", "page"]
 
 
@@ -51,13 +59,21 @@ def ring_flags(row, s: DetectorSettings) -> str:
 def detect_fields(path, pixel_size_um: float | None = None, *, channel: int | None = None,
                   min_radius_um: float = 1.5, max_radius_um: float = 30.0,
                   settings: DetectorSettings | None = None,
-                  progress: Callable[[Iterable], Iterable] | None = None) -> FieldStack:
+                  progress: Callable[[Iterable], Iterable] | None = None, link: bool | None = None,
+                  search_range_um: float | None = None, memory: int = LINK_MEMORY) -> FieldStack:
     """Read a stack (read_stack; or take an (n, H, W) / (H, W) array) and detect every vesicle
     of every frame (detect_field); see the module docstring for the table.
 
-    pixel_size_um overrides the file's metadata and is required when it has none. The table's
-    ``attrs``: path, pixel_size_um, n_frames, frame_shape, warnings, missing_frames.
+    pixel_size_um overrides the file's metadata and is required when it has none. link: join
+    the frames into tracks (``particle`` column; link_vesicles); None (default): when there is
+    more than one frame and trackpy is installed (else a warning says the frames are not
+    linked); True: required (ImportError naming the extra when trackpy is missing). The table's
+    ``attrs``: path, pixel_size_um, n_frames, frame_shape, warnings, missing_frames, and when
+    linked search_range_um, memory, n_particles.
     """
+    if link is not None and not isinstance(link, bool):
+        raise ValueError(f"link: must be True, False or None, got {link!r}"[:200])
+    check_link_parameters(search_range_um, memory)
     s = DetectorSettings() if settings is None else settings
     if isinstance(path, np.ndarray):
         frames = path[None] if path.ndim == 2 else path
@@ -96,9 +112,68 @@ def detect_fields(path, pixel_size_um: float | None = None, *, channel: int | No
     table.attrs.update(path=meta.path, pixel_size_um=px, n_frames=len(frames),
                        frame_shape=list(frames.shape[1:]), warnings=list(meta.warnings),
                        missing_frames=list(meta.missing_frames))
+    if link is None and len(frames) > 1:
+        link = trackpy_available()
+        if not link:
+            table.attrs["warnings"].append("frames not linked into tracks (no particle column): trackpy is not "
+                                           "installed; pip install 'stokestrap[tracking]'")
+    if link:
+        table = link_vesicles(table, search_range_um, memory)       # rows (and so contours) keep their order
     return FieldStack(table=table, contours_px=contours, frames=kept, images=images, meta=meta)
 
 
 def detect_stack(path, pixel_size_um: float | None = None, **kwargs) -> pd.DataFrame:
     """The table of detect_fields: every vesicle of every frame (keywords as detect_fields)."""
     return detect_fields(path, pixel_size_um, **kwargs).table
+
+
+def trackpy_available() -> bool:
+    try:
+        import trackpy  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def check_link_parameters(search_range_um, memory) -> None:
+    import math
+    if search_range_um is not None and (isinstance(search_range_um, bool)
+                                        or not isinstance(search_range_um, (int, float, np.integer, np.floating))
+                                        or not (math.isfinite(search_range_um) and search_range_um > 0)):
+        raise ValueError(f"search_range_um: must be a number > 0 (um), got {search_range_um!r}"[:200])
+    if isinstance(memory, bool) or not isinstance(memory, (int, np.integer)) or not 0 <= memory <= 1000:
+        raise ValueError(f"memory: must be an integer in [0, 1000] (frames), got {memory!r}"[:200])
+
+
+def link_vesicles(table: pd.DataFrame, search_range_um: float | None = None,
+                  memory: int = LINK_MEMORY) -> pd.DataFrame:
+    """The table (rows of several frames) with a ``particle`` column linking each vesicle through
+    the frames (trackpy.link on x, y in um), numbered 0, 1, ... by first appearance; rows stay
+    in their order. search_range_um: largest step between frames (default: half the median
+    radius_um); memory: frames a vesicle may be missed and keep its number."""
+    check_link_parameters(search_range_um, memory)
+    try:
+        import trackpy
+    except ImportError:
+        raise ImportError("linking the frames of a stack needs trackpy: pip install 'stokestrap[tracking]'") from None
+    out = table.copy()
+    out.attrs = dict(table.attrs)
+    if not len(out):
+        out["particle"] = pd.Series(dtype=np.int64)
+        out.attrs.update(search_range_um=search_range_um, memory=int(memory), n_particles=0)
+        return out
+    sr = float(search_range_um) if search_range_um is not None else 0.5 * float(np.median(out["radius_um"]))
+    trackpy.quiet()
+    f = pd.DataFrame({"x": out["x"].to_numpy(), "y": out["y"].to_numpy(), "frame": out["frame"].to_numpy()})
+    try:
+        linked = trackpy.link(f, sr, pos_columns=["x", "y"], t_column="frame", memory=int(memory))
+    except trackpy.SubnetOversizeException:
+        raise ValueError(f"search_range_um: {sr:g} um joins too many vesicles into one linking problem; "
+                         "pass a smaller one") from None
+    raw = linked["particle"].reindex(f.index).to_numpy()
+    first = {}
+    for pid in raw:                       # numbered by first appearance (rows are in frame order)
+        first.setdefault(int(pid), len(first))
+    out.insert(out.columns.get_loc("vesicle") + 1, "particle", np.array([first[int(p)] for p in raw], dtype=np.int64))
+    out.attrs.update(search_range_um=sr, memory=int(memory), n_particles=len(first))
+    return out
