@@ -1,6 +1,7 @@
 """``stokestrap detect`` (every vesicle of a field, from the command line) and ``analyze`` on a field."""
 from __future__ import annotations
 
+import importlib.util
 import warnings
 from dataclasses import replace
 
@@ -236,3 +237,49 @@ def test_timelapse_without_trackpy_says_so(timelapse_file, monkeypatch):
     assert any("stokestrap[tracking]" in w for w in found.table.attrs["warnings"])
     with pytest.raises(ImportError, match=r"stokestrap\[tracking\]"):
         fields.detect_fields(timelapse_file, link=True)
+
+
+def _polygon_centroid(xy):
+    x, y = xy[:, 0], xy[:, 1]
+    cross = x * np.roll(y, -1) - np.roll(x, -1) * y
+    A = cross.sum() / 2
+    return ((x + np.roll(x, -1)) * cross).sum() / (6 * A), ((y + np.roll(y, -1)) * cross).sum() / (6 * A)
+
+
+def test_rois_open_as_imagej_rois_on_the_rings(field_file, timelapse_file, tmp_path, capsys):
+    roifile = pytest.importorskip("roifile")
+    out, zp = tmp_path / "t.csv", tmp_path / "rois.zip"
+    assert main(["detect", str(field_file), "--out", str(out), "--rois", str(zp), "--no-progress"]) == 0
+    t = pd.read_csv(out, keep_default_na=False)
+    rois = roifile.roiread(zp)
+    assert [r.name for r in rois] == [f"f0000-v{v:03d}" for v in t["vesicle"]]
+    for roi, row in zip(rois, t.itertuples()):
+        xy = roi.coordinates()                       # ImageJ pixels: the top-left pixel's centre at (0.5, 0.5)
+        assert roi.roitype == roifile.ROI_TYPE.FREEHAND and len(xy) == 256 and roi.position == 0
+        cx, cy = _polygon_centroid(xy)
+        assert np.hypot(cx * PX - row.x, cy * PX - row.y) < 0.02          # Fiji's centroid is the table's x, y
+        r = np.hypot(xy[:, 0] - cx, xy[:, 1] - cy) * PX
+        assert abs(r.mean() / row.radius_um - 1) < 0.01
+    # the refusal rules hold for --rois too
+    assert main(["detect", str(field_file), "--out", str(tmp_path / "u.csv"), "--rois", str(zp)]) == 2
+    assert "--rois" in capsys.readouterr().err and not (tmp_path / "u.csv").exists()
+    assert main(["detect", str(field_file), "--out", str(tmp_path / "u.csv"), "--rois", str(tmp_path / "r.txt")]) == 2
+    assert "--rois" in capsys.readouterr().err
+    # a stack: each ROI on its frame (ImageJ stack positions are 1-based), named by its track
+    if importlib.util.find_spec("trackpy"):
+        zt = tmp_path / "tl.zip"
+        assert main(["detect", str(timelapse_file), "--out", str(tmp_path / "tl.csv"), "--rois", str(zt),
+                     "--no-progress"]) == 0
+        tl = pd.read_csv(tmp_path / "tl.csv")
+        rois = roifile.roiread(zt)
+        assert [r.position for r in rois] == list(tl["frame"] + 1)
+        assert [r.name for r in rois] == [f"p{p:04d}-f{f:04d}" for p, f in zip(tl["particle"], tl["frame"])]
+    # analyze: one ROI per measured frame, on the vesicle it followed
+    fx, fy = fiji_um(*TRUTH[2][:2])
+    za = tmp_path / "a.zip"
+    assert main(["analyze", str(field_file), "--out", str(tmp_path / "a.csv"), "--at", f"{fx},{fy}",
+                 "--rois", str(za), "--no-progress"]) == 0
+    (roi,) = roifile.roiread(za)
+    a = pd.read_csv(tmp_path / "a.csv").iloc[0]
+    cx, cy = _polygon_centroid(roi.coordinates())
+    assert roi.name == "f0000" and np.hypot(cx * PX - a.x, cy * PX - a.y) < 0.02

@@ -32,7 +32,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", required=True, help="output table: .csv, or .h5/.hdf5 (one dataset per column)")
     p.add_argument("--overlay", default=None, metavar="PNG",
                    help="also write the first and last frames with their measured contours (PNG)")
-    p.add_argument("--overwrite", action="store_true", help="replace existing --out / --overlay files")
+    p.add_argument("--rois", default=None, metavar="ZIP",
+                   help="also write each frame's contour as an ImageJ ROI (a .zip Fiji's ROI Manager opens; needs "
+                        "roifile; default: none)")
+    p.add_argument("--overwrite", action="store_true", help="replace existing --out / --overlay / --rois files")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
@@ -111,6 +114,11 @@ def parse_at(text: str) -> tuple[float, float]:
     return x, y
 
 
+def need_roifile() -> None:
+    from .detect import need_roifile as need
+    need()
+
+
 def _check(args: argparse.Namespace) -> list[Path]:
     """Every check that needs no frame measured; the outputs to write."""
     from bisolver import files
@@ -133,17 +141,25 @@ def _check(args: argparse.Namespace) -> list[Path]:
     outs = [("--out", Path(args.out), TABLES)]
     if args.overlay:
         outs.append(("--overlay", Path(args.overlay), (".png",)))
+    if args.rois:
+        outs.append(("--rois", Path(args.rois), (".zip",)))
     for option, path, suffixes in outs:
         if path.exists() and same_file(path, src):     # before "exists": the input is never replaced
             raise ValueError(f"{option}: {path} is the input stack; write the output elsewhere")
         check_output_path(path, option, overwrite=args.overwrite, suffixes=suffixes)
     if args.overlay and same_file(args.overlay, args.out):
         raise ValueError(f"--overlay: {args.overlay} is also --out")
+    if args.rois and any(same_file(args.rois, o) for o in (args.out, args.overlay) if o):
+        raise ValueError(f"--rois: {args.rois} is also another output")
+    if args.rois:
+        need_roifile()
     return [path for _, path, _ in outs]
 
 
 def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
+
+    from .detect import save_rois
 
     from bisolver import files
     WriteLock = files.WriteLock
@@ -162,8 +178,10 @@ def run(args: argparse.Namespace) -> int:
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", RuntimeWarning)     # printed below from the table
+                contours: list = []
                 table = analyze_stack(args.stack, pixel_size_um=args.pixel_size, channel=args.channel,
-                                      n_modes=args.modes, progress=bar, at_um=getattr(args, "at_um", None))
+                                      n_modes=args.modes, progress=bar, at_um=getattr(args, "at_um", None),
+                                      contours=contours)
         except ValueError as exc:
             msg = str(exc)
             for api, cli in (("path:", "stack:"), ("pixel_size_um:", "--pixel-size:"), ("channel:", "--channel:"), ("at_um:", "--at:")):
@@ -182,6 +200,8 @@ def run(args: argparse.Namespace) -> int:
                 _write_overlay(args, table, Path(args.overlay))
             except OSError as exc:
                 raise ValueError(f"--overlay: cannot write {args.overlay} ({exc})") from None
+        if args.rois:
+            save_rois(Path(args.rois), contours, [f"f{f:04d}" for f in table["frame"]], table, None)
     ok = table[table["ok"]]
     for w in table.attrs.get("warnings", []):
         print(f"warning: {w}")

@@ -34,6 +34,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", required=True, help="output table: .csv, or .h5/.hdf5 (one dataset per column)")
     p.add_argument("--overlay", default=None, metavar="PNG",
                    help="also write the first (and last) frame with every contour found (PNG; default: none)")
+    p.add_argument("--rois", default=None, metavar="ZIP",
+                   help="also write every contour as an ImageJ ROI (a .zip Fiji's ROI Manager opens; needs roifile; "
+                        "default: none)")
     p.add_argument("--overwrite", action="store_true", help="replace existing output files")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
@@ -47,6 +50,8 @@ def _outputs(args: argparse.Namespace) -> list[tuple[str, Path, tuple[str, ...]]
     outs = [("--out", Path(args.out), TABLES)]
     if args.overlay:
         outs.append(("--overlay", Path(args.overlay), (".png",)))
+    if args.rois:
+        outs.append(("--rois", Path(args.rois), (".zip",)))
     return outs
 
 
@@ -106,6 +111,28 @@ def _write_overlay(found, path: Path) -> None:
         save_png(tmp, np.hstack(panels))
 
 
+def need_roifile() -> None:
+    """--rois without roifile: refused before any work."""
+    try:
+        import roifile  # noqa: F401
+    except ImportError:
+        raise ValueError("--rois: writing ImageJ ROIs needs roifile: pip install 'stokestrap[rois]'") from None
+
+
+def save_rois(path: Path, contours, names, table, meta) -> None:
+    """Contours as ImageJ ROIs on their frames (stokestrap.imaging.rois), written atomically."""
+    from bisolver import files
+
+    from stokestrap.imaging.rois import contour_rois, write_rois
+    rois = contour_rois(contours, names, frames=table["frame"].to_numpy(), n_frames=table.attrs["n_frames"],
+                        channel=None if meta is None else meta.channel)
+    try:
+        with files.atomic_write(path) as tmp:
+            write_rois(tmp, rois)
+    except OSError as exc:
+        raise ValueError(f"--rois: cannot write {path} ({exc})") from None
+
+
 def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
@@ -114,6 +141,8 @@ def run(args: argparse.Namespace) -> int:
     from stokestrap.imaging.fields import detect_fields
 
     outputs = check(args, _outputs(args))
+    if args.rois:
+        need_roifile()
     out = outputs[0]
 
     def bar(it):
@@ -143,6 +172,12 @@ def run(args: argparse.Namespace) -> int:
                 _write_overlay(found, Path(args.overlay))
             except OSError as exc:
                 raise ValueError(f"--overlay: cannot write {args.overlay} ({exc})") from None
+        if args.rois:
+            if "particle" in table:
+                names = [f"p{p:04d}-f{f:04d}" for p, f in zip(table["particle"], table["frame"])]
+            else:
+                names = [f"f{f:04d}-v{v:03d}" for f, v in zip(table["frame"], table["vesicle"])]
+            save_rois(Path(args.rois), found.contours_px, names, table, found.meta)
     for w in table.attrs.get("warnings", []):
         print(f"warning: {w}")
     n_frames = table.attrs["n_frames"]

@@ -20,7 +20,7 @@ import numpy as np
 import pandas as pd
 
 from ..config import show
-from ..image_coordinates import image_um_to_pixel
+from ..image_coordinates import image_um_to_pixel, lab_to_pixel
 from .contour import RingContour, fourier_design
 from .detect import detect_field, detect_vesicles
 from .measure import Measurement, MeasureSettings, check_pixel_size, coarse_find, measure
@@ -37,13 +37,16 @@ FIELD_TRACK_SETTINGS = MeasureSettings(track_min_ray_fraction=MeasureSettings().
 
 def analyze_frames(frames: np.ndarray, pixel_size_um: float, *, n_modes: int | None = None,
                    progress: Callable[[Iterable], Iterable] | None = None,
-                   guess_px: tuple[float, float] | None = None, seed: Measurement | None = None) -> pd.DataFrame:
+                   guess_px: tuple[float, float] | None = None, seed: Measurement | None = None,
+                   contours: list | None = None) -> pd.DataFrame:
     """Measure one tracked vesicle in every frame of an (n, H, W) array; one row per frame.
 
     guess_px: (col, row) of the vesicle to follow in the first frame (default: the largest ring);
     seed: a Measurement whose contour the first frame's search starts from (field_seed); then
     a frame's track is kept while 70 % of its rays (not 90 %) find the ring, since a touching
-    neighbour takes the rest, and the cold start's coarse blob would merge the two."""
+    neighbour takes the rest, and the cold start's coarse blob would merge the two.
+    contours: a list to which each row's smoothed contour is appended ((n, 2) col, row pixels;
+    empty when nothing was measured)."""
     settings = None if seed is None else FIELD_TRACK_SETTINGS
     frames = np.asarray(frames)
     if frames.ndim == 2:
@@ -59,6 +62,9 @@ def analyze_frames(frames: np.ndarray, pixel_size_um: float, *, n_modes: int | N
         d = m.as_dict()
         d["frame"] = d["page"] = i
         d["x"], d["y"] = ((m.x_px + 0.5) * pixel_size_um, (m.y_px + 0.5) * pixel_size_um)   # Fiji: um from the corner
+        if contours is not None:
+            col, row = lab_to_pixel(m.contour_um[:, 0], m.contour_um[:, 1], frames.shape[1:], pixel_size_um)
+            contours.append(np.column_stack([col, row]))
         rows.append(d)
     return pd.DataFrame(rows, columns=COLUMNS)
 
@@ -102,7 +108,7 @@ def count_rings(frame: np.ndarray, pixel_size_um: float) -> int | None:
 
 def analyze_stack(path, pixel_size_um: float | None = None, *, channel: int | None = None,
                   n_modes: int | None = None, progress: Callable[[Iterable], Iterable] | None = None,
-                  at_um: tuple[float, float] | None = None) -> pd.DataFrame:
+                  at_um: tuple[float, float] | None = None, contours: list | None = None) -> pd.DataFrame:
     """Read a stack (read_stack) and measure the tracked vesicle in every frame.
 
     pixel_size_um overrides the file's metadata; it is required when the file has none.
@@ -137,7 +143,9 @@ def analyze_stack(path, pixel_size_um: float | None = None, *, channel: int | No
     first_frame = frames[0] if frames.ndim == 3 else frames
     rings = count_rings(first_frame, px)
     seed = field_seed(first_frame, px, guess) if guess is not None and rings and rings > 1 else None
-    table = analyze_frames(frames, px, n_modes=n_modes, progress=progress, guess_px=guess, seed=seed)
+    rows_contours: list = []
+    table = analyze_frames(frames, px, n_modes=n_modes, progress=progress, guess_px=guess, seed=seed,
+                           contours=rows_contours)
     if guess is not None:
         first = table[np.isfinite(table["x_px"].to_numpy(dtype=float))]
         if len(first):
@@ -153,10 +161,15 @@ def analyze_stack(path, pixel_size_um: float | None = None, *, channel: int | No
         gap = pd.DataFrame([{**Measurement(flags=("unreadable_page",)).as_dict(), "frame": f, "page": pg}
                             for f, pg in zip(meta.missing_frames, meta.missing_pages)], columns=COLUMNS)
         table = pd.concat([table, gap.astype(table.dtypes.to_dict())], ignore_index=True)
-        table = table.sort_values("frame", kind="stable", ignore_index=True)
+        rows_contours += [np.empty((0, 2))] * len(gap)
+        order = table["frame"].to_numpy().argsort(kind="stable")
+        table = table.iloc[order].reset_index(drop=True)
+        rows_contours = [rows_contours[i] for i in order]
     if meta.frame_interval_s and not meta.flattened:
         table.insert(1, "t_s", table["frame"] * meta.frame_interval_s)
     table.attrs.update(path=meta.path, pixel_size_um=float(px), n_frames=len(table),
                        warnings=list(meta.warnings), missing_frames=list(meta.missing_frames),
                        rings_in_first_frame=rings)
+    if contours is not None:
+        contours.extend(rows_contours)
     return table
