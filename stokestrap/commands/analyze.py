@@ -21,7 +21,7 @@ TABLES = (".csv", ".h5", ".hdf5")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("stack", help="TIFF / ImageJ / OME-TIFF stack of fluorescence frames")
+    p.add_argument("stack", help="TIFF / ImageJ / OME-TIFF stack of fluorescence frames (.nd2, .czi, .lif with stokestrap[formats])")
     p.add_argument("--pixel-size", type=float, default=None, metavar="UM",
                    help="object-space pixel size in um (default: from the file's metadata)")
     p.add_argument("--channel", type=int, default=None, help="channel of a multi-channel file (default 0)")

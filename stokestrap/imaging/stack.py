@@ -293,9 +293,18 @@ class _Collect(logging.Handler):
         self.count = getattr(self, "count", 0) + 1
 
 
-def read_stack(path, channel: int | None = None) -> tuple[np.ndarray, StackMeta]:
-    """Frames (n, H, W) of one channel of a TIFF/ImageJ/OME-TIFF file and its StackMeta.
+# read through bioio and its reader plugins (the optional extra [formats]); TIFF stays with tifffile
+BIOIO_SUFFIXES = {".nd2": "bioio-nd2", ".czi": "bioio-czi", ".lif": "bioio-lif"}
+READERS = ("tifffile", "bioio")
 
+
+def read_stack(path, channel: int | None = None, reader: str | None = None) -> tuple[np.ndarray, StackMeta]:
+    """Frames (n, H, W) of one channel of a microscopy file and its StackMeta.
+
+    TIFF, ImageJ and OME-TIFF files are read by tifffile (with the damaged-file handling below);
+    Nikon .nd2, Zeiss .czi and Leica .lif files by bioio and its reader plugins (``pip install
+    'stokestrap[formats]'``), the pixel size from the file's metadata. reader: "tifffile" or
+    "bioio" to choose (e.g. an OME-TIFF through bioio-ome-tiff); None (default): by the suffix.
     channel: index of the channel to return for multi-channel files (default 0).
     Raises ValueError naming ``path`` for a missing, empty, non-TIFF or non-image file and
     ``channel`` for a channel the file does not have (TypeError for a path that is not one).
@@ -312,6 +321,10 @@ def read_stack(path, channel: int | None = None) -> tuple[np.ndarray, StackMeta]
     if channel is not None and (isinstance(channel, bool) or not isinstance(channel, (int, np.integer))
                                 or channel < 0):
         raise StackError(f"channel: must be an integer >= 0, got {channel!r}"[:200])
+    if reader is not None and reader not in READERS:
+        raise StackError(f"reader: must be one of {', '.join(READERS)} or None, got {reader!r}"[:200])
+    if reader == "bioio" or (reader is None and p.suffix.lower() in BIOIO_SUFFIXES):
+        return _read_bioio(p, channel)
     log = logging.getLogger("tifffile")
     level, propagate = log.level, log.propagate
     collect = _Collect()
@@ -462,6 +475,81 @@ def _read(p: Path, channel: int | None) -> tuple[np.ndarray, StackMeta]:
                      frame_interval_s=interval, warnings=msgs, frame_numbers=tuple(frame_numbers),
                      pages=tuple(pages), missing_frames=tuple(missing_frames),
                      missing_pages=tuple(missing), flattened=flattened)
+    return frames, meta
+
+
+def _read_bioio(p: Path, channel: int | None) -> tuple[np.ndarray, StackMeta]:
+    """One channel of the first scene through bioio (BioImage: dims T, C, Z, Y, X); T and Z
+    flattened into frames in file order, as read_stack does for TIFF."""
+    plugin = BIOIO_SUFFIXES.get(p.suffix.lower(), "a bioio reader plugin for this format")
+    try:
+        import bioio
+        from bioio_base import exceptions as bioio_errors
+    except ImportError:
+        raise StackError(f"path: reading {p.suffix or 'this'} files needs bioio and {plugin}: "
+                         f"pip install 'stokestrap[formats]': {p}") from None
+    msgs: list[str] = []
+    try:
+        img = bioio.BioImage(p)
+    except bioio_errors.UnsupportedFileFormatError:
+        raise StackError(f"path: no installed bioio reader plugin reads {p.name} (install {plugin}, "
+                         f"or pip install 'stokestrap[formats]')") from None
+    except Exception as exc:
+        raise StackError(f"path: not a readable {p.suffix or 'image'} file ({type(exc).__name__}: {_clip(exc)}): {p}") from None
+    try:
+        if len(img.scenes) > 1:
+            _warn(msgs, f"file holds {len(img.scenes)} scenes ({', '.join(map(str, img.scenes[:5]))}"
+                        f"{', ...' if len(img.scenes) > 5 else ''}); read the first only")
+        dims = img.dims
+        n_ch = int(dims.C) if "C" in dims.order else 1
+        ch_sel = channel if channel is not None else 0
+        if ch_sel >= n_ch:
+            raise StackError(f"channel: file has {n_ch} channel{'s' if n_ch != 1 else ''}, got {channel}")
+        order = "TZYXS" if "S" in dims.order and int(dims.S) > 1 else "TZYX"
+        arr = np.asarray(img.get_image_data(order, C=ch_sel))
+        if order.endswith("S"):
+            arr = arr.mean(axis=-1)
+            _warn(msgs, "colour samples averaged to grey")
+        n_t, n_z = arr.shape[0], arr.shape[1]
+        flattened = "TZ" if n_t > 1 and n_z > 1 else ""
+        if flattened:
+            _warn(msgs, f"axes 'TZYX': T={n_t} x Z={n_z} planes flattened into {n_t * n_z} frames in file order "
+                        f"(frame = t * {n_z} + z); no frame times are given")
+        kind = f"bioio:{type(img.reader).__module__.split('.')[0]}"
+        px = img.physical_pixel_sizes.X            # um, by bioio's convention ...
+        px = float(px) if px is not None and np.isfinite(px) and px > 0 else None
+        if px is not None and "ome" in kind:       # ... which bioio-ome-tiff leaves in the file's unit
+            unit = img.ome_metadata.images[img.current_scene_index].pixels.physical_size_x_unit
+            f = _UNIT_UM.get(str(getattr(unit, "value", unit)).strip().lower())
+            px = px * f if f is not None else None
+        interval = None
+        try:
+            ti = img.time_interval
+            if ti is not None:
+                interval = float(ti.to("s").magnitude) if hasattr(ti, "to") else float(ti)
+        except Exception:       # a plugin without (or with odd) time metadata: no frame times
+            interval = None
+        if interval is not None and not (np.isfinite(interval) and interval > 0):
+            interval = None
+        shape = tuple(int(n) for n in dims.shape)
+    except StackError:
+        raise
+    except Exception as exc:
+        raise StackError(f"path: cannot read the image data of {p} ({type(exc).__name__}: {_clip(exc)})") from None
+    H, W = arr.shape[-2:]
+    if H < 8 or W < 8:
+        raise StackError(f"path: image has wrong dimensions {arr.shape} (need H x W >= 8 x 8)")
+    frames = arr.reshape(-1, H, W)
+    if px is None:
+        _warn(msgs, "pixel size not found in the metadata")
+    elif not 1e-4 < px < 1e4:
+        _warn(msgs, f"implausible pixel size {px} um in the metadata; ignored")
+        px = None
+    n = len(frames)
+    meta = StackMeta(path=str(p), pixel_size_um=px, axes=dims.order, shape=shape,
+                     channel=(ch_sel if n_ch > 1 else None), n_channels=n_ch, kind=kind,
+                     frame_interval_s=interval, warnings=msgs, frame_numbers=tuple(range(n)),
+                     pages=tuple(range(n)), flattened=flattened)
     return frames, meta
 
 
