@@ -24,6 +24,7 @@ LAYERS = (
     ("imaging", ("imaging",)),
     ("virtual experiment", ("scene", "vesicle_models", "experiment", "plots", "tuning", "demo")),
     ("cli", ("cli", "commands")),
+    ("viewers", ("napari_plugin",)),
 )
 SIBLINGS = {"camera": "imaging", "imaging": "camera"}
 
