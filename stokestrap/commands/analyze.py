@@ -21,15 +21,21 @@ TABLES = (".csv", ".h5", ".hdf5")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("stack", help="TIFF / ImageJ / OME-TIFF stack of fluorescence frames")
+    p.add_argument("stack", help="TIFF / ImageJ / OME-TIFF stack of fluorescence frames (.nd2, .czi, .lif with stokestrap[formats])")
     p.add_argument("--pixel-size", type=float, default=None, metavar="UM",
                    help="object-space pixel size in um (default: from the file's metadata)")
     p.add_argument("--channel", type=int, default=None, help="channel of a multi-channel file (default 0)")
     p.add_argument("--modes", type=int, default=None, help="Fourier modes of the contour (4..40; default: adapted to the elongation)")
+    p.add_argument("--at", default=None, metavar="X,Y",
+                   help="follow the vesicle at X,Y um from the image's top-left corner (as Fiji shows positions, "
+                        "and as the x, y columns of stokestrap detect); default: the largest ring of the first frame")
     p.add_argument("--out", required=True, help="output table: .csv, or .h5/.hdf5 (one dataset per column)")
     p.add_argument("--overlay", default=None, metavar="PNG",
                    help="also write the first and last frames with their measured contours (PNG)")
-    p.add_argument("--overwrite", action="store_true", help="replace existing --out / --overlay files")
+    p.add_argument("--rois", default=None, metavar="ZIP",
+                   help="also write each frame's contour as an ImageJ ROI (a .zip Fiji's ROI Manager opens; needs "
+                        "roifile; default: none)")
+    p.add_argument("--overwrite", action="store_true", help="replace existing --out / --overlay / --rois files")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
@@ -71,6 +77,7 @@ def _write_overlay(args, table, path: Path) -> None:
     from bisolver import files
     atomic_write = files.atomic_write
 
+    from stokestrap.imaging.analyze import FIELD_TRACK_SETTINGS, field_seed
     from stokestrap.imaging.measure import measure
     from stokestrap.imaging.overlay import measurement_overlay, save_png
     from stokestrap.imaging.stack import read_stack
@@ -79,12 +86,37 @@ def _write_overlay(args, table, path: Path) -> None:
         warnings.simplefilter("ignore", RuntimeWarning)
         frames, _ = read_stack(args.stack, channel=args.channel)
     px = table.attrs["pixel_size_um"]
+    at = getattr(args, "at_um", None)
+    seen = table[np.isfinite(table["x_px"].to_numpy(dtype=float))]
     panels = []
     for i in sorted({0, len(frames) - 1}):
-        m = measure(frames[i], px, n_modes=args.modes)
+        seed = None
+        if at is not None and (table.attrs.get("rings_in_first_frame") or 0) > 1:   # as analyze_stack followed it
+            where = (at[0] / px - 0.5, at[1] / px - 0.5) if i == 0 or not len(seen) else \
+                (seen["x_px"].iloc[-1], seen["y_px"].iloc[-1])
+            seed = field_seed(frames[i], px, where)
+        m = measure(frames[i], px, n_modes=args.modes, previous=seed,
+                    settings=None if seed is None else FIELD_TRACK_SETTINGS)
         panels.append(measurement_overlay(frames[i], m, px))
     with atomic_write(path) as tmp:
         save_png(tmp, np.hstack(panels))
+
+
+def parse_at(text: str) -> tuple[float, float]:
+    """``--at X,Y`` as two finite numbers (um)."""
+    parts = str(text).split(",")
+    try:
+        x, y = (float(v) for v in parts)
+    except ValueError:
+        raise ValueError(f"--at: must be X,Y in um (two numbers and a comma, e.g. --at 120.5,88), got {text!r}"[:200]) from None
+    if not (math.isfinite(x) and math.isfinite(y)):
+        raise ValueError(f"--at: must be finite numbers (um), got {text!r}"[:200])
+    return x, y
+
+
+def need_roifile() -> None:
+    from .detect import need_roifile as need
+    need()
 
 
 def _check(args: argparse.Namespace) -> list[Path]:
@@ -104,20 +136,30 @@ def _check(args: argparse.Namespace) -> list[Path]:
         raise ValueError(f"--modes: must be in [4, 40], got {args.modes}")
     if args.channel is not None and args.channel < 0:
         raise ValueError(f"--channel: must be an integer >= 0, got {args.channel}")
+    if args.at is not None:
+        args.at_um = parse_at(args.at)
     outs = [("--out", Path(args.out), TABLES)]
     if args.overlay:
         outs.append(("--overlay", Path(args.overlay), (".png",)))
+    if args.rois:
+        outs.append(("--rois", Path(args.rois), (".zip",)))
     for option, path, suffixes in outs:
         if path.exists() and same_file(path, src):     # before "exists": the input is never replaced
             raise ValueError(f"{option}: {path} is the input stack; write the output elsewhere")
         check_output_path(path, option, overwrite=args.overwrite, suffixes=suffixes)
     if args.overlay and same_file(args.overlay, args.out):
         raise ValueError(f"--overlay: {args.overlay} is also --out")
+    if args.rois and any(same_file(args.rois, o) for o in (args.out, args.overlay) if o):
+        raise ValueError(f"--rois: {args.rois} is also another output")
+    if args.rois:
+        need_roifile()
     return [path for _, path, _ in outs]
 
 
 def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
+
+    from .detect import save_rois
 
     from bisolver import files
     WriteLock = files.WriteLock
@@ -136,11 +178,13 @@ def run(args: argparse.Namespace) -> int:
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", RuntimeWarning)     # printed below from the table
+                contours: list = []
                 table = analyze_stack(args.stack, pixel_size_um=args.pixel_size, channel=args.channel,
-                                      n_modes=args.modes, progress=bar)
+                                      n_modes=args.modes, progress=bar, at_um=getattr(args, "at_um", None),
+                                      contours=contours)
         except ValueError as exc:
             msg = str(exc)
-            for api, cli in (("path:", "stack:"), ("pixel_size_um:", "--pixel-size:"), ("channel:", "--channel:")):
+            for api, cli in (("path:", "stack:"), ("pixel_size_um:", "--pixel-size:"), ("channel:", "--channel:"), ("at_um:", "--at:")):
                 if msg.startswith(api):
                     msg = cli + msg[len(api):]
                     break
@@ -156,9 +200,22 @@ def run(args: argparse.Namespace) -> int:
                 _write_overlay(args, table, Path(args.overlay))
             except OSError as exc:
                 raise ValueError(f"--overlay: cannot write {args.overlay} ({exc})") from None
+        if args.rois:
+            save_rois(Path(args.rois), contours, [f"f{f:04d}" for f in table["frame"]], table, None)
     ok = table[table["ok"]]
     for w in table.attrs.get("warnings", []):
         print(f"warning: {w}")
+    rings = table.attrs.get("rings_in_first_frame")
+    if rings and rings > 1:
+        seen = table[np.isfinite(table["x_px"])]
+        followed = seen.iloc[0] if len(seen) else None
+        where = ("" if followed is None else f"the one at x = {followed.x:.1f}, y = {followed.y:.1f} um from the "
+                 "top-left corner, ")
+        how = "chosen by --at" if getattr(args, "at_um", None) else "the largest ring"
+        if followed is not None and not followed.ok:
+            how += f" (not ok: {followed.flags}; in a crowded field stokestrap detect measures touching vesicles)"
+        print(f"note: the first frame is a field of {rings} vesicles; following {where}{how}. Choose another with "
+              f"--at X,Y, or measure them all with stokestrap detect")
     if len(ok):
         print(f"analyze: {len(table)} frames of {args.stack}, {len(ok)} ok; D {ok['D'].mean():+.4f} "
               f"(sd {ok['D'].std(ddof=0):.4f}), nu {ok['nu'].mean():.4f}, a {ok['a_um'].mean():.2f} um; "
