@@ -142,6 +142,46 @@ def test_remeshed_runs_are_recorded_and_resume_across_remeshes(tmp_path):
     np.testing.assert_array_equal(done.t, ref.t)
     np.testing.assert_array_equal(done.D, ref.D)
     assert len(done.remesh) == len(ref.remesh)
+    _the_plot_marks_the_remeshes(back)
+    _the_export_plays_the_changing_mesh(tmp_path / "ref.h5", back, tmp_path)
+
+
+def _the_plot_marks_the_remeshes(traj):
+    """bisolver plot: one grey vertical line per remesh, at its time, in the D(t) panel."""
+    from bisolver.analysis.plots import plot_trajectory
+    fig = plot_trajectory(traj)
+    ax = fig.axes[0]
+    xs = sorted(float(line.get_xdata()[0]) for line in ax.get_lines() if line.get_color() == "0.6")
+    np.testing.assert_allclose(xs, sorted(traj.remesh["t"]), rtol=0, atol=0)
+    assert any(t.get_text().startswith("remesh") for t in ax.get_legend().get_texts())
+
+
+def _the_export_plays_the_changing_mesh(run, traj, tmp_path):
+    """bisolver export: each XDMF step carries its own vertex count and, after a remesh, its own
+    triangles (read back with meshio's XDMF reader of one step's arrays)."""
+    import h5py
+    from bisolver.commands.cli import main
+    assert main(["export", str(run), "--out", str(tmp_path / "run.xdmf"), "--no-progress"]) == 0
+    xml = (tmp_path / "run.xdmf").read_text()
+    with h5py.File(tmp_path / "run.xdmf.h5", "r") as h:
+        sizes = [h["vertices"][k].shape[0] for k in sorted(h["vertices"])]
+        assert sizes == [len(traj.shape(k).vertices) for k in range(len(traj.shape_t))]
+        assert len(h["faces"]) >= 2   # new triangles written when the mesh changed
+    assert xml.count("<Topology") == len(sizes)
+
+
+def test_each_step_records_the_area_and_volume_change_it_left_before_the_projection():
+    """The solver's own conservation error per step (docs/solver.md): nonzero (the projection has
+    work to do), small at level 3 in a moderate flow (< 1e-3), of the order of the discrete
+    flux of u.n times dt, on every row of an sbdf2 run (each row is the end of a step)."""
+    v = bisolver.make_vesicle(nu=0.85, level=3)
+    traj = bisolver.simulate(v, bisolver.LAOE(Ca=28.8, De=6.4), t_end=0.01)
+    dA, dV = traj.step_area_change, traj.step_volume_change
+    assert np.all(np.isfinite(dA[1:])) and np.all(np.isfinite(dV[1:]))
+    area, volume = traj.step_conservation()
+    assert 1e-12 < volume < 1e-3 and 1e-12 < area < 1e-3
+    a, vol = traj.drift()
+    assert a < 1e-12 and vol < 1e-12   # the projection removes it
 
 
 def test_curvature_fits_and_the_guard_work_at_valence_four():

@@ -34,11 +34,19 @@ def _period(traj: Any) -> float | None:
     return 1.0 / De if De > 0 else None
 
 
+def remesh_times(traj: Any) -> np.ndarray:
+    """Times of the run's remeshes (empty for a fixed mesh)."""
+    return np.array([float(e["t"]) for e in getattr(traj, "remesh_events", [])], dtype=float)
+
+
 def plot_deformation(ax, traj: Any) -> None:
-    """D(t) and the instantaneous strain rate Ca_x/Ca (paper's Fig. deform_comp)."""
+    """D(t) and the instantaneous strain rate Ca_x/Ca (paper's Fig. deform_comp); remeshes as
+    thin grey vertical lines."""
     Ca = float(traj.attrs.get("Ca", 1.0) or 1.0)
     ax.plot(traj.t, traj.D, color="tab:purple", label="D")
     ax.plot(traj.t, np.asarray(traj.Ca_x) / Ca, "k:", lw=1, label=r"$\dot\epsilon/Ca$")
+    for k, t in enumerate(remesh_times(traj)):
+        ax.axvline(t, color="0.6", lw=0.6, zorder=0, label=f"remesh ({len(traj.remesh_events)})" if k == 0 else None)
     ax.set_xlabel("t")
     ax.set_ylabel("D")
     ax.legend(fontsize=7)
@@ -69,6 +77,8 @@ def plot_stress(ax, traj: Any) -> None:
     ax.plot(traj.t, traj.N1, label="N1")
     ax.plot(traj.t, traj.N2, label="N2")
     ax.plot(traj.t, 10 * np.asarray(traj.Ca_x) / Ca, "k:", lw=1, label="rigid sphere N1")
+    for t in remesh_times(traj):
+        ax.axvline(t, color="0.6", lw=0.6, zorder=0)
     ax.set_xlabel("t")
     ax.set_ylabel("normal stress differences")
     ax.legend(fontsize=7)

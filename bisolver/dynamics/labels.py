@@ -29,8 +29,13 @@ SERIES_ATTRS: dict[str, dict[str, str]] = {
     "N1": {"units": "1", "long_name": "first normal stress difference S_xx - S_yy"},
     "N2": {"units": "1", "long_name": "second normal stress difference S_yy - S_zz"},
     "S": {"units": "1", "long_name": "stresslet coefficient S_ij = S~_ij / (Ca V)"},
+    "asymmetry": {"units": "1", "long_name": "end-bulb asymmetry (V+ - V-) / (V+ + V-) along the long axis"},
+    "step_area_change": {"units": "1", "long_name": "relative area change of the step before the projection"},
+    "step_volume_change": {"units": "1", "long_name": "relative volume change of the step before the projection"},
 }
 SERIES_DIMS: dict[str, tuple[str, ...]] = {"S": ("i", "j")}
+SCALAR_SERIES = ("D", "lx", "ly", "lz", "area", "volume", "Ca_x", "N1", "N2", "asymmetry", "step_area_change",
+                 "step_volume_change")   # the (t,) series of to_xarray/to_dataframe
 COORDS: dict[str, Any] = {"i": list(AXES), "j": list(AXES), "xyz": list(AXES)}
 
 SHAPES_ATTRS: dict[str, dict[str, str]] = {
@@ -60,7 +65,7 @@ def trajectory_dataset(traj: Any) -> Any:
     import xarray as xr
     t = traj.t
     data = {name: ("t", getattr(traj, name), dict(SERIES_ATTRS[name])) for name in
-            ("D", "lx", "ly", "lz", "area", "volume", "Ca_x", "N1", "N2")}
+            SCALAR_SERIES}
     data["S"] = (("t", "i", "j"), traj.S, dict(SERIES_ATTRS["S"]))
     coords: dict[str, Any] = {"t": ("t", t, dict(SERIES_ATTRS["t"])), "i": list(AXES), "j": list(AXES)}
     if traj.shape_t and len({np.shape(v) for v in traj.shape_vertices}) == 1:
@@ -77,7 +82,7 @@ def trajectory_dataframe(traj: Any) -> Any:
     N1, N2 and the nine S_xx ... S_zz; ``df.attrs`` holds the run's attributes and the units."""
     import pandas as pd
     cols: dict[str, Any] = {name: getattr(traj, name) for name in
-                            ("D", "lx", "ly", "lz", "area", "volume", "Ca_x", "N1", "N2")}
+                            SCALAR_SERIES}
     S = traj.S
     for a, p in enumerate(AXES):
         for b, q in enumerate(AXES):

@@ -9,11 +9,14 @@ is tangled raises ``SimulationError`` and is retried shorter by the step loop.
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from ..errors import SimulationError
 from ..surface.curvature import neighbour_mean, topology
-from ..surface.geometry import area_volume_and_gradients, face_vectors, min_angle_deg
+from ..surface.geometry import (area_volume_and_gradients, enclosed_volume, face_vectors, min_angle_deg,
+                                total_area)
 
 
 def project_area_volume(v: np.ndarray, f: np.ndarray, area0: float, volume0: float, iters: int = 3) -> np.ndarray:
@@ -59,19 +62,32 @@ def check_new_mesh(v_old: np.ndarray, v_new: np.ndarray, f: np.ndarray, area0: f
         raise SimulationError(t, dt, f"area/volume not restorable (relative errors {dA:.2g}, {dV:.2g}): tangled mesh")
 
 
+@dataclass(frozen=True)
+class MeshMove:
+    """A moved mesh: the new vertices, the sbdf2 history shift v + (x - (v + displacement)), and
+    the relative area and volume change the step left before the projection removed it
+    (A(x*)/A0 - 1, V(x*)/V0 - 1 at the displaced, relaxed x*: the solver's own conservation
+    error per step, docs/solver.md)."""
+
+    vertices: np.ndarray
+    history: np.ndarray
+    area_change: float
+    volume_change: float
+
+
 def move_vertices(v: np.ndarray, f: np.ndarray, displacement: np.ndarray, normals: np.ndarray, grad: np.ndarray,
-                  dt: float, area0: float, volume0: float, t: float, relax_rate: float) -> tuple[np.ndarray, np.ndarray]:
-    """v + displacement, then the tangential relaxation and the area/volume projection;
-    returns (new vertices, the history shift v + (x - (v + displacement))) or raises
-    SimulationError if the new mesh is tangled (``check_new_mesh``)."""
+                  dt: float, area0: float, volume0: float, t: float, relax_rate: float) -> MeshMove:
+    """v + displacement, then the tangential relaxation and the area/volume projection (a
+    ``MeshMove``), or SimulationError if the new mesh is tangled (``check_new_mesh``)."""
     x_moved = v + displacement
     x = x_moved
     if relax_rate > 0:
         rate = np.abs(grad).max()
         x = relax_tangential(x, f, normals, min(0.5, relax_rate * dt * (1.0 + rate)))
+    area, volume = total_area(x, f), enclosed_volume(x, f)
     x = project_area_volume(x, f, area0, volume0)
     check_new_mesh(v, x, f, area0, volume0, t, dt)
-    return x, v + (x - x_moved)
+    return MeshMove(x, v + (x - x_moved), float(area / area0 - 1.0), float(volume / volume0 - 1.0))
 
 
 def checked_min_angle(x: np.ndarray, f: np.ndarray, t: float, dt: float, stop_below_deg: float) -> float:

@@ -82,12 +82,14 @@ class _Recorder:
         self.snapshot_every, self.next_snapshot = snapshot_every, next_snapshot
         self.variable_mesh = variable_mesh
 
-    def row(self, t: float, x: np.ndarray, faces: np.ndarray, ev: Any) -> None:
-        """The shape (x, faces) at time t and the stresslet coefficient of the evaluation ev."""
+    def row(self, t: float, x: np.ndarray, faces: np.ndarray, ev: Any, step: Any = None) -> None:
+        """The shape (x, faces) at time t and the stresslet coefficient of the evaluation ev;
+        ``step`` (a StepResult) adds its area/volume change before projection."""
         S = stresslet_coefficient(ev.S_tilde, self.Ca, enclosed_volume(x, faces))
         ves = Vesicle(vertices=x, faces=faces)
+        change = None if step is None else (step.area_change, step.volume_change)
         for sink in self.sinks:
-            sink.append(t, vesicle=ves, S=S, Ca_x=self.ca_x(t))
+            sink.append(t, vesicle=ves, S=S, Ca_x=self.ca_x(t), step_change=change)
 
     def snapshot(self, t: float, x: np.ndarray, faces: np.ndarray) -> None:
         for sink in self.sinks:
@@ -253,9 +255,9 @@ def _run_steps(stepper: Stepper, grad_fn: Any, t_end: float, rec: _Recorder, wri
         steps_here += 1
         st = stepper.state
         if res.t_eval > before.t:   # sbdf2: the evaluation belongs to the end of the step
-            rec.row(st.t, st.vertices, st.faces, res.evaluation)
+            rec.row(st.t, st.vertices, st.faces, res.evaluation, res)
         else:
-            rec.row(before.t, before.vertices, before.faces, res.evaluation)
+            rec.row(before.t, before.vertices, before.faces, res.evaluation, res)
         rec.after_step(before.t, before.vertices, before.faces)
         rec.remeshes(stepper.remesh_events[n_remeshes:])
         min_angle = min(min_angle, st.min_angle_deg)   # measured by the step

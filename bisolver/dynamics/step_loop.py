@@ -88,6 +88,8 @@ class StepResult:
     dt: float
     error: float
     t_eval: float = 0.0
+    area_change: float = 0.0     # relative area change of the step before the projection (``mesh_motion.MeshMove``)
+    volume_change: float = 0.0   # relative volume change of the step before the projection
 
 
 def shape_system(v: np.ndarray, f: np.ndarray, lam: float, settings: SolverSettings) -> ShapeSystem:
@@ -141,8 +143,8 @@ def take_step(s: StepperState, f: np.ndarray, grad_fn: Callable[[float], np.ndar
             err = 0.0 if estimate is None else estimate
             new_dt = scheme.next_dt(s, dt, estimate, last and shortened)
         try:
-            x, v_hist = move_vertices(s.vertices, f, scheme.displacement(s, ev, un, dt), ev.ops.normals, grad, dt,
-                                      s.area0, s.volume0, s.t, settings.relax_rate)
+            moved = move_vertices(s.vertices, f, scheme.displacement(s, ev, un, dt), ev.ops.normals, grad, dt,
+                                  s.area0, s.volume0, s.t, settings.relax_rate)
             break
         except SimulationError:   # the step tangles the mesh: not accepted, retried shorter (adaptive runs)
             if not settings.adaptive or dt <= settings.dt_min:
@@ -153,6 +155,7 @@ def take_step(s: StepperState, f: np.ndarray, grad_fn: Callable[[float], np.ndar
             judge = scheme.judges_retried_steps
             if not judge:
                 new_dt = min(new_dt, dt)
+    x, v_hist = moved.vertices, moved.history
     angle = checked_min_angle(x, f, s.t, dt, settings.min_angle_stop_deg)
     t_new = t_stop if last else s.t + dt
     solver, hist = system.last_solver, scheme.keeps_history
@@ -162,4 +165,5 @@ def take_step(s: StepperState, f: np.ndarray, grad_fn: Callable[[float], np.ndar
                        factorization=solver.factorization,
                        lagged_iterations=int(solver.lagged_iterations) if solver.lagged else 0, min_angle_deg=angle,
                        faces=s.faces, max_edge=s.max_edge, since_remesh=s.since_remesh + 1)
-    return new, StepResult(ev, dt, err, t_new if scheme.evaluates_at_end else s.t)
+    return new, StepResult(ev, dt, err, t_new if scheme.evaluates_at_end else s.t, moved.area_change,
+                           moved.volume_change)

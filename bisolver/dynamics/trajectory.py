@@ -21,14 +21,19 @@ from ..surface import geometry
 from ..surface.asymmetry import end_asymmetry
 from ..surface.extents import surface_lengths
 
-SERIES = ("t", "D", "lx", "ly", "lz", "area", "volume", "Ca_x", "N1", "N2", "asymmetry")
+SERIES = ("t", "D", "lx", "ly", "lz", "area", "volume", "Ca_x", "N1", "N2", "asymmetry", "step_area_change",
+          "step_volume_change")
 REMESH_FIELDS = ("t", "n_before", "n_after", "min_angle_deg", "min_angle_before_deg", "area_correction",
                  "volume_correction", "splits", "collapses", "flips", "seconds")
 REMESH_INT_FIELDS = ("n_before", "n_after", "splits", "collapses", "flips")
 
 
-def _row(t: float, vertices: np.ndarray, faces: np.ndarray, S: np.ndarray, Ca_x: float) -> dict[str, Any]:
-    """One row of the time series from a shape and its stresslet coefficient S (3, 3)."""
+def _row(t: float, vertices: np.ndarray, faces: np.ndarray, S: np.ndarray, Ca_x: float,
+         step_change: tuple[float, float] | None = None) -> dict[str, Any]:
+    """One row of the time series from a shape and its stresslet coefficient S (3, 3);
+    ``step_change``: the relative area and volume change, before the projection, of the step
+    whose evaluation the row holds (``step_loop.StepResult``; NaN for the final row)."""
+    dA, dV = (np.nan, np.nan) if step_change is None else step_change
     S = np.asarray(S, dtype=float).reshape(3, 3)
     lx, ly, lz = surface_lengths(vertices, faces)
     return {
@@ -36,6 +41,7 @@ def _row(t: float, vertices: np.ndarray, faces: np.ndarray, S: np.ndarray, Ca_x:
         "area": geometry.total_area(vertices, faces), "volume": geometry.enclosed_volume(vertices, faces),
         "Ca_x": float(Ca_x), "N1": float(S[0, 0] - S[1, 1]), "N2": float(S[1, 1] - S[2, 2]), "S": S,
         "asymmetry": end_asymmetry(vertices, faces),
+        "step_area_change": float(dA), "step_volume_change": float(dV),
     }
 
 
@@ -58,10 +64,11 @@ class Trajectory:
         return cls(attrs=dict(attrs or {}), faces=None if faces is None else np.asarray(faces))
 
     def append(self, t: float, vesicle: Any = None, S: np.ndarray | None = None, Ca_x: float = 0.0,
-               vertices: np.ndarray | None = None) -> dict[str, Any]:
-        """Add the state at time t (a Vesicle, or raw ``vertices`` with ``self.faces``)."""
+               vertices: np.ndarray | None = None, step_change: tuple[float, float] | None = None) -> dict[str, Any]:
+        """Add the state at time t (a Vesicle, or raw ``vertices`` with ``self.faces``);
+        ``step_change``: the step's relative area and volume change before projection."""
         v, f = self._shape(vesicle, vertices)
-        row = _row(t, v, f, np.zeros((3, 3)) if S is None else S, Ca_x)
+        row = _row(t, v, f, np.zeros((3, 3)) if S is None else S, Ca_x, step_change)
         self.rows.append(row)
         self.final_vertices = np.array(v, dtype=float)
         self.final_faces = None if self.faces is not None and f is self.faces else np.asarray(f)
@@ -118,6 +125,10 @@ class Trajectory:
     N2 = property(lambda self: self._series("N2"), doc="S_yy - S_zz")
     asymmetry = property(lambda self: self._series("asymmetry"),
                          doc="end-bulb asymmetry (V+ - V-)/(V+ + V-) along the long axis (surface.asymmetry)")
+    step_area_change = property(lambda self: self._series("step_area_change"),
+                                doc="relative area change of each step before the projection (NaN: no step)")
+    step_volume_change = property(lambda self: self._series("step_volume_change"),
+                                  doc="relative volume change of each step before the projection (NaN: no step)")
 
     @property
     def S(self) -> np.ndarray:
@@ -156,6 +167,15 @@ class Trajectory:
         """Largest relative area and volume change from the first row."""
         a, v = self.area, self.volume
         return float(np.max(np.abs(a / a[0] - 1))), float(np.max(np.abs(v / v[0] - 1)))
+
+    def step_conservation(self) -> tuple[float, float]:
+        """Largest relative area and volume change any step left before the projection removed
+        it (the solver's own conservation error per step; NaN when no step recorded it)."""
+        out = []
+        for x in (self.step_area_change, self.step_volume_change):
+            x = np.abs(x[np.isfinite(x)])
+            out.append(float(x.max()) if x.size else float("nan"))
+        return out[0], out[1]
 
     # -- HDF5 ---------------------------------------------------------------------------------
     def to_hdf5(self, path: str | Path) -> None:
@@ -239,7 +259,7 @@ class TrajectoryWriter:
         return self.table.n
 
     def append(self, t: float, vesicle: Any = None, S: np.ndarray | None = None, Ca_x: float = 0.0,
-               vertices: np.ndarray | None = None) -> dict[str, Any]:
+               vertices: np.ndarray | None = None, step_change: tuple[float, float] | None = None) -> dict[str, Any]:
         """Write one row (same arguments as ``Trajectory.append``) and flush."""
         if vesicle is not None:
             v, f = np.asarray(vesicle.vertices), np.asarray(vesicle.faces)
@@ -249,7 +269,7 @@ class TrajectoryWriter:
             v, f = np.asarray(vertices), self.h["shapes/faces"][:]
         if "shapes/faces" not in self.h:
             self.h["shapes"].create_dataset("faces", data=f.astype(np.int64))
-        row = _row(t, v, f, np.zeros((3, 3)) if S is None else S, Ca_x)
+        row = _row(t, v, f, np.zeros((3, 3)) if S is None else S, Ca_x, step_change)
         self._append_row(row)
         return row
 
