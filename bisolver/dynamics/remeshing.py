@@ -2,7 +2,8 @@
 
 The stepper remeshes (``surface.remesh``) after an accepted step when the mesh's smallest
 angle falls below ``RemeshSettings.trigger_min_angle_deg`` or, checked every ``check_every``
-steps, when an edge strays from the size field by more than ``trigger_ratio``. Then:
+steps, when the edges stray from the size field by more than ``trigger_ratio`` (98th
+percentile) or one edge is longer than LONG_EDGE_TRIGGER x trigger_ratio x its target. Then:
 
 * area and volume are restored exactly (``mesh_motion.project_area_volume``; the relative
   corrections it makes are recorded: they measure how much the new mesh's flat triangles
@@ -24,6 +25,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from ..surface.geometry import enclosed_volume, min_angle_deg, total_area
+from ..surface.mesh import edges_of
 from ..surface.remesh import RemeshSettings, remesh, resolution_ratio, target_edge_lengths
 from .mesh_motion import project_area_volume
 
@@ -59,7 +61,19 @@ def needs_remesh(s: "StepperState", faces: np.ndarray, opts: RemeshSettings, max
     if s.steps % opts.check_every:
         return False
     L = target_edge_lengths(s.vertices, faces, opts, max_edge)
-    return resolution_ratio(s.vertices, faces, L) > opts.trigger_ratio
+    return (resolution_ratio(s.vertices, faces, L) > opts.trigger_ratio
+            or longest_edge_ratio(s.vertices, faces, L) > LONG_EDGE_TRIGGER * opts.trigger_ratio)
+
+
+LONG_EDGE_TRIGGER = 1.5   # any edge longer than this x trigger_ratio x its target remeshes: a few
+                          # stretched edges at a tip hide below the 98th percentile of all edges
+
+
+def longest_edge_ratio(v: np.ndarray, faces: np.ndarray, L: np.ndarray) -> float:
+    """max over the edges of |edge| / target (the worst under-resolved edge)."""
+    e = edges_of(faces)
+    d = np.linalg.norm(v[e[:, 1]] - v[e[:, 0]], axis=1)
+    return float(np.max(d / (0.5 * (L[e[:, 0]] + L[e[:, 1]]))))
 
 
 def interpolate(v: np.ndarray, f: np.ndarray, values: np.ndarray, points: np.ndarray, k: int = 8) -> np.ndarray:

@@ -120,26 +120,41 @@ def resolution_ratio(v: np.ndarray, f: np.ndarray, L: np.ndarray, quantile: floa
     return float(np.quantile(np.maximum(r, 1.0 / r), quantile))
 
 
+LIFT_SLOPE_LIMIT = 1.0   # a fit may move a point along its normal by at most this x its in-plane offset
+
+
 class SurfaceProjector:
     """Points onto the smooth surface sampled by a mesh: lifted onto the quartic height fits of
-    the two nearest vertices (``curvature.local_fits``) and averaged."""
+    the two nearest vertices (``curvature.local_fits``) and averaged. A fit evaluated beyond
+    where it holds (its normal move more than LIFT_SLOPE_LIMIT x the in-plane offset, or not
+    finite: a point far off a coarse tip, where the quartic extrapolates wildly) is not used;
+    a point with no usable fit stays where it is."""
 
     def __init__(self, v: np.ndarray, f: np.ndarray) -> None:
         self.v = np.asarray(v, dtype=float)
         self.fits = local_fits(self.v, f)
         self.tree = cKDTree(self.v)
 
-    def _lift(self, p: np.ndarray, k: np.ndarray) -> np.ndarray:
+    def _lift(self, p: np.ndarray, k: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(p lifted onto vertex k's fit, whether that fit holds there)."""
         fits, d = self.fits, p - self.v[k]
         u = np.einsum("ij,ij->i", d, fits.t1[k])
         w = np.einsum("ij,ij->i", d, fits.t2[k])
         h = fits.evaluate_height(u, w, at=k)
-        return self.v[k] + u[:, None] * fits.t1[k] + w[:, None] * fits.t2[k] + h[:, None] * fits.n0[k]
+        move = np.abs(h - np.einsum("ij,ij->i", d, fits.n0[k]))
+        ok = np.isfinite(h) & (move <= LIFT_SLOPE_LIMIT * np.hypot(u, w))
+        return self.v[k] + u[:, None] * fits.t1[k] + w[:, None] * fits.t2[k] + h[:, None] * fits.n0[k], ok
 
     def project(self, points: np.ndarray) -> np.ndarray:
         p = np.atleast_2d(np.asarray(points, dtype=float))
         _, k = self.tree.query(p, k=2)
-        return 0.5 * (self._lift(p, k[:, 0]) + self._lift(p, k[:, 1]))
+        (a, ok_a), (b, ok_b) = self._lift(p, k[:, 0]), self._lift(p, k[:, 1])
+        wa, wb = ok_a.astype(float), ok_b.astype(float)
+        n = wa + wb
+        out = p.copy()
+        use = n > 0
+        out[use] = (wa[use, None] * np.nan_to_num(a[use]) + wb[use, None] * np.nan_to_num(b[use])) / n[use, None]
+        return out
 
 
 class _Mesh:
@@ -474,6 +489,8 @@ def remesh(v: np.ndarray, f: np.ndarray, settings: RemeshSettings | None = None,
         _smooth(m, projector, sorted(ring))
     _improve_worst(m, projector, target)
     v2, f2 = m.compact()
+    if not np.all(np.isfinite(v2)):
+        raise SimulationError(t, 0.0, "remesh produced non-finite vertex positions")
     _check_manifold(v2, f2, t)
     if np.any(np.einsum("ij,ij->i", face_vectors(v2, f2), face_vectors(v2, f2)) <= 0):
         raise SimulationError(t, 0.0, "remesh left a degenerate triangle")
