@@ -1,8 +1,8 @@
 """A virtual experiment's scene: which vesicle, fluid, flow protocol, device, controller,
 imaging and effects to simulate. Loaded from TOML (``Scene.from_toml``) or a dict and fully
-validated: unknown keys, missing values and out-of-range values are errors naming the key
-and what is allowed. SI units (with the unit in the key name) except the dimensionless
-groups Ca, De, nu, lambda.
+validated (``config``): every unknown key, wrong type and out-of-range value is reported at
+once, each naming the key and what is allowed; ``scene_schema()`` is the JSON Schema. SI
+units (with the unit in the key name) except the dimensionless groups Ca, De, nu, lambda.
 
 Only what a scene names is built (see ``experiment``): ``vesicle.model = "tracer"`` never
 imports the BI solver, ``imaging.mode = "off"`` never renders, ``device.regulators = "ideal"``
@@ -11,19 +11,23 @@ skips the regulator dynamics.
 from __future__ import annotations
 
 import tomllib
-from dataclasses import dataclass, field
+from dataclasses import field
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal, get_args
+
+from pydantic import Field, ValidationInfo, field_validator
+
+from bisolver import LEVEL_RANGE, NU_RANGE
 
 from . import constants as C
-from .config import ConfigError, Overrides, build, construct, show, spec, to_dict, validate
+from .config import ConfigError, Overrides, Problem, construct, json_schema, load, show, spec, table, to_dict
 from .control.mpc import MPCConfig
 from .control.pi import PIConfig
 from .device.crossslot import CrossSlot
 
-VESICLE_MODELS = ("tracer", "rigid", "quasi-spherical", "bi")
+VesicleModel = Literal["tracer", "rigid", "quasi-spherical", "bi"]
+VESICLE_MODELS = get_args(VesicleModel)
 MAX_SAVED_FRAMES_BYTES = 2 ** 31    # imaging.save_frames keeps the frames in memory until the run ends
-CONTROLLER_SETTINGS = {"mpc": MPCConfig, "pi": PIConfig}     # controller type -> its settings ("none": none)
 
 
 def read_toml(path: str | Path, what: str) -> tuple[dict[str, Any], str]:
@@ -55,33 +59,40 @@ def read_toml(path: str | Path, what: str) -> tuple[dict[str, Any], str]:
     return data, (name if isinstance(name, str) else path.stem)
 
 
-@dataclass
+@table
 class VesicleConfig:
     """The vesicle: its model and its size and shape."""
 
-    model: str = spec("tracer", choices=VESICLE_MODELS,
-                      doc="tracer point | rigid sphere | quasi-spherical l=2 theory | full boundary integral")
+    model: VesicleModel = spec("tracer", doc="tracer point | rigid sphere | quasi-spherical l=2 theory | "
+                                             "full boundary integral")
     radius_um: float = spec(10.0, lo=1.0, hi=50.0, unit="um", doc="equivalent radius a = sqrt(A / 4 pi)")
-    nu: float = spec(0.9, lo=0.55, hi=1.0, lo_open=False, unit="", doc="reduced volume")
+    nu: float = spec(0.9, lo=NU_RANGE[0], hi=NU_RANGE[1], doc="reduced volume (bisolver.NU_RANGE)")
     lam: float = spec(1.0, lo=0.01, hi=100.0, doc="viscosity ratio mu_in / mu_out")
-    level: int = spec(3, lo=1, hi=5, doc="mesh level of the BI model (and of rendered meshes)")
-    shape: str = spec("prolate", choices=("prolate", "oblate", "sphere"), doc="initial shape")
+    level: int = spec(3, lo=LEVEL_RANGE[0], hi=LEVEL_RANGE[1],
+                      doc="mesh level of the BI model and of rendered meshes (bisolver.LEVEL_RANGE)")
+    shape: Literal["prolate", "oblate", "sphere"] = spec("prolate", doc="initial shape")
     tol: float = spec(2e-4, lo=1e-6, hi=1e-2, unit="a",
                       doc="BI step tolerance: local error per step in units of a (cost and accuracy: docs/accuracy.md)")
     x0_um: float = spec(0.0, lo=-200.0, hi=200.0, unit="um", doc="initial x offset from the stagnation point")
     y0_um: float = spec(0.0, lo=-200.0, hi=200.0, unit="um", doc="initial y offset")
 
+    def __post_init__(self) -> None:
+        if self.shape == "sphere" and self.nu != 1.0:
+            raise ValueError(f"shape: 'sphere' needs nu = 1, got nu = {self.nu}")
+        if self.model == "quasi-spherical" and self.nu >= 1.0:
+            raise ValueError("nu: must be < 1 for the quasi-spherical model (a sphere has no l = 2 modes)")
 
-@dataclass
+
+@table
 class FluidConfig:
     """Fluid and membrane constants (paper: DOPC, 22 C, glycerol-sucrose)."""
 
-    viscosity_pa_s: float = spec(C.MU_OUT_PA_S, lo=1e-4, hi=10.0, unit="Pa s")
+    viscosity_pa_s: float = spec(C.MU_OUT_PA_S, lo=1e-4, hi=10.0, unit="Pa s", doc="viscosity of the outer fluid")
     temperature_c: float = spec(22.0, lo=0.0, hi=60.0, unit="C")
     kappa_kt: float = spec(22.3, lo=1.0, hi=200.0, unit="k_B T", doc="bending modulus")
 
 
-@dataclass
+@table
 class ProtocolConfig:
     """Flow protocol: equilibration at zero flow, then LAOE cycles.
 
@@ -100,15 +111,15 @@ class ProtocolConfig:
         si = (self.eps0_per_s is not None, self.period_s is not None)
         nd = (self.Ca is not None, self.De is not None)
         if any(si) and any(nd):
-            raise ConfigError("protocol: give either eps0_per_s and period_s, or Ca and De, not both")
+            raise ValueError("give either eps0_per_s and period_s, or Ca and De, not both")
         if not (all(si) or all(nd)):
-            raise ConfigError("protocol: missing value: give eps0_per_s and period_s (SI), or Ca and De")
+            raise ValueError("missing value: give eps0_per_s and period_s (SI), or Ca and De")
 
 
-@dataclass(repr=False)
+@table(repr=False)
 class CrossSlotSettings(Overrides):
     """[device.crossslot]: geometry and calibration of stokestrap.CrossSlot (None: its default;
-    the viscosity is fluid.viscosity_pa_s). CrossSlot checks the values (Scene does at load)."""
+    the viscosity is fluid.viscosity_pa_s). CrossSlot checks the values."""
 
     width_m: float | None = None
     depth_m: float | None = None
@@ -121,54 +132,90 @@ class CrossSlotSettings(Overrides):
     translation_factor: float | None = None
 
 
-@dataclass
+@table
 class DeviceConfig:
     """Cross-slot device and its pressure regulators."""
 
-    regulators: str = spec("lagged", choices=("lagged", "ideal"),
-                           doc="lagged: fitted 20 ms rise / 300 ms settle dynamics; ideal: instant")
+    regulators: Literal["lagged", "ideal"] = spec(
+        "lagged", doc="lagged: fitted 20 ms rise / 300 ms settle dynamics; ideal: instant")
     pressure_noise_pa: float = spec(0.0, lo=0.0, hi=100.0, unit="Pa", doc="white noise on realised pressures")
     crossslot: CrossSlotSettings = spec(CrossSlotSettings(), doc="CrossSlot geometry and calibration")
+
+    def __post_init__(self) -> None:
+        construct("crossslot", CrossSlot, self.crossslot.given())     # its checks (the viscosity is the fluid's)
+
+
+@table(repr=False)
+class MPCSettings(Overrides):
+    """[controller.settings] of the "mpc" controller: fields of stokestrap.control.mpc.MPCConfig
+    (None: its default; weights per um^2, (1/s)^2, kPa^2, (um/s)^2). MPCConfig checks the values."""
+
+    horizon: int | None = None
+    w_pos: float | None = None
+    w_eps: float | None = None
+    w_du: float | None = None
+    w_mean: float | None = None
+    w_dU: float | None = None
+    solver: str | None = None
+    formulation: str | None = None
+    target_um: tuple[float, float] | None = None
+
+
+@table(repr=False)
+class PISettings(Overrides):
+    """[controller.settings] of the "pi" controller: fields of stokestrap.control.pi.PIConfig
+    (None: its default). PIConfig checks the values."""
+
+    k_p_per_s: float | None = None
+    k_i_per_s2: float | None = None
+    lead_s: float | None = None
+
+
+CONTROLLER_SETTINGS = {"mpc": (MPCSettings, MPCConfig), "pi": (PISettings, PIConfig)}   # type -> table, settings
 
 
 def controller_settings(controller: str, settings: Any) -> MPCConfig | PIConfig | None:
     """The typed settings of ``controller`` from a table (or None: the defaults): an MPCConfig for
-    "mpc", a PIConfig for "pi", None for "none" (which takes none)."""
-    path = "controller.settings"
+    "mpc", a PIConfig for "pi", None for "none" (which takes none). A ConfigError lists every
+    problem of the table, keys relative to it."""
     if controller == "none":
         if settings:
-            raise ConfigError(f"{path}: the 'none' controller (feedforward only) takes no settings, got {settings!r}")
+            raise ConfigError(f": the 'none' controller (feedforward only) takes no settings, got {show(settings)}")
         return None
-    cls = CONTROLLER_SETTINGS[controller]
+    overrides, cls = CONTROLLER_SETTINGS[controller]
     if settings is None:
         return cls()
     if isinstance(settings, cls):
         return settings
-    if isinstance(settings, dict):
-        return build(cls, settings, path)
-    raise ConfigError(f"{path}: a {type(settings).__name__} does not configure the {controller!r} controller "
-                      f"(expected a table of {cls.__name__} fields)")
+    if not isinstance(settings, dict):
+        raise ConfigError(f": a {type(settings).__name__} does not configure the {controller!r} controller "
+                          f"(expected a table of {cls.__name__} fields)")
+    return construct("", cls, load(overrides, settings).given())
 
 
-@dataclass
+@table
 class ControllerConfig:
     """Trap controller: its type, control period, and its own settings (typed by the type)."""
 
-    type: str = spec("mpc", choices=("mpc", "pi", "none"))
+    type: Literal["mpc", "pi", "none"] = spec("mpc", doc="model-predictive, proportional-integral or feedforward only")
     period_s: float = spec(0.030, lo=0.001, hi=1.0, unit="s", doc="control cycle")
-    settings: MPCConfig | PIConfig | None = spec(
-        None, typed_by_owner=True,
-        doc="mpc: MPCConfig fields (horizon, weights, solver); pi: PIConfig fields (gains, lead); none: nothing")
+    settings: MPCConfig | PIConfig | None = Field(
+        None, validate_default=True,       # (None: the type's defaults)
+        description="mpc: MPCConfig fields (horizon, weights, solver); pi: PIConfig fields (gains, lead); "
+                    "none: nothing")
 
-    def __post_init__(self) -> None:
-        if self.type in CONTROLLER_SETTINGS or self.type == "none":   # another type: validate() names it
-            self.settings = controller_settings(self.type, self.settings)
+    @field_validator("settings", mode="wrap")
+    @classmethod
+    def _typed_by_type(cls, value: Any, handler: Any, info: ValidationInfo) -> MPCConfig | PIConfig | None:
+        if "type" not in info.data:          # a bad type is reported as such; its settings cannot be typed
+            return None
+        return controller_settings(info.data["type"], value)
 
 
-@dataclass(repr=False)
+@table(repr=False)
 class CameraSettings(Overrides):
     """[imaging.camera]: fields of stokestrap.Camera (None: its default). Camera checks the values
-    (Scene does at load when imaging is rendered, so that scenes without imaging never import it)."""
+    when imaging is rendered (a scene without imaging never imports it)."""
 
     shape: tuple[int, int] | None = None
     pixel_size_um: float | None = None
@@ -193,18 +240,23 @@ class CameraSettings(Overrides):
     mesh_subdivisions: int | None = None
 
 
-@dataclass
+@table
 class ImagingConfig:
     """What the camera sees, and whether the loop measures from frames."""
 
-    mode: str = spec("off", choices=("off", "rendered"),
-                     doc="off: the controller sees the true position + noise; rendered: frames -> measure")
+    mode: Literal["off", "rendered"] = spec(
+        "off", doc="off: the controller sees the true position + noise; rendered: frames -> measure")
     frame_every: int = spec(1, lo=1, hi=1000, doc="render every n-th control period")
     save_frames: bool = spec(False, doc="keep rendered frames in the output file")
     camera: CameraSettings = spec(CameraSettings(), doc="Camera fields (pixel size, NA, noise, ...)")
 
+    def __post_init__(self) -> None:
+        if self.mode == "rendered":
+            from .camera import Camera
+            construct("camera", Camera, self.camera.given())
 
-@dataclass
+
+@table
 class EffectsConfig:
     """Optional physical effects."""
 
@@ -216,13 +268,15 @@ class EffectsConfig:
                                               doc="slow z drift of the vesicle relative to the focal plane")
 
 
-@dataclass
+@table
 class OutputConfig:
+    """What the record keeps, and its random seed."""
+
     seed: int = spec(0, lo=0, hi=2 ** 32 - 1, doc="random seed")
     shapes_every_s: float = spec(0.0, lo=0.0, hi=100.0, unit="s", doc="keep BI shapes this often (0: never)")
 
 
-@dataclass
+@table
 class Scene:
     """A complete virtual experiment. Build from TOML or a dict; every value is validated."""
 
@@ -237,58 +291,48 @@ class Scene:
     name: str = "scene"
 
     def __post_init__(self) -> None:
-        validate(self, "")
-        construct("device.crossslot", CrossSlot, {**self.device.crossslot.given(),
-                                                  "viscosity_pa_s": self.fluid.viscosity_pa_s})
-        if self.imaging.mode == "rendered":
-            from .camera import Camera
-            construct("imaging.camera", Camera, self.imaging.camera.given())
-        if self.vesicle.shape == "sphere" and self.vesicle.nu != 1.0:
-            raise ConfigError(f"vesicle.shape = 'sphere' needs vesicle.nu = 1, got {self.vesicle.nu}")
-        if self.vesicle.model == "quasi-spherical" and self.vesicle.nu >= 1.0:
-            raise ConfigError("vesicle.nu must be < 1 for the quasi-spherical model (a sphere has no l = 2 modes)")
+        """The checks across sections (each section's own keys are valid by now)."""
+        problems = []
         if self.controller.period_s > self.period_s / 10:
-            raise ConfigError(f"controller.period_s = {self.controller.period_s} s is too long for the LAOE period "
-                              f"{self.period_s:.3g} s: allowed at most period/10 = {self.period_s / 10:.3g} s "
-                              f"(ten control updates per cycle)")
-        self._check_sizes()
+            problems.append(Problem(("controller", "period_s"), f" = {self.controller.period_s} s is too long for the "
+                                    f"LAOE period {self.period_s:.3g} s: allowed at most period/10 = "
+                                    f"{self.period_s / 10:.3g} s (ten control updates per cycle)"))
+        problems += self._check_sizes()
+        if problems:
+            raise ConfigError(problems)
 
-    def _check_sizes(self) -> None:
-        """Refuse up front a run whose records cannot fit in memory (README: sizes)."""
+    def _check_sizes(self) -> list[Problem]:
+        """The problems of a run whose records cannot fit in memory (README: sizes), refused up front."""
         from .trap import DT_SIM_S, MAX_FINE_STEPS
+        problems = []
         fine = self.duration_s / DT_SIM_S
         if fine > MAX_FINE_STEPS:
-            raise ConfigError(f"protocol: {self.duration_s:.4g} s of experiment (equilibration_s + cycles x period) "
-                              f"is {fine:.3g} plant steps of {DT_SIM_S * 1e3:g} ms, more than the {MAX_FINE_STEPS:.0e} "
-                              f"whose records fit in memory: allowed at most {MAX_FINE_STEPS * DT_SIM_S:.4g} s")
+            problems.append(Problem(("protocol",), f": {self.duration_s:.4g} s of experiment (equilibration_s + "
+                                    f"cycles x period) is {fine:.3g} plant steps of {DT_SIM_S * 1e3:g} ms, more than "
+                                    f"the {MAX_FINE_STEPS:.0e} whose records fit in memory: allowed at most "
+                                    f"{MAX_FINE_STEPS * DT_SIM_S:.4g} s"))
         if self.imaging.mode == "rendered" and self.imaging.save_frames:
             from .camera import Camera
             cam = Camera(**self.imaging.camera.given())
             n = self.duration_s / (self.controller.period_s * self.imaging.frame_every)
             nbytes = n * cam.shape[0] * cam.shape[1] * (1 if cam.bit_depth <= 8 else 2)
             if nbytes > MAX_SAVED_FRAMES_BYTES:
-                raise ConfigError(f"imaging.save_frames: {n:.0f} frames of {cam.shape[0]} x {cam.shape[1]} px are "
-                                  f"{nbytes / 2 ** 30:.3g} GiB, more than the {MAX_SAVED_FRAMES_BYTES / 2 ** 30:g} GiB "
-                                  f"kept in memory: raise imaging.frame_every, shrink imaging.camera.shape or "
-                                  f"shorten the protocol")
+                problems.append(Problem(("imaging", "save_frames"), f": {n:.0f} frames of {cam.shape[0]} x "
+                                        f"{cam.shape[1]} px are {nbytes / 2 ** 30:.3g} GiB, more than the "
+                                        f"{MAX_SAVED_FRAMES_BYTES / 2 ** 30:g} GiB kept in memory: raise "
+                                        f"imaging.frame_every, shrink imaging.camera.shape or shorten the protocol"))
+        return problems
 
     # -- construction -------------------------------------------------------------------------
     @classmethod
     def from_dict(cls, data: dict[str, Any], name: str = "scene") -> "Scene":
-        """Scene from a nested dict with the sections of the TOML file."""
+        """Scene from a nested dict with the sections of the TOML file (a ConfigError lists every
+        problem)."""
         if not isinstance(data, dict):
             raise ConfigError("a scene must be a table of sections")
         data = dict(data)
-        name = str(data.pop("name", name))
-        sections = {"vesicle": VesicleConfig, "fluid": FluidConfig, "protocol": ProtocolConfig,
-                    "device": DeviceConfig, "controller": ControllerConfig, "imaging": ImagingConfig,
-                    "effects": EffectsConfig, "output": OutputConfig}
-        unknown = sorted(set(data) - set(sections), key=str)
-        if unknown:
-            raise ConfigError(f"unknown section [{show(unknown[0]).strip(chr(39))}]: allowed sections are "
-                              f"{', '.join(sections)}, name")
-        kw = {k: build(cls_, data[k], k) for k, cls_ in sections.items() if k in data}
-        return cls(name=name, **kw)
+        data["name"] = str(data.pop("name", name))
+        return load(cls, data)
 
     @classmethod
     def from_toml(cls, path: str | Path) -> "Scene":
@@ -351,3 +395,9 @@ class Scene:
             "photobleaching": self.effects.photobleaching and self.imaging.mode == "rendered",
             "out_of_plane_drift": self.effects.out_of_plane_drift_um_per_s != 0.0,
         }
+
+
+def scene_schema() -> dict[str, Any]:
+    """The JSON Schema of a scene file: its sections and keys, with their types, ranges, units,
+    choices and defaults (``stokestrap scene --schema``)."""
+    return json_schema(Scene)
