@@ -135,7 +135,11 @@ def _interruption(exc: BaseException | None) -> BaseException | None:
     return None
 
 
-def _short(exc: BaseException, limit: int = 400) -> str:
-    """The message, cut to ``limit`` characters (a huge value must not fill the terminal)."""
-    text = str(exc)
-    return text if len(text) <= limit else text[:limit] + f" ... ({len(text) - limit} more characters)"
+def _short(exc: BaseException, limit: int = 400, max_lines: int = 25) -> str:
+    """The message, each line cut to ``limit`` characters and at most ``max_lines`` lines (a huge
+    value must not fill the terminal; a list of problems, e.g. a scene file's, keeps one line each)."""
+    lines = str(exc).splitlines() or [""]
+    cut = [s if len(s) <= limit else s[:limit] + f" ... ({len(s) - limit} more characters)" for s in lines[:max_lines]]
+    if len(lines) > max_lines:
+        cut.append(f"... ({len(lines) - max_lines} more lines)")
+    return "\n".join(cut)

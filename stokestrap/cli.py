@@ -13,6 +13,7 @@ from bisolver import run_subcommands
 COMMANDS: dict[str, tuple[str, str]] = {
     "demo": ("demo", "the README's main job: a virtual experiment on built-in defaults"),
     "experiment": ("experiment", "run a closed-loop virtual experiment from a scene TOML"),
+    "scene": ("scene", "check a scene TOML (every problem at once) and print it, or print the scene JSON Schema"),
     "analyze": ("analyze", "measure D, nu and a in every frame of a microscopy stack"),
     "detect": ("detect", "every vesicle of a field (and of every frame of a field stack): centre, radius, D, nu, a"),
     "tune": ("tune", "controller tuning study: sweep horizon, weights, period, lag"),

@@ -7,6 +7,7 @@ import pytest
 
 import bisolver
 import stokestrap
+from stokestrap.cli import main
 from stokestrap.config import ConfigError
 
 SCENES = sorted((Path(__file__).resolve().parents[1] / "data" / "scenes").glob("*.toml"))
@@ -117,6 +118,32 @@ def test_the_schema_has_the_sections_and_bisolvers_ranges():
     jsonschema.Draft202012Validator.check_schema(schema)
     with pytest.raises(jsonschema.ValidationError):
         jsonschema.validate({"vesicle": {"nu": 1.3}}, schema)
+
+
+def test_scene_schema_command(capsys):
+    assert main(["scene", "--schema"]) == 0
+    schema = json.loads(capsys.readouterr().out)
+    assert schema == stokestrap.scene.scene_schema()
+    assert {"vesicle", "fluid", "protocol", "device", "controller", "imaging", "effects", "output"} <= set(
+        schema["properties"])
+    nu = schema["$defs"]["VesicleConfig"]["properties"]["nu"]
+    assert (nu["minimum"], nu["maximum"]) == bisolver.NU_RANGE
+
+
+def test_scene_command_checks_a_file(tmp_path, capsys):
+    good = SCENES[0]
+    assert main(["scene", str(good)]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["scene"]["name"] == good.stem and out["derived"]["duration_s"] > 0
+    bad = tmp_path / "bad.toml"
+    keys = ["vesicle.nu", "vesicle.radius_um", "vesicle.lam", "vesicle.tol", "fluid.kappa_kt", "controller.period_s"]
+    bad.write_text("[vesicle]\nnu = 1.3\nradius_um = -2.0\nlam = 1e9\ntol = 1.0\n[fluid]\nkappa_kt = 0.0\n"
+                   "[controller]\nperiod_s = 5.0\n")
+    assert main(["scene", str(bad)]) == 2
+    err = capsys.readouterr().err
+    assert "6 errors:" in err and all(f"  {k} = " in err for k in keys), err   # every line, none cut short
+    assert main(["scene"]) == 2 and "--schema" in capsys.readouterr().err
+    assert main(["scene", str(good), "--schema"]) == 2
 
 
 def test_nu_and_level_ranges_come_from_bisolver():
