@@ -10,12 +10,13 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
 import warnings
 from contextlib import ExitStack
 from pathlib import Path
 
 import numpy as np
+
+from .stack_options import check_outputs, check_stack_input, need_roifile
 
 TABLES = (".csv", ".h5", ".hdf5")
 
@@ -114,28 +115,11 @@ def parse_at(text: str) -> tuple[float, float]:
     return x, y
 
 
-def need_roifile() -> None:
-    from .detect import need_roifile as need
-    need()
-
-
 def _check(args: argparse.Namespace) -> list[Path]:
     """Every check that needs no frame measured; the outputs to write."""
-    from bisolver import files
-    check_output_path = files.check_output_path
-    same_file = files.same_file
-
-    src = Path(args.stack)
-    if not src.is_file():
-        raise ValueError(f"stack: no such file: {str(src)[:300]}")
-    if not os.access(src, os.R_OK):
-        raise ValueError(f"stack: {src} is not readable (permissions)")
-    if args.pixel_size is not None and not (math.isfinite(args.pixel_size) and args.pixel_size > 0):
-        raise ValueError(f"--pixel-size: must be a number > 0 (um), got {args.pixel_size}")
+    src = check_stack_input(args)
     if args.modes is not None and not 4 <= args.modes <= 40:
         raise ValueError(f"--modes: must be in [4, 40], got {args.modes}")
-    if args.channel is not None and args.channel < 0:
-        raise ValueError(f"--channel: must be an integer >= 0, got {args.channel}")
     if args.at is not None:
         args.at_um = parse_at(args.at)
     outs = [("--out", Path(args.out), TABLES)]
@@ -143,17 +127,10 @@ def _check(args: argparse.Namespace) -> list[Path]:
         outs.append(("--overlay", Path(args.overlay), (".png",)))
     if args.rois:
         outs.append(("--rois", Path(args.rois), (".zip",)))
-    for option, path, suffixes in outs:
-        if path.exists() and same_file(path, src):     # before "exists": the input is never replaced
-            raise ValueError(f"{option}: {path} is the input stack; write the output elsewhere")
-        check_output_path(path, option, overwrite=args.overwrite, suffixes=suffixes)
-    if args.overlay and same_file(args.overlay, args.out):
-        raise ValueError(f"--overlay: {args.overlay} is also --out")
-    if args.rois and any(same_file(args.rois, o) for o in (args.out, args.overlay) if o):
-        raise ValueError(f"--rois: {args.rois} is also another output")
+    paths = check_outputs(src, outs, args.overwrite)
     if args.rois:
         need_roifile()
-    return [path for _, path, _ in outs]
+    return paths
 
 
 def run(args: argparse.Namespace) -> int:

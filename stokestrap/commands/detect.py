@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
 import warnings
 from contextlib import ExitStack
 from pathlib import Path
@@ -16,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from .analyze import TABLES, write_table
+from .stack_options import check_outputs, check_stack_input, need_roifile
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -57,17 +57,7 @@ def _outputs(args: argparse.Namespace) -> list[tuple[str, Path, tuple[str, ...]]
 
 def check(args: argparse.Namespace, outs: list[tuple[str, Path, tuple[str, ...]]]) -> list[Path]:
     """Every check that needs no frame searched; the output paths to write."""
-    from bisolver import files
-
-    src = Path(args.stack)
-    if not src.is_file():
-        raise ValueError(f"stack: no such file: {str(src)[:300]}")
-    if not os.access(src, os.R_OK):
-        raise ValueError(f"stack: {src} is not readable (permissions)")
-    if args.pixel_size is not None and not (math.isfinite(args.pixel_size) and args.pixel_size > 0):
-        raise ValueError(f"--pixel-size: must be a number > 0 (um), got {args.pixel_size}")
-    if args.channel is not None and args.channel < 0:
-        raise ValueError(f"--channel: must be an integer >= 0, got {args.channel}")
+    src = check_stack_input(args)
     for option in ("min_radius", "max_radius"):
         v = getattr(args, option, None)
         if v is not None and not (math.isfinite(v) and v > 0):
@@ -78,15 +68,7 @@ def check(args: argparse.Namespace, outs: list[tuple[str, Path, tuple[str, ...]]
         raise ValueError(f"--search-range: must be a number > 0 (um), got {args.search_range}")
     if getattr(args, "memory", 0) is not None and not 0 <= getattr(args, "memory", 0) <= 1000:
         raise ValueError(f"--memory: must be an integer in [0, 1000] (frames), got {args.memory}")
-    for option, path, suffixes in outs:
-        if path.exists() and files.same_file(path, src):    # before "exists": the input is never replaced
-            raise ValueError(f"{option}: {path} is the input stack; write the output elsewhere")
-        files.check_output_path(path, option, overwrite=args.overwrite, suffixes=suffixes)
-    for i, (oa, pa, _) in enumerate(outs):
-        for ob, pb, _ in outs[i + 1:]:
-            if pa.exists() and pb.exists() and files.same_file(pa, pb) or pa.resolve() == pb.resolve():
-                raise ValueError(f"{ob}: {pb} is also {oa}")
-    return [path for _, path, _ in outs]
+    return check_outputs(src, outs, args.overwrite)
 
 
 def api_error(exc: ValueError) -> ValueError:
@@ -109,14 +91,6 @@ def _write_overlay(found, path: Path) -> None:
     panels = [field_overlay(found.images[f], found.frames[f]) for f in sorted(found.frames)]
     with files.atomic_write(path) as tmp:
         save_png(tmp, np.hstack(panels))
-
-
-def need_roifile() -> None:
-    """--rois without roifile: refused before any work."""
-    try:
-        import roifile  # noqa: F401
-    except ImportError:
-        raise ValueError("--rois: writing ImageJ ROIs needs roifile: pip install 'stokestrap[rois]'") from None
 
 
 def save_rois(path: Path, contours, names, table, meta) -> None:

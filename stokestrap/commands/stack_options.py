@@ -1,0 +1,47 @@
+"""Checks shared by the commands that read a stack and write tables (``analyze``, ``detect``):
+the input stack and its options, and the output files, all before any frame is read."""
+from __future__ import annotations
+
+import argparse
+import math
+import os
+from pathlib import Path
+
+Output = tuple[str, Path, tuple[str, ...]]   # (option, path, allowed suffixes)
+
+
+def check_stack_input(args: argparse.Namespace) -> Path:
+    """The stack exists and is readable; --pixel-size (um) > 0 and --channel >= 0 when given."""
+    src = Path(args.stack)
+    if not src.is_file():
+        raise ValueError(f"stack: no such file: {str(src)[:300]}")
+    if not os.access(src, os.R_OK):
+        raise ValueError(f"stack: {src} is not readable (permissions)")
+    if args.pixel_size is not None and not (math.isfinite(args.pixel_size) and args.pixel_size > 0):
+        raise ValueError(f"--pixel-size: must be a number > 0 (um), got {args.pixel_size}")
+    if args.channel is not None and args.channel < 0:
+        raise ValueError(f"--channel: must be an integer >= 0, got {args.channel}")
+    return src
+
+
+def check_outputs(src: Path, outs: list[Output], overwrite: bool) -> list[Path]:
+    """Each output may be written (``bisolver.files.check_output_path``), none is the input
+    stack, no two are the same file; returns their paths."""
+    from bisolver import files
+    for option, path, suffixes in outs:
+        if path.exists() and files.same_file(path, src):    # before "exists": the input is never replaced
+            raise ValueError(f"{option}: {path} is the input stack; write the output elsewhere")
+        files.check_output_path(path, option, overwrite=overwrite, suffixes=suffixes)
+    for i, (oa, pa, _) in enumerate(outs):
+        for ob, pb, _ in outs[i + 1:]:
+            if pa.exists() and pb.exists() and files.same_file(pa, pb) or pa.resolve() == pb.resolve():
+                raise ValueError(f"{ob}: {pb} is also {oa}")
+    return [path for _, path, _ in outs]
+
+
+def need_roifile() -> None:
+    """--rois without roifile: refused before any work."""
+    try:
+        import roifile  # noqa: F401
+    except ImportError:
+        raise ValueError("--rois: writing ImageJ ROIs needs roifile: pip install 'stokestrap[rois]'") from None
