@@ -117,6 +117,19 @@ def test_extreme_viscosity_ratio_cycles(lam):
     assert_healthy(simulate(0.8, 10.0, 1.0, lam, 2.0), f"lam={lam}, two cycles")
 
 
+@pytest.mark.slow
+def test_tubular_vesicle_full_cycle_with_remeshing():
+    """nu = 0.64, LAOE Ca = 10, De = 1, a full cycle from level 3 with remeshing: the fixed
+    level-3 mesh shears to 3 deg within a quarter cycle (below); remeshed, the cycle completes.
+    Measured (docs/solver.md): 547 steps (101 rejected), 10 remeshes, min angle 8.4 deg, D in
+    [-0.664, +0.662], 270 s beside two other jobs. Issue 19 asks for 15 deg: not met yet, so the
+    bound here is what the remesher holds today."""
+    v = bisolver.make_vesicle(nu=0.64, level=3, shape="prolate", relax=True)
+    traj = bisolver.simulate(v, bisolver.LAOE(Ca=10.0, De=1.0), t_end=1.0, tol=TOL, remesh=True)
+    assert_healthy(traj, "nu=0.64 level 3 remeshed, one cycle", 7.5)
+    assert traj.D.max() > 0.6 and traj.D.min() < -0.6 and len(traj.remesh) >= 1
+
+
 TUBE_MIN_ANGLE_DEG = 5.0   # the compressed tube buckles (paper: wrinkling/buckling of tubular vesicles)
 
 

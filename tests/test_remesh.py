@@ -200,3 +200,30 @@ def test_curvature_fits_and_the_guard_work_at_valence_four():
     fit, _ = guarded_curvature(v2, f2)
     local = bisolver.surface.curvature.fitted_curvature(v2, f2, degree=2, rings=1)
     assert np.abs(fit.H - 1).max() < 0.05 and np.all(np.isfinite(local.H))
+
+
+def test_a_futile_remesh_is_dropped_and_the_next_check_waits_longer(monkeypatch):
+    """A remesh that keeps N and gains less than a degree of smallest angle would only restart
+    the error estimate and drop the LU (the nu 0.64 tube at level 3 spent half its time in such
+    remeshes): the stepper keeps its state, records no event, and doubles its wait."""
+    import bisolver.dynamics.stepper as stepper_module
+    from bisolver.dynamics.remeshing import MAX_REMESH_WAIT, RemeshEvent, futile, next_wait
+    v = bisolver.make_vesicle(nu=0.9, level=2)
+    opts = RemeshSettings(trigger_ratio=1.0001, check_every=2)     # every check asks for a remesh
+    st = bisolver.Stepper(v, settings=bisolver.SolverSettings(remesh=True, remesh_options=opts))
+
+    def no_change(s, faces, o, max_edge):
+        ev = RemeshEvent(s.t, len(s.vertices), len(s.vertices), s.min_angle_deg, s.min_angle_deg + 0.5, 0.0, 0.0,
+                         0, 0, 0, 0.0)
+        return s, faces, ev
+    monkeypatch.setattr(stepper_module, "remesh_state", no_change)
+    waits = []
+    for _ in range(12):
+        st.step(np.zeros((3, 3)), 10.0)
+        waits.append(st._state.remesh_wait)
+    assert st.remesh_events == [] and st._state.un_prev is not None   # nothing recorded, the estimate kept
+    assert sorted(set(waits)) == [0, 2, 4, 8]                        # 2 steps, then doubled at each futile remesh
+    assert next_wait(MAX_REMESH_WAIT, 10) == MAX_REMESH_WAIT
+    assert futile(RemeshEvent(0, 10, 10, 20.0, 20.9, 0, 0, 0, 0, 0, 0.0))
+    assert not futile(RemeshEvent(0, 10, 11, 20.0, 20.0, 0, 0, 0, 0, 0, 0.0))
+    assert not futile(RemeshEvent(0, 10, 10, 20.0, 22.0, 0, 0, 0, 0, 0, 0.0))

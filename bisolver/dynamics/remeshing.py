@@ -54,8 +54,8 @@ class RemeshEvent:
 def needs_remesh(s: "StepperState", faces: np.ndarray, opts: RemeshSettings, max_edge: float,
                  steps_since: int) -> bool:
     """Whether the mesh after an accepted step should be remeshed (module docstring)."""
-    if steps_since < opts.check_every:
-        return False   # a fresh mesh gets check_every steps before it is judged again
+    if steps_since < opts.check_every + s.remesh_wait:
+        return False   # a fresh mesh gets check_every steps (more after futile remeshes) before it is judged again
     if s.min_angle_deg < opts.trigger_min_angle_deg:
         return True
     if s.steps % opts.check_every:
@@ -63,6 +63,22 @@ def needs_remesh(s: "StepperState", faces: np.ndarray, opts: RemeshSettings, max
     L = target_edge_lengths(s.vertices, faces, opts, max_edge)
     return (resolution_ratio(s.vertices, faces, L) > opts.trigger_ratio
             or longest_edge_ratio(s.vertices, faces, L) > LONG_EDGE_TRIGGER * opts.trigger_ratio)
+
+
+MAX_REMESH_WAIT = 160     # steps: the longest back-off after remeshes that did not help
+FUTILE_ANGLE_GAIN_DEG = 1.0   # a remesh that keeps N and raises the smallest angle by less than this did not help
+
+
+def futile(event: "RemeshEvent") -> bool:
+    """Whether a remesh left the mesh as it was (same N, smallest angle within
+    FUTILE_ANGLE_GAIN_DEG): its result is dropped and the next check waits longer, since a
+    remesh restarts the error estimate and drops the LU for nothing."""
+    return event.n_after == event.n_before and event.min_angle_deg < event.min_angle_before_deg + FUTILE_ANGLE_GAIN_DEG
+
+
+def next_wait(wait: int, check_every: int) -> int:
+    """The back-off after a futile remesh: doubled, from check_every, at most MAX_REMESH_WAIT."""
+    return min(MAX_REMESH_WAIT, max(check_every, 2 * wait))
 
 
 LONG_EDGE_TRIGGER = 1.5   # any edge longer than this x trigger_ratio x its target remeshes: a few

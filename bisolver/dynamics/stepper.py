@@ -15,7 +15,7 @@ from ..blas_threads import single_threaded_blas
 from ..errors import SimulationError
 from ..surface.geometry import enclosed_volume, min_angle_deg, total_area
 from ..surface.remesh import mean_edge_length
-from .remeshing import RemeshEvent, needs_remesh, remesh_state
+from .remeshing import RemeshEvent, futile, needs_remesh, next_wait, remesh_state
 from .settings import SolverSettings
 from .step_loop import StepperState, shape_system, take_step
 
@@ -167,7 +167,10 @@ class Stepper:
                 new, faces, event = remesh_state(st, self.faces, opts, st.max_edge)
             except np.linalg.LinAlgError as exc:
                 raise SimulationError(st.t, st.dt, f"remesh failed ({exc})") from exc
-            self._state = replace(new, faces=faces, since_remesh=0)
+            if futile(event):   # keep the old mesh and its solver state; look again later
+                self._state = replace(st, since_remesh=0, remesh_wait=next_wait(st.remesh_wait, opts.check_every))
+                return
+            self._state = replace(new, faces=faces, since_remesh=0, remesh_wait=0)
             self.remesh_events.append(event)
 
     def checkpoint(self) -> dict[str, Any]:
