@@ -199,3 +199,24 @@ def test_an_interrupted_run_says_what_it_kept_and_resumes_to_the_same_result(tmp
     a, b = Trajectory.from_hdf5(path), Trajectory.from_hdf5(ref)
     np.testing.assert_array_equal(a.t, b.t)
     np.testing.assert_array_equal(a.D, b.D)
+
+
+def test_a_failure_inside_a_step_is_a_simulation_error_not_a_usage_error(tmp_path, capsys, monkeypatch):
+    """A ValueError raised inside the solver after the inputs were checked (scipy's cKDTree on
+    NaN coordinates did this in a remesh) is the run's failure: SimulationError, exit 3, the
+    file kept up to its last checkpoint; not argparse's usage message and exit 2."""
+    import bisolver.dynamics.stepper as stepper_module
+    calls = {"n": 0}
+    real = stepper_module.take_step
+
+    def failing(*args, **kw):
+        calls["n"] += 1
+        if calls["n"] > 30:
+            raise ValueError("'x' must be finite, check for nan or inf values")
+        return real(*args, **kw)
+    monkeypatch.setattr(stepper_module, "take_step", failing)
+    out = tmp_path / "run.h5"
+    assert main(RUN + ["--cycles", "0.5", "--out", str(out)]) == 3
+    err = capsys.readouterr().err
+    assert "internal error in the step" in err and "usage:" not in err
+    assert _rows(out) >= 25     # what was written before the failure is kept

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from ..bie.stresslet import stresslet_coefficient
-from ..errors import short_repr
+from ..errors import SimulationError, short_repr
 from ..surface.geometry import enclosed_volume, min_angle_deg, reduced_volume, total_area
 from ..surface.mesh import icosphere_level
 from ..surface.vesicle import Vesicle
@@ -251,7 +251,11 @@ def _run_steps(stepper: Stepper, grad_fn: Any, t_end: float, rec: _Recorder, wri
         if max_steps is not None and steps_here >= max_steps:
             return None
         before, n_remeshes = stepper.state, len(stepper.remesh_events)
-        res = stepper.step(grad_fn, t_end)
+        try:
+            res = stepper.step(grad_fn, t_end)
+        except ValueError as exc:   # the inputs were checked before the loop: this is the solver's failure
+            st = stepper.state
+            raise SimulationError(st.t, st.dt_next, f"internal error in the step ({str(exc)[:200]})") from exc
         steps_here += 1
         st = stepper.state
         if res.t_eval > before.t:   # sbdf2: the evaluation belongs to the end of the step
