@@ -126,6 +126,32 @@ def test_volume_bordering_makes_the_flux_vanish(ellipsoid3):
     assert np.abs(bor.u - raw.u).max() < 0.05 * np.abs(raw.u).max()
 
 
+def test_the_volume_row_matches_how_the_vertices_move(ellipsoid3):
+    """The bordered solve zeroes q . u; q must be the volume rate of the motion the stepper
+    makes. Moving the vertices by dt u (material motion) with q = dV/dX leaves a volume change
+    of second order in dt; with the normal-motion row (q_i = (dV/dX_i . n_i) n_i) the fitted
+    normals' tilt against the polyhedron makes it first order. Moving by dt (u . n) n, the
+    normal row gives second order."""
+    from bisolver.surface.geometry import enclosed_volume
+    from bisolver.surface.helfrich import bending_force_density
+    v, f, S, _, ops = ellipsoid3
+    fb = bending_force_density(v, f)
+    V0 = enclosed_volume(v, f)
+
+    def order(volume_flux, motion):
+        o = membrane_operators(v, f, volume_flux=volume_flux)
+        u = MembraneSolver(S, None, 1.0, o, v).solve(v @ E.T, fb).u
+        if motion == "normal":
+            u = np.einsum("ij,ij->i", u, o.normals)[:, None] * o.normals
+        dV = [abs(enclosed_volume(v + dt * u, f) / V0 - 1) for dt in (2e-5, 1e-5)]   # where O(dt) shows
+        return np.log2(dV[0] / dV[1])
+    assert order("material", "material") > 1.8
+    assert order("normal", "material") < 1.3
+    assert order("normal", "normal") > 1.8
+    with pytest.raises(ValueError, match="volume_flux"):
+        membrane_operators(v, f, volume_flux="lagrangian")
+
+
 @pytest.mark.parametrize("dt", [0.0, 1e-3])
 def test_bordered_solve_equals_raw_solve_plus_flux_response(ellipsoid3, dt):
     """For lam = 1 the volume border is eliminated inside the one reduced solve; it must give

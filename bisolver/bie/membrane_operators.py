@@ -30,22 +30,27 @@ class MembraneOperators:
     Nm: sp.csr_matrix        # (3N, N): w -> w n
     V: sp.csr_matrix         # (N, 3N): u -> Delta_s(n . Delta_s ((u . n) n))
     grad: sp.csr_matrix      # (3N, N): sigma -> grad_s sigma
-    flux: np.ndarray         # (3N,): q with q . u = dV/dt for the normal motion (u . n) n
+    flux: np.ndarray         # (3N,): q with q . u = dV/dt of the polyhedron when its vertices move as ``volume_flux`` says
     fit: object              # curvature.FittedCurvature of this shape (H, K, n, Delta_s H)
     lap: sp.csr_matrix       # (N, N): Delta_s
     n_lap: sp.csr_matrix     # (N, 3N): u -> n . Delta_s ((u . n) n)   (V = lap @ n_lap)
 
 
 def membrane_operators(v: np.ndarray, f: np.ndarray, tension_operator: str = "adjoint",
-                       fit_ridge: float = 0.0) -> MembraneOperators:
+                       fit_ridge: float = 0.0, volume_flux: str = "material") -> MembraneOperators:
     """Build the tension/bending operators at the shape (v, f).
 
     tension_operator: "adjoint" (default, T = W^-1 div^T W, energy-consistent) or "pointwise"
     (T sigma = 2 H sigma n - grad_s sigma with fitted H and n). fit_ridge: stabilisation of
-    the curvature fits (``curvature.fitted_curvature``; 0 = plain fits).
+    the curvature fits (``curvature.fitted_curvature``; 0 = plain fits). volume_flux: how the
+    vertices move with the velocity u, which fixes the volume row q of the bordered solve:
+    "material" (X += dt u: q = dV/dX, the polyhedron's exact volume gradient) or "normal"
+    (X += dt (u . n) n: q_i = (dV/dX_i . n_i) n_i).
     """
     if tension_operator not in ("adjoint", "pointwise"):
         raise ValueError(f"tension_operator must be 'adjoint' or 'pointwise', got {tension_operator!r}")
+    if volume_flux not in ("material", "normal"):
+        raise ValueError(f"volume_flux must be 'material' or 'normal', got {volume_flux!r}")
     N = len(v)
     f = np.ascontiguousarray(f, dtype=np.int64)
     fit, _ = guarded_curvature(v, f, ridge=fit_ridge)   # 1-ring fallback where the 2-ring fit folds over
@@ -68,7 +73,9 @@ def membrane_operators(v: np.ndarray, f: np.ndarray, tension_operator: str = "ad
                            3 * Lap.indptr), shape=(N, 3 * N))
     V = (Lap @ n_lap).tocsr()
     _, _, _, gV = area_volume_and_gradients(v, f)
-    flux = (np.einsum("ij,ij->i", gV, n)[:, None] * n).reshape(-1)
+    # the fitted normals are not the polyhedron's: with X += dt u the tangential part of u
+    # changes the volume at first order unless q is the full gradient (docs/solver.md)
+    flux = (gV if volume_flux == "material" else np.einsum("ij,ij->i", gV, n)[:, None] * n).reshape(-1)
     return MembraneOperators(n, H, w, div, T, Nm, V, grad, flux, fit, Lap, n_lap)
 
 

@@ -97,9 +97,9 @@ class StepResult:
 
 def shape_system(v: np.ndarray, f: np.ndarray, lam: float, settings: SolverSettings) -> ShapeSystem:
     """The boundary-integral system at (v, f) with the settings' quadrature, bending force,
-    fit ridge and storage of S."""
+    fit ridge, storage of S and mesh motion (the volume row)."""
     return ShapeSystem(v, f, lam, settings.quadrature(), settings.bending_force, settings.fit_ridge,
-                       settings.single_layer_dtype)
+                       settings.single_layer_dtype, settings.mesh_motion)
 
 
 def _unresolved(s: StepperState, dt: float, err: float, un: np.ndarray, f: np.ndarray, tol: float) -> SimulationError:
