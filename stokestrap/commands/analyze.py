@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .stack_options import check_outputs, check_stack_input, need_roifile
+from .stack_options import add_output_arguments, check_outputs, check_stack_input, need_roifile
 
 TABLES = (".csv", ".h5", ".hdf5")
 
@@ -30,14 +30,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--at", default=None, metavar="X,Y",
                    help="follow the vesicle at X,Y um from the image's top-left corner (as Fiji shows positions, "
                         "and as the x, y columns of stokestrap detect); default: the largest ring of the first frame")
-    p.add_argument("--out", required=True, help="output table: .csv, or .h5/.hdf5 (one dataset per column)")
-    p.add_argument("--overlay", default=None, metavar="PNG",
-                   help="also write the first and last frames with their measured contours (PNG)")
-    p.add_argument("--rois", default=None, metavar="ZIP",
-                   help="also write each frame's contour as an ImageJ ROI (a .zip Fiji's ROI Manager opens; needs "
-                        "roifile; default: none)")
-    p.add_argument("--overwrite", action="store_true", help="replace existing --out / --overlay / --rois files")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_output_arguments(p, "the first and last frames with their measured contours", "each frame's contour")
 
 
 def interrupted(args: argparse.Namespace) -> str:

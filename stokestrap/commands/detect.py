@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from .analyze import TABLES, write_table
-from .stack_options import check_outputs, check_stack_input, need_roifile
+from .stack_options import add_output_arguments, check_outputs, check_stack_input, need_roifile
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -31,14 +31,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="a stack: frames a vesicle may be missed and keep its particle number")
     p.add_argument("--no-link", action="store_true",
                    help="a stack: do not link the frames into tracks (no particle column; linking needs trackpy)")
-    p.add_argument("--out", required=True, help="output table: .csv, or .h5/.hdf5 (one dataset per column)")
-    p.add_argument("--overlay", default=None, metavar="PNG",
-                   help="also write the first (and last) frame with every contour found (PNG; default: none)")
-    p.add_argument("--rois", default=None, metavar="ZIP",
-                   help="also write every contour as an ImageJ ROI (a .zip Fiji's ROI Manager opens; needs roifile; "
-                        "default: none)")
-    p.add_argument("--overwrite", action="store_true", help="replace existing output files")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_output_arguments(p, "the first (and last) frame with every contour found", "every contour")
 
 
 def interrupted(args: argparse.Namespace) -> str:

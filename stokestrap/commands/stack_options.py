@@ -10,6 +10,17 @@ from pathlib import Path
 Output = tuple[str, Path, tuple[str, ...]]   # (option, path, allowed suffixes)
 
 
+def add_output_arguments(p: argparse.ArgumentParser, overlay_help: str, contours: str) -> None:
+    """--out (a table), --overlay (PNG), --rois (ImageJ ROIs of ``contours``), --overwrite, --no-progress."""
+    p.add_argument("--out", required=True, help="output table: .csv, or .h5/.hdf5 (one dataset per column)")
+    p.add_argument("--overlay", default=None, metavar="PNG", help=f"also write {overlay_help} (PNG; default: none)")
+    p.add_argument("--rois", default=None, metavar="ZIP",
+                   help=f"also write {contours} as an ImageJ ROI (a .zip Fiji's ROI Manager opens; needs roifile; "
+                        "default: none)")
+    p.add_argument("--overwrite", action="store_true", help="replace existing --out / --overlay / --rois files")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
 def check_stack_input(args: argparse.Namespace) -> Path:
     """The stack exists and is readable; --pixel-size (um) > 0 and --channel >= 0 when given."""
     src = Path(args.stack)
