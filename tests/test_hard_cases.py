@@ -118,6 +118,20 @@ def test_extreme_viscosity_ratio_cycles(lam):
 
 
 @pytest.mark.slow
+def test_large_Ca_three_cycles_remeshed():
+    """nu = 0.8, LAOE Ca = 300, De = 1, three cycles from level 3 with remeshing (issue 19).
+    Measured (docs/solver.md): 8411 steps (3398 rejected), 55 remeshes (567-1887 vertices), min
+    angle 6.3 deg, D in [-0.489, +0.490] in every cycle (the fixed level-3 mesh's one cycle:
+    [-0.499, +0.500]), drift 4e-15, 1875 s beside three other jobs on 2 cores."""
+    v = bisolver.make_vesicle(nu=0.8, level=3, shape="prolate", relax=True)
+    traj = bisolver.simulate(v, bisolver.LAOE(Ca=300.0, De=1.0), t_end=3.0, tol=TOL, remesh=True)
+    assert_healthy(traj, "Ca=300, level 3 remeshed, three cycles", TUBE_MIN_ANGLE_DEG)
+    for c in range(3):
+        D = traj.D[(traj.t >= c) & (traj.t <= c + 1)]
+        assert 0.47 < D.max() < 0.51 and -0.51 < D.min() < -0.47, (c, D.min(), D.max())
+
+
+@pytest.mark.slow
 def test_tubular_vesicle_full_cycle_with_remeshing():
     """nu = 0.64, LAOE Ca = 10, De = 1, a full cycle from level 3 with remeshing: the fixed
     level-3 mesh shears to 3 deg within a quarter cycle (below); remeshed, the cycle completes.
