@@ -16,7 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .stack_options import add_output_arguments, check_outputs, check_stack_input, need_roifile
+from .stack_options import (add_output_arguments, api_error, check_outputs, check_stack_input, need_roifile,
+                            written)
 
 TABLES = (".csv", ".h5", ".hdf5")
 
@@ -153,23 +154,14 @@ def run(args: argparse.Namespace) -> int:
                                       n_modes=args.modes, progress=bar, at_um=getattr(args, "at_um", None),
                                       contours=contours)
         except ValueError as exc:
-            msg = str(exc)
-            for api, cli in (("path:", "stack:"), ("pixel_size_um:", "--pixel-size:"), ("channel:", "--channel:"), ("at_um:", "--at:")):
-                if msg.startswith(api):
-                    msg = cli + msg[len(api):]
-                    break
-            raise ValueError(msg) from None
+            raise api_error(exc) from None
         except OSError as exc:
             raise ValueError(f"stack: cannot read {args.stack} ({exc})") from None
-        try:
+        with written("--out", out):
             write_table(table, out)
-        except OSError as exc:
-            raise ValueError(f"--out: cannot write {out} ({exc})") from None
         if args.overlay:
-            try:
+            with written("--overlay", args.overlay):
                 _write_overlay(args, table, Path(args.overlay))
-            except OSError as exc:
-                raise ValueError(f"--overlay: cannot write {args.overlay} ({exc})") from None
         if args.rois:
             save_rois(Path(args.rois), contours, [f"f{f:04d}" for f in table["frame"]], table, None)
     ok = table[table["ok"]]

@@ -15,7 +15,8 @@ from pathlib import Path
 import numpy as np
 
 from .analyze import TABLES, write_table
-from .stack_options import add_output_arguments, check_outputs, check_stack_input, need_roifile
+from .stack_options import (add_output_arguments, api_error, check_outputs, check_stack_input, need_roifile,
+                            written)
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -64,18 +65,6 @@ def check(args: argparse.Namespace, outs: list[tuple[str, Path, tuple[str, ...]]
     return check_outputs(src, outs, args.overwrite)
 
 
-def api_error(exc: ValueError) -> ValueError:
-    """The library's message with the parameter renamed to the option that sets it."""
-    msg = str(exc)
-    for api, cli in (("path:", "stack:"), ("pixel_size_um:", "--pixel-size:"), ("channel:", "--channel:"),
-                     ("min_radius_um:", "--min-radius:"), ("max_radius_um:", "--max-radius:"),
-                     ("min_radius_um, max_radius_um:", "--min-radius:"),
-                     ("search_range_um:", "--search-range:"), ("memory:", "--memory:")):
-        if msg.startswith(api):
-            return ValueError(cli + msg[len(api):])
-    return ValueError(msg)
-
-
 def _write_overlay(found, path: Path) -> None:
     """The first and last frames side by side, every ring drawn (field_overlay's colours)."""
     from bisolver import files
@@ -93,11 +82,8 @@ def save_rois(path: Path, contours, names, table, meta) -> None:
     from stokestrap.imaging.rois import contour_rois, write_rois
     rois = contour_rois(contours, names, frames=table["frame"].to_numpy(), n_frames=table.attrs["n_frames"],
                         channel=None if meta is None else meta.channel)
-    try:
-        with files.atomic_write(path) as tmp:
-            write_rois(tmp, rois)
-    except OSError as exc:
-        raise ValueError(f"--rois: cannot write {path} ({exc})") from None
+    with written("--rois", path), files.atomic_write(path) as tmp:
+        write_rois(tmp, rois)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -130,15 +116,11 @@ def run(args: argparse.Namespace) -> int:
         except OSError as exc:
             raise ValueError(f"stack: cannot read {args.stack} ({exc})") from None
         table = found.table
-        try:
+        with written("--out", out):
             write_table(table, out)
-        except OSError as exc:
-            raise ValueError(f"--out: cannot write {out} ({exc})") from None
         if args.overlay:
-            try:
+            with written("--overlay", args.overlay):
                 _write_overlay(found, Path(args.overlay))
-            except OSError as exc:
-                raise ValueError(f"--overlay: cannot write {args.overlay} ({exc})") from None
         if args.rois:
             if "particle" in table:
                 names = [f"p{p:04d}-f{f:04d}" for p, f in zip(table["particle"], table["frame"])]

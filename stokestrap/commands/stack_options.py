@@ -5,7 +5,9 @@ from __future__ import annotations
 import argparse
 import math
 import os
+from contextlib import contextmanager
 from pathlib import Path
+from typing import Iterator
 
 Output = tuple[str, Path, tuple[str, ...]]   # (option, path, allowed suffixes)
 
@@ -56,3 +58,27 @@ def need_roifile() -> None:
         import roifile  # noqa: F401
     except ImportError:
         raise ValueError("--rois: writing ImageJ ROIs needs roifile: pip install 'stokestrap[rois]'") from None
+
+
+API_TO_OPTION = (("path:", "stack:"), ("pixel_size_um:", "--pixel-size:"), ("channel:", "--channel:"),
+                 ("at_um:", "--at:"), ("min_radius_um, max_radius_um:", "--min-radius:"),
+                 ("min_radius_um:", "--min-radius:"), ("max_radius_um:", "--max-radius:"),
+                 ("search_range_um:", "--search-range:"), ("memory:", "--memory:"))
+
+
+def api_error(exc: ValueError) -> ValueError:
+    """The library's message with the parameter renamed to the option that sets it."""
+    msg = str(exc)
+    for api, cli in API_TO_OPTION:
+        if msg.startswith(api):
+            return ValueError(cli + msg[len(api):])
+    return ValueError(msg)
+
+
+@contextmanager
+def written(option: str, path: str | Path) -> Iterator[None]:
+    """An OSError while writing ``path`` as the ValueError "<option>: cannot write <path> (...)"."""
+    try:
+        yield
+    except OSError as exc:
+        raise ValueError(f"{option}: cannot write {path} ({exc})") from None
