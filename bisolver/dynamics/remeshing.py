@@ -25,12 +25,17 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from ..surface.geometry import enclosed_volume, min_angle_deg, total_area
-from ..surface.mesh import edges_of
-from ..surface.remesh import RemeshSettings, remesh, resolution_ratio, target_edge_lengths
+from ..surface.remesh import RemeshSettings, edge_target_ratios, remesh, resolution_ratio, target_edge_lengths
 from .mesh_motion import project_area_volume
 
 if TYPE_CHECKING:
     from .step_loop import StepperState
+
+
+LONG_EDGE_TRIGGER = 1.5   # any edge longer than this x trigger_ratio x its target remeshes: a few
+                          # stretched edges at a tip hide below the 98th percentile of all edges
+MAX_REMESH_WAIT = 160     # steps: the longest back-off after remeshes that did not help
+FUTILE_ANGLE_GAIN_DEG = 1.0   # a remesh that keeps N and raises the smallest angle by less than this did not help
 
 
 @dataclass(frozen=True)
@@ -61,12 +66,9 @@ def needs_remesh(s: "StepperState", faces: np.ndarray, opts: RemeshSettings, max
     if s.steps % opts.check_every:
         return False
     L = target_edge_lengths(s.vertices, faces, opts, max_edge)
-    return (resolution_ratio(s.vertices, faces, L) > opts.trigger_ratio
-            or longest_edge_ratio(s.vertices, faces, L) > LONG_EDGE_TRIGGER * opts.trigger_ratio)
-
-
-MAX_REMESH_WAIT = 160     # steps: the longest back-off after remeshes that did not help
-FUTILE_ANGLE_GAIN_DEG = 1.0   # a remesh that keeps N and raises the smallest angle by less than this did not help
+    r = edge_target_ratios(s.vertices, faces, L)
+    return (resolution_ratio(s.vertices, faces, L, ratios=r) > opts.trigger_ratio
+            or float(r.max()) > LONG_EDGE_TRIGGER * opts.trigger_ratio)
 
 
 def futile(event: "RemeshEvent") -> bool:
@@ -79,17 +81,6 @@ def futile(event: "RemeshEvent") -> bool:
 def next_wait(wait: int, check_every: int) -> int:
     """The back-off after a futile remesh: doubled, from check_every, at most MAX_REMESH_WAIT."""
     return min(MAX_REMESH_WAIT, max(check_every, 2 * wait))
-
-
-LONG_EDGE_TRIGGER = 1.5   # any edge longer than this x trigger_ratio x its target remeshes: a few
-                          # stretched edges at a tip hide below the 98th percentile of all edges
-
-
-def longest_edge_ratio(v: np.ndarray, faces: np.ndarray, L: np.ndarray) -> float:
-    """max over the edges of |edge| / target (the worst under-resolved edge)."""
-    e = edges_of(faces)
-    d = np.linalg.norm(v[e[:, 1]] - v[e[:, 0]], axis=1)
-    return float(np.max(d / (0.5 * (L[e[:, 0]] + L[e[:, 1]]))))
 
 
 def interpolate(v: np.ndarray, f: np.ndarray, values: np.ndarray, points: np.ndarray, k: int = 8) -> np.ndarray:

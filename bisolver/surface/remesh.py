@@ -111,12 +111,18 @@ def target_edge_lengths(v: np.ndarray, f: np.ndarray, settings: RemeshSettings, 
 RESOLUTION_QUANTILE = 0.98   # the resolution check ignores the worst 2 % of the edges (a remesh cannot meet all)
 
 
-def resolution_ratio(v: np.ndarray, f: np.ndarray, L: np.ndarray, quantile: float = RESOLUTION_QUANTILE) -> float:
-    """The ``quantile`` of max(|edge| / target, target / |edge|) over the edges (1: as the size field asks)."""
+def edge_target_ratios(v: np.ndarray, f: np.ndarray, L: np.ndarray) -> np.ndarray:
+    """|edge| / target of every edge, the target the mean of its two vertices' L."""
     e = edges_of(f)
     d = np.linalg.norm(v[e[:, 1]] - v[e[:, 0]], axis=1)
-    t = 0.5 * (L[e[:, 0]] + L[e[:, 1]])
-    r = d / t
+    return d / (0.5 * (L[e[:, 0]] + L[e[:, 1]]))
+
+
+def resolution_ratio(v: np.ndarray, f: np.ndarray, L: np.ndarray, quantile: float = RESOLUTION_QUANTILE,
+                     ratios: np.ndarray | None = None) -> float:
+    """The ``quantile`` of max(|edge| / target, target / |edge|) over the edges (1: as the size
+    field asks); ``ratios``: ``edge_target_ratios`` if already computed."""
+    r = edge_target_ratios(v, f, L) if ratios is None else ratios
     return float(np.quantile(np.maximum(r, 1.0 / r), quantile))
 
 
