@@ -209,3 +209,32 @@ def test_vesicle_is_simulated_at_the_stagnation_point():
     c0 = moved.centroid()
     c1 = bisolver.Vesicle(vertices=stepper.state.vertices, faces=np.asarray(v.faces)).centroid()
     assert np.linalg.norm(c1 - c0) < 1e-3      # E x_c would have carried it ~0.3 along y
+
+
+def test_pi_step_control():
+    """sbdf2's PI controller (schemes.pi_step_factor, Gustafsson 1991): without a previous
+    estimate it is the I controller; with one it shrinks the step when the error grows and lets
+    it grow when the error falls, more than the I controller alone would; both within
+    [MIN_STEP_FACTOR, max_growth]."""
+    from bisolver.dynamics.schemes import MIN_STEP_FACTOR, PI_K_I, PI_K_P, pi_step_factor, step_factor
+    tol = 1e-3
+    assert pi_step_factor(tol, 2e-4, 0.0, 2, 0.8, 1.5) == step_factor(tol, 2e-4, 2, 0.8, 1.5)
+    steady = pi_step_factor(tol, 5e-4, 5e-4, 2, 0.8, 1.5)
+    assert steady == pytest.approx(0.8 * 2.0 ** (PI_K_I / 3))
+    assert pi_step_factor(tol, 5e-4, 1e-4, 2, 0.8, 1.5) < steady < pi_step_factor(tol, 5e-4, 1e-3, 2, 0.8, 1.5)
+    assert pi_step_factor(tol, 1e-12, 1.0, 2, 0.8, 1.5) == 1.5
+    assert pi_step_factor(tol, 1.0, 1e-12, 2, 0.8, 1.5) == MIN_STEP_FACTOR
+    assert PI_K_P > 0
+
+
+def test_the_step_control_state_survives_a_checkpoint():
+    """err_prev (the PI controller's memory) is checkpointed, so a resumed run proposes the
+    same steps as the uninterrupted one (test_resume_continues_to_the_same_result checks D)."""
+    v = bisolver.make_vesicle(nu=0.9, level=2)
+    st = bisolver.Stepper(v, settings=bisolver.SolverSettings(tol=1e-4))
+    for _ in range(4):
+        st.step(bisolver.LAOE(Ca=5.0, De=1.0).grad, 1.0)
+    s = st._state
+    assert s.err_prev > 0
+    back = type(s).from_checkpoint(s.checkpoint())
+    assert back.err_prev == s.err_prev and back.dt == s.dt

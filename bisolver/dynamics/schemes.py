@@ -19,7 +19,9 @@ displacement, and its step-size rule.
   i.e. the semi-implicit solve with dt_implicit = dt/a0 and the known part of
   B (X^{n+1} - X_e) added to f_b. Error: (1+w)^2/(6 w (1+2w)) dt^3 |u_tt| (2/9 dt^3 |u_tt| at
   w = 1), u_tt the second divided difference of the last three normal velocities; the next dt
-  is dt 0.8 (tol/err)^(1/3) within [0.2, 1.5]. A step that would end just short of t_stop is
+  is dt 0.93 (tol/err)^(0.3/3) (err_prev/err)^(0.4/3) within [0.2, 1.5] (a PI controller,
+  Gustafsson 1991; err_prev the last accepted step's estimate; a rejected step is retried
+  with dt 0.93 (tol/err)^(1/3)). A step that would end just short of t_stop is
   split in two equal ones, so that w stays <= 2 < 1 + sqrt 2, where variable-step BDF2 is
   zero-stable. Its first step (no history) is semi-implicit Euler.
 """
@@ -39,15 +41,28 @@ MIN_STEP_FACTOR = 0.2           # dt_new / dt never below this after a step
 GROWTH_WITHOUT_ESTIMATE = 1.25  # dt_new / dt while a scheme has no error estimate yet (first steps)
 EULER_SAFETY = 0.9
 EULER_MAX_GROWTH = 2.0
-BDF2_SAFETY = 0.8        # measured: 0.9 and 2 rejected 37 % of the steps at Ca 100 and 19 % at Ca 28.8;
-BDF2_MAX_GROWTH = 1.5    # 0.8 and 1.5 rejected 21 % and 12 %, for 9 % fewer solves (docs/solver.md)
+BDF2_SAFETY = 0.93       # with the PI gains: steady error 0.93^(3/0.3) = 0.48 tol, as the I controller's 0.8^3
+BDF2_MAX_GROWTH = 1.5
 BDF2_MAX_RATIO = 2.0     # w = dt / dt_prev at most this (zero stability needs w < 1 + sqrt 2)
+PI_K_I, PI_K_P = 0.3, 0.4   # sbdf2's PI gains (x 1/k): the I controller's dt swung 14x in cycles of ~12 steps at
+                            # the stability limit (Ca 300), rejecting 29 % of the solves (docs/solver.md)
 
 
 def step_factor(tol: float, err: float, order: int, safety: float, max_growth: float) -> float:
     """dt_new / dt for a local error err ~ dt^(order + 1): safety (tol/err)^(1/(order+1)),
     within [MIN_STEP_FACTOR, max_growth]."""
     return min(max_growth, max(MIN_STEP_FACTOR, safety * (tol / max(err, 1e-300)) ** (1.0 / (order + 1))))
+
+
+def pi_step_factor(tol: float, err: float, err_prev: float, order: int, safety: float, max_growth: float) -> float:
+    """dt_new / dt of the PI controller (Gustafsson 1991; k = order + 1):
+    safety (tol/err)^(PI_K_I/k) (err_prev/err)^(PI_K_P/k), within [MIN_STEP_FACTOR, max_growth];
+    err_prev <= 0 (no previous estimate): the I controller ``step_factor``."""
+    if err_prev <= 0:
+        return step_factor(tol, err, order, safety, max_growth)
+    k, e = order + 1.0, max(err, 1e-300)
+    f = safety * (tol / e) ** (PI_K_I / k) * (err_prev / e) ** (PI_K_P / k)
+    return min(max_growth, max(MIN_STEP_FACTOR, f))
 
 
 def bdf2_error_constant(omega: float) -> float:
@@ -165,8 +180,8 @@ class SBDF2:
         if err is None:
             new_dt = s.dt if not st.adaptive else min(st.dt_max, dt * GROWTH_WITHOUT_ESTIMATE)
         else:
-            new_dt = min(st.dt_max, max(st.dt_min, dt * step_factor(st.tol, err, self.order, self.safety,
-                                                                     self.max_growth)))
+            new_dt = min(st.dt_max, max(st.dt_min, dt * pi_step_factor(st.tol, err, s.err_prev, self.order,
+                                                                        self.safety, self.max_growth)))
         if cut_to_stop:   # cut to hit t_stop: keep the proposal, within w <= BDF2_MAX_RATIO of this step
             new_dt = min(max(new_dt, s.dt), BDF2_MAX_RATIO * dt)
         return new_dt

@@ -49,6 +49,7 @@ class StepperState:
     max_edge: float = float("nan")           # remeshing: the largest target edge (the starting mesh's mean edge)
     since_remesh: int = 0                    # remeshing: accepted steps since the last remesh (or the start)
     remesh_wait: int = 0                     # remeshing: extra steps before the next check (after remeshes that did not help)
+    err_prev: float = 0.0           # error estimate of the last accepted step (0: none; the PI step control)
 
     def checkpoint(self) -> dict[str, Any]:
         """What a resumed run needs to repeat this one exactly (the LU is rebuilt: checkpoints
@@ -56,7 +57,7 @@ class StepperState:
         out: dict[str, Any] = {"t": self.t, "vertices": self.vertices, "dt": self.dt, "dt_prev": self.dt_prev,
                                "area0": self.area0, "volume0": self.volume0, "steps": self.steps,
                                "rejected": self.rejected, "max_edge": self.max_edge, "since_remesh": self.since_remesh,
-                               "remesh_wait": self.remesh_wait}
+                               "remesh_wait": self.remesh_wait, "err_prev": self.err_prev}
         if self.faces is not None:
             out["faces"] = self.faces
         if self.un_prev is not None:
@@ -79,7 +80,7 @@ class StepperState:
                    dt_prev2=float(ck["dt_prev2"]) if "dt_prev2" in ck else 0.0, steps=int(ck["steps"]),
                    rejected=int(ck["rejected"]), faces=opt("faces", np.int64),
                    max_edge=float(ck.get("max_edge", float("nan"))), since_remesh=int(ck.get("since_remesh", 0)),
-                   remesh_wait=int(ck.get("remesh_wait", 0)))
+                   remesh_wait=int(ck.get("remesh_wait", 0)), err_prev=float(ck.get("err_prev", 0.0)))
 
 
 @dataclass
@@ -168,6 +169,6 @@ def take_step(s: StepperState, f: np.ndarray, grad_fn: Callable[[float], np.ndar
                        factorization=solver.factorization,
                        lagged_iterations=int(solver.lagged_iterations) if solver.lagged else 0, min_angle_deg=angle,
                        faces=s.faces, max_edge=s.max_edge, since_remesh=s.since_remesh + 1,
-                       remesh_wait=s.remesh_wait)
+                       remesh_wait=s.remesh_wait, err_prev=err if judge else s.err_prev)
     return new, StepResult(ev, dt, err, t_new if scheme.evaluates_at_end else s.t, moved.area_change,
                            moved.volume_change)
