@@ -124,7 +124,7 @@ def test_remeshed_runs_are_recorded_and_resume_across_remeshes(tmp_path):
     after its first remeshes resumes to the same result as an uninterrupted one."""
     v = bisolver.make_vesicle(nu=0.8, level=2)
     flow = bisolver.LAOE(Ca=100.0, De=1.0)
-    kw = dict(t_end=0.035, tol=1e-3, remesh=True, snapshot_every=0.01,
+    kw = dict(t_end=0.06, tol=1e-3, remesh=True, snapshot_every=0.01,
               settings=bisolver.SolverSettings(checkpoint_every=5, refactor_every=5))
     ref = bisolver.simulate(v, flow, output=tmp_path / "ref.h5", **kw)
     assert len(ref.remesh) >= 2 and len({len(ref.shape(k).vertices) for k in range(len(ref.shape_t))}) >= 2
@@ -227,3 +227,36 @@ def test_a_futile_remesh_is_dropped_and_the_next_check_waits_longer(monkeypatch)
     assert futile(RemeshEvent(0, 10, 10, 20.0, 20.9, 0, 0, 0, 0, 0, 0.0))
     assert not futile(RemeshEvent(0, 10, 11, 20.0, 20.0, 0, 0, 0, 0, 0, 0.0))
     assert not futile(RemeshEvent(0, 10, 10, 20.0, 22.0, 0, 0, 0, 0, 0, 0.0))
+
+
+def test_an_angle_below_the_floor_remeshes_at_once_however_fresh_the_mesh():
+    """The wait after a remesh (check_every steps) is for the resolution and the 20 deg trigger;
+    an angle under floor_min_angle_deg remeshes at the next step, unless the last remesh was
+    futile (then it waits check_every), so that a collapsing tip cannot shear the mesh far below
+    the floor between two checks."""
+    from dataclasses import replace
+
+    from bisolver.dynamics.remeshing import needs_remesh
+    v = bisolver.make_vesicle(nu=0.9, level=2)
+    opts = RemeshSettings(check_every=10)
+    base = StepperState(t=0.0, vertices=v.vertices, dt=1e-3, area0=v.area, volume0=v.volume, steps=3)
+    for angle, wait, since, expect in [(16.0, 0, 1, True),      # under the floor: at once
+                                       (18.0, 0, 1, False),     # under the trigger only: after the wait
+                                       (18.0, 0, 10, True),
+                                       (16.0, 20, 1, False),    # after a futile remesh: check_every
+                                       (16.0, 20, 10, True),
+                                       (16.0, 0, 0, False)]:    # not on the step of the remesh itself
+        s = replace(base, min_angle_deg=angle, remesh_wait=wait)
+        assert needs_remesh(s, v.faces, opts, 1.0, since) is expect, (angle, wait, since)
+    with pytest.raises(ValueError, match="floor_min_angle_deg"):
+        RemeshSettings(floor_min_angle_deg=25.0)
+
+
+def test_every_row_records_the_smallest_angle_of_its_mesh(tmp_path):
+    v = bisolver.make_vesicle(nu=0.9, level=2)
+    traj = bisolver.simulate(v, bisolver.LAOE(Ca=5.0, De=1.0), t_end=0.02, output=tmp_path / "r.h5")
+    assert np.all(np.isfinite(traj.min_angle_deg)) and len(traj.min_angle_deg) == len(traj)
+    assert traj.min_angle_deg[0] == pytest.approx(min_angle_deg(v.vertices, v.faces))
+    assert traj.min_angle_deg.min() == pytest.approx(traj.attrs["min_angle_deg"], abs=1e-9)
+    back = bisolver.Trajectory.from_hdf5(tmp_path / "r.h5")
+    np.testing.assert_array_equal(back.min_angle_deg, traj.min_angle_deg)

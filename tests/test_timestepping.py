@@ -8,7 +8,8 @@ from bisolver import icosphere
 from bisolver import SolverSettings, Stepper
 from bisolver.surface.geometry import enclosed_volume, min_angle_deg, total_area, vertex_normals
 from bisolver.surface.helfrich import bending_energy
-from bisolver.dynamics.mesh_motion import project_area_volume, relax_tangential
+from bisolver.dynamics.mesh_motion import relax_tangential
+from bisolver.surface.geometry import project_area_volume
 from bisolver.surface.geometry import area_volume_and_gradients
 
 

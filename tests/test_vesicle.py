@@ -70,3 +70,19 @@ def test_bad_input_names_parameter(kwargs, word):
 def test_vesicle_validates_shapes():
     with pytest.raises(ValueError, match="vertices"):
         Vesicle(np.zeros((4, 2)), np.zeros((2, 3), dtype=int))
+
+
+def test_relaxed_on_a_finer_level_and_sampled_on_the_coarse_one():
+    """make_vesicle(relax_level=...): the finer mesh's equilibrium at the coarse mesh's vertices,
+    with area 4 pi and reduced volume nu exact; at nu 0.64 level 3's own equilibrium has
+    dimpled tips (H < 0 at the poles), the sampled one does not."""
+    from bisolver.surface.curvature import fitted_curvature
+    own = bisolver.make_vesicle(0.64, level=3)
+    sampled = bisolver.make_vesicle(0.64, level=3, relax_level=4)
+    assert len(sampled.vertices) == 642 and np.array_equal(sampled.faces, own.faces)
+    assert sampled.area == pytest.approx(4 * np.pi, rel=1e-12)
+    assert bisolver.surface.geometry.reduced_volume(sampled.area, sampled.volume) == pytest.approx(0.64, rel=1e-12)
+    assert fitted_curvature(own.vertices, own.faces).H.min() < -1.0
+    assert fitted_curvature(sampled.vertices, sampled.faces).H.min() > 0.5
+    with pytest.raises(ValueError, match="relax_level"):
+        bisolver.make_vesicle(0.8, level=3, relax_level=2)

@@ -160,7 +160,7 @@ def settle_limit_cycle(vesicle: Any, flow: Any, lam: float = 1.0, block_cycles: 
     """
     import bisolver
     from ..surface.geometry import enclosed_volume, face_vectors, total_area
-    from ..dynamics.mesh_motion import project_area_volume
+    from ..surface.geometry import project_area_volume
 
     period = float(getattr(flow, "period", 0.0) or 0.0)
     if not period > 0:

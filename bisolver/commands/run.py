@@ -50,7 +50,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         f"for LAOE, the run's duration/{SNAPSHOTS_PER_CYCLE} for planar)")
     p.add_argument("--remesh", action="store_true",
                    help="the mesh follows the shape: split, collapse, flip, smooth when quality or resolution "
-                        "asks (docs/solver.md, 'Remeshing'); default: the starting connectivity throughout")
+                        "asks (docs/solver.md, 'Remeshing'); the start is the next level's equilibrium sampled on "
+                        "this level's mesh; default: the starting connectivity throughout")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
@@ -142,7 +143,10 @@ def run(args: argparse.Namespace) -> int:
     else:
         nu = args.nu
         shape = "sphere" if nu == 1.0 else args.shape
-        v = bisolver.make_vesicle(nu=nu, level=args.level, shape=shape, relax=nu < 1.0)
+        # remeshed runs start from the next level's equilibrium sampled on this level's mesh:
+        # the coarse mesh's own can be far off (nu 0.64 at level 3: dimpled tips; make_vesicle)
+        finer = args.level + 1 if args.remesh and args.level < 5 and nu < 1.0 else None
+        v = bisolver.make_vesicle(nu=nu, level=args.level, shape=shape, relax=nu < 1.0, relax_level=finer)
     t0 = time.perf_counter()
     try:
         traj = bisolver.simulate(v, flow, lam=args.lam, t_end=t_end, dt=args.dt, scheme=args.scheme, tol=args.tol,

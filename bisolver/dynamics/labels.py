@@ -32,10 +32,11 @@ SERIES_ATTRS: dict[str, dict[str, str]] = {
     "asymmetry": {"units": "1", "long_name": "end-bulb asymmetry (V+ - V-) / (V+ + V-) along the long axis"},
     "step_area_change": {"units": "1", "long_name": "relative area change of the step before the projection"},
     "step_volume_change": {"units": "1", "long_name": "relative volume change of the step before the projection"},
+    "min_angle_deg": {"units": "degree", "long_name": "smallest triangle angle of the mesh"},
 }
 SERIES_DIMS: dict[str, tuple[str, ...]] = {"S": ("i", "j")}
 SCALAR_SERIES = ("D", "lx", "ly", "lz", "area", "volume", "Ca_x", "N1", "N2", "asymmetry", "step_area_change",
-                 "step_volume_change")   # the (t,) series of to_xarray/to_dataframe
+                 "step_volume_change", "min_angle_deg")   # the (t,) series of to_xarray/to_dataframe
 COORDS: dict[str, Any] = {"i": list(AXES), "j": list(AXES), "xyz": list(AXES)}
 
 SHAPES_ATTRS: dict[str, dict[str, str]] = {

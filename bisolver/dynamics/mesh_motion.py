@@ -15,32 +15,7 @@ import numpy as np
 
 from ..errors import SimulationError
 from ..surface.curvature import neighbour_mean, topology
-from ..surface.geometry import area_volume_and_gradients, face_vectors, min_angle_deg
-
-
-def project_area_volume(v: np.ndarray, f: np.ndarray, area0: float, volume0: float, iters: int = 3) -> np.ndarray:
-    """Smallest displacement along the constraint gradients restoring area and volume (Newton)."""
-    return _projection(v, f, area0, volume0, iters)[0]
-
-
-def _projection(v: np.ndarray, f: np.ndarray, area0: float, volume0: float,
-                iters: int = 3) -> tuple[np.ndarray, float, float]:
-    """``project_area_volume``'s result and the area and volume of v it started from."""
-    x = np.array(v, dtype=float)
-    start = None
-    for _ in range(iters):
-        area, vol, gA, gV = area_volume_and_gradients(x, f)   # one pass for all four
-        if start is None:
-            start = (float(area), float(vol))
-        dA = area0 - area
-        dV = volume0 - vol
-        if abs(dA) < 1e-15 * area0 and abs(dV) < 1e-15 * volume0:
-            break
-        M = np.array([[np.sum(gA * gA), np.sum(gA * gV)], [np.sum(gV * gA), np.sum(gV * gV)]])
-        # least squares: near a sphere the two gradients are almost parallel (nu -> 1)
-        a, b = np.linalg.lstsq(M, np.array([dA, dV]), rcond=1e-10)[0]
-        x = x + a * gA + b * gV
-    return x, start[0], start[1]
+from ..surface.geometry import area_volume_and_gradients, area_volume_projection, face_vectors, min_angle_deg
 
 
 def relax_tangential(v: np.ndarray, f: np.ndarray, normals: np.ndarray, fraction: float) -> np.ndarray:
@@ -92,7 +67,7 @@ def move_vertices(v: np.ndarray, f: np.ndarray, displacement: np.ndarray, normal
     if relax_rate > 0:
         rate = np.abs(grad).max()
         x = relax_tangential(x, f, normals, min(0.5, relax_rate * dt * (1.0 + rate)))
-    x, area, volume = _projection(x, f, area0, volume0)   # (the area and volume before it)
+    x, area, volume = area_volume_projection(x, f, area0, volume0)   # (the area and volume before it)
     check_new_mesh(v, x, f, area0, volume0, t, dt)
     return MeshMove(x, v + (x - x_moved), float(area / area0 - 1.0), float(volume / volume0 - 1.0))
 

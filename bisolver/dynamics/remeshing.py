@@ -1,11 +1,12 @@
 """Remeshing during a run: when to remesh, and carrying the time stepper's state over.
 
 The stepper remeshes (``surface.remesh``) after an accepted step when the mesh's smallest
-angle falls below ``RemeshSettings.trigger_min_angle_deg`` or, checked every ``check_every``
+angle falls below ``RemeshSettings.floor_min_angle_deg`` (at once, however fresh the mesh)
+or below ``trigger_min_angle_deg`` (once the mesh is check_every steps old), or, checked every ``check_every``
 steps, when the edges stray from the size field by more than ``trigger_ratio`` (98th
 percentile) or one edge is longer than LONG_EDGE_TRIGGER x trigger_ratio x its target. Then:
 
-* area and volume are restored exactly (``mesh_motion.project_area_volume``; the relative
+* area and volume are restored exactly (``geometry.project_area_volume``; the relative
   corrections it makes are recorded: they measure how much the new mesh's flat triangles
   differ from the old ones');
 * the fields the schemes carry are interpolated onto the new vertices from the closest
@@ -24,9 +25,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 from scipy.spatial import cKDTree
 
-from ..surface.geometry import enclosed_volume, min_angle_deg, total_area
+from ..surface.geometry import enclosed_volume, min_angle_deg, project_area_volume, total_area
 from ..surface.remesh import RemeshSettings, edge_target_ratios, remesh, resolution_ratio, target_edge_lengths
-from .mesh_motion import project_area_volume
 
 if TYPE_CHECKING:
     from .step_loop import StepperState
@@ -59,6 +59,8 @@ class RemeshEvent:
 def needs_remesh(s: "StepperState", faces: np.ndarray, opts: RemeshSettings, max_edge: float,
                  steps_since: int) -> bool:
     """Whether the mesh after an accepted step should be remeshed (module docstring)."""
+    if s.min_angle_deg < opts.floor_min_angle_deg and steps_since >= (1 if s.remesh_wait == 0 else opts.check_every):
+        return True    # below the floor at once, unless the last remesh did not help (then after check_every)
     if steps_since < opts.check_every + s.remesh_wait:
         return False   # a fresh mesh gets check_every steps (more after futile remeshes) before it is judged again
     if s.min_angle_deg < opts.trigger_min_angle_deg:

@@ -113,7 +113,9 @@ class Stepper:
         self._faces = np.asarray(vesicle.faces, dtype=np.int64)
         v = np.asarray(vesicle.vertices, dtype=float).copy()
         dt0 = self.settings.first_dt(Ca)
-        remeshing = dict(faces=self._faces, max_edge=mean_edge_length(v, self._faces)) if self.settings.remesh else {}
+        given = self.settings.remesh_options.max_edge   # (None: the starting mesh's mean edge)
+        max_edge = float(given) if given is not None else mean_edge_length(v, self._faces)
+        remeshing = dict(faces=self._faces, max_edge=max_edge) if self.settings.remesh else {}
         self._state = StepperState(t=float(t0), vertices=v, dt=dt0, area0=total_area(v, self._faces),
                                    volume0=enclosed_volume(v, self._faces), **remeshing)
         self._last_evaluation = None

@@ -22,7 +22,7 @@ from ..surface.asymmetry import end_asymmetry
 from ..surface.extents import surface_lengths
 
 SERIES = ("t", "D", "lx", "ly", "lz", "area", "volume", "Ca_x", "N1", "N2", "asymmetry", "step_area_change",
-          "step_volume_change")
+          "step_volume_change", "min_angle_deg")
 REMESH_FIELDS = ("t", "n_before", "n_after", "min_angle_deg", "min_angle_before_deg", "area_correction",
                  "volume_correction", "splits", "collapses", "flips", "seconds")
 REMESH_INT_FIELDS = ("n_before", "n_after", "splits", "collapses", "flips")
@@ -42,6 +42,7 @@ def _row(t: float, vertices: np.ndarray, faces: np.ndarray, S: np.ndarray, Ca_x:
         "Ca_x": float(Ca_x), "N1": float(S[0, 0] - S[1, 1]), "N2": float(S[1, 1] - S[2, 2]), "S": S,
         "asymmetry": end_asymmetry(vertices, faces),
         "step_area_change": float(dA), "step_volume_change": float(dV),
+        "min_angle_deg": geometry.min_angle_deg(vertices, faces),
     }
 
 
@@ -129,6 +130,8 @@ class Trajectory:
                                 doc="relative area change of each step before the projection (NaN: no step)")
     step_volume_change = property(lambda self: self._series("step_volume_change"),
                                   doc="relative volume change of each step before the projection (NaN: no step)")
+    min_angle_deg = property(lambda self: self._series("min_angle_deg"),
+                             doc="smallest triangle angle of the row's mesh (degrees; NaN in files that predate it)")
 
     @property
     def S(self) -> np.ndarray:

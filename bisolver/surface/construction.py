@@ -64,15 +64,33 @@ def spheroid_vesicle(nu: float, level: int = 3, shape: str = "prolate") -> Vesic
     return Vesicle(v, f)
 
 
-def make_vesicle(nu: float, level: int = 3, shape: str = "prolate", relax: bool = True, **relax_options) -> Vesicle:
+def make_vesicle(nu: float, level: int = 3, shape: str = "prolate", relax: bool = True,
+                 relax_level: int | None = None, **relax_options) -> Vesicle:
     """Vesicle mesh with area 4 pi and reduced volume nu; relaxed to equilibrium if ``relax``.
 
     nu in (0, 1]; level 0..6 (level 3: 642 vertices, 1280 triangles); shape "prolate" (long
     axis x), "oblate" (symmetry axis z, so D = 0) or "sphere" (nu must be 1). With
     ``relax=True`` the spheroid is relaxed to the no-flow equilibrium at fixed area and
     volume (``equilibrium.relax``; options such as tol, max_iter, progress pass through).
+    ``relax_level`` > level: relaxed on that finer icosphere and sampled at the vertices of
+    ``level`` (they are the first 10 4^level + 2 of every finer level), then restored to area
+    4 pi and reduced volume nu: the finer mesh's equilibrium on the coarse mesh, not the
+    coarse mesh's own. For remeshed runs from shapes the coarse mesh resolves badly: at level 3
+    the nu = 0.64 prolate relaxes to dimpled tips (mean curvature -7.3 at the poles), level 4
+    to H in [0.96, 2.09] (docs/solver.md, 'Tubular vesicles').
     """
-    ves = spheroid_vesicle(nu, level, shape)
-    if relax and shape != "sphere":
-        ves = relax_to_equilibrium(ves, **relax_options)
-    return ves
+    if relax_level is None or int(relax_level) == int(level) or not relax or shape == "sphere":
+        ves = spheroid_vesicle(nu, level, shape)
+        if relax and shape != "sphere":
+            ves = relax_to_equilibrium(ves, **relax_options)
+        return ves
+    _check_args(nu, level, shape)
+    if not (isinstance(relax_level, (int, np.integer)) and int(level) < int(relax_level) <= MAX_LEVEL):
+        raise ValueError(f"relax_level must be an integer in {int(level) + 1}..{MAX_LEVEL} (finer than level), "
+                         f"got {short_repr(relax_level)}")
+    fine = make_vesicle(nu, int(relax_level), shape, relax=True, **relax_options)
+    f = icosphere(int(level))[1]
+    v = np.array(fine.vertices[: 10 * 4 ** int(level) + 2])
+    area = 4.0 * np.pi
+    v = geo.project_area_volume(v, f, area, float(nu) * area ** 1.5 / (6.0 * np.sqrt(np.pi)), iters=20)
+    return Vesicle(v, f)

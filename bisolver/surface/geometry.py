@@ -154,3 +154,28 @@ def min_angle_deg(v: np.ndarray, f: np.ndarray) -> float:
     """Smallest interior angle of the mesh in degrees (a mesh-quality monitor)."""
     c = _max_corner_cosine(np.ascontiguousarray(v, dtype=np.float64), np.ascontiguousarray(f, dtype=np.int64))
     return float(np.degrees(np.arccos(min(1.0, max(-1.0, c)))))
+
+
+def project_area_volume(v: np.ndarray, f: np.ndarray, area0: float, volume0: float, iters: int = 3) -> np.ndarray:
+    """Smallest displacement along the constraint gradients restoring area and volume (Newton)."""
+    return area_volume_projection(v, f, area0, volume0, iters)[0]
+
+
+def area_volume_projection(v: np.ndarray, f: np.ndarray, area0: float, volume0: float,
+                           iters: int = 3) -> tuple[np.ndarray, float, float]:
+    """``project_area_volume``'s result and the area and volume of v it started from."""
+    x = np.array(v, dtype=float)
+    start = None
+    for _ in range(iters):
+        area, vol, gA, gV = area_volume_and_gradients(x, f)   # one pass for all four
+        if start is None:
+            start = (float(area), float(vol))
+        dA = area0 - area
+        dV = volume0 - vol
+        if abs(dA) < 1e-15 * area0 and abs(dV) < 1e-15 * volume0:
+            break
+        M = np.array([[np.sum(gA * gA), np.sum(gA * gV)], [np.sum(gV * gA), np.sum(gV * gV)]])
+        # least squares: near a sphere the two gradients are almost parallel (nu -> 1)
+        a, b = np.linalg.lstsq(M, np.array([dA, dV]), rcond=1e-10)[0]
+        x = x + a * gA + b * gV
+    return x, start[0], start[1]

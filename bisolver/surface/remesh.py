@@ -49,6 +49,7 @@ class RemeshSettings:
     max_vertices: a remesh that would exceed this stops refining (the finest features first).
     passes: split/collapse/flip/smooth passes per remesh.
     trigger_min_angle_deg: the stepper remeshes when a triangle angle falls below this.
+    floor_min_angle_deg: ... and below this at once, without the wait after a remesh.
     trigger_ratio: ... or when an edge is longer than this x (or shorter than 1/this x) its target.
     check_every: steps between the stepper's resolution checks (the angle is checked every step).
     """
@@ -60,6 +61,7 @@ class RemeshSettings:
     max_vertices: int = 8000
     passes: int = 3
     trigger_min_angle_deg: float = 20.0
+    floor_min_angle_deg: float = 17.0
     trigger_ratio: float = 1.7
     check_every: int = 10
 
@@ -80,6 +82,8 @@ class RemeshSettings:
             bad("passes", ">= 1", self.passes)
         if not (0 <= self.trigger_min_angle_deg < 60):
             bad("trigger_min_angle_deg", "in [0, 60)", self.trigger_min_angle_deg)
+        if not (0 <= self.floor_min_angle_deg <= self.trigger_min_angle_deg):
+            bad("floor_min_angle_deg", "in [0, trigger_min_angle_deg]", self.floor_min_angle_deg)
         if not self.trigger_ratio > 1:
             bad("trigger_ratio", "> 1", self.trigger_ratio)
         if int(self.check_every) < 1:

@@ -1,0 +1,93 @@
+"""Mesh convergence and accuracy against cost of the remeshed solver on one strong case (issue 19).
+
+Run: ``python benchmarks/remesh_convergence.py [--runs DIR] [--ca 300] [--cycles 1] [--tol 1e-3]``
+
+nu = 0.8 (equilibrium prolate), LAOE Ca = 300, De = 1, lambda = 1, from level 3, tol 1e-3, at
+three resolutions of the remesher (``RemeshSettings``: the target edge is clip(c R, min_edge,
+max_edge), R the smallest radius of curvature):
+
+* ``coarse``: c = 0.5, max_edge = 1.3 x the level-3 mean edge;
+* ``default``: c = 0.35, max_edge = the level-3 mean edge (``--remesh`` as it ships);
+* ``fine``: c = 0.25, max_edge = 0.7 x the level-3 mean edge;
+
+and on the fixed level-3 mesh. Runs already in ``--runs`` are read, not repeated. Printed: the
+vertex counts, steps, rejected steps, remeshes, the smallest angle, CPU seconds of each run,
+and the largest difference in D(t) and N1(t) from the finest run (both interpolated onto the
+finest run's times; N1 is compared away from the flow's reversals, |Ca_x| > 0.1 Ca, where it
+changes sign within a step).
+"""
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import numpy as np
+
+import bisolver
+from bisolver.surface.remesh import RemeshSettings, mean_edge_length
+
+RESOLUTIONS = {"coarse": (0.5, 1.3), "default": (0.35, 1.0), "fine": (0.25, 0.7)}   # c, max_edge / level-3 mean edge
+
+
+def run(name: str, out: Path, Ca: float, cycles: float, tol: float) -> float:
+    """Simulate one resolution into ``out``; returns the CPU seconds."""
+    v = bisolver.make_vesicle(nu=0.8, level=3, shape="prolate", relax=True)
+    if name == "fixed":
+        settings = bisolver.SolverSettings(remesh=False)
+    else:
+        c, scale = RESOLUTIONS[name]
+        opts = RemeshSettings(curvature_fraction=c, max_edge=scale * mean_edge_length(v.vertices, v.faces))
+        settings = bisolver.SolverSettings(remesh=True, remesh_options=opts)
+    c0 = time.process_time()
+    try:
+        bisolver.simulate(v, bisolver.LAOE(Ca=Ca, De=1.0), t_end=cycles, tol=tol, settings=settings, output=out)
+    except bisolver.SimulationError as exc:
+        print(f"{name}: stopped ({exc})")
+    return time.process_time() - c0
+
+
+def main(argv: list[str] | None = None) -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--runs", type=Path, default=Path("remesh_convergence_runs"))
+    p.add_argument("--ca", type=float, default=300.0)
+    p.add_argument("--cycles", type=float, default=1.0)
+    p.add_argument("--tol", type=float, default=1e-3)
+    p.add_argument("--only", nargs="*", default=None, help="run only these (coarse default fine fixed)")
+    a = p.parse_args(argv)
+    a.runs.mkdir(parents=True, exist_ok=True)
+    names = ["coarse", "default", "fine", "fixed"]
+    cpu = {}
+    for name in names:
+        out = a.runs / f"ca{a.ca:g}_{name}.h5"
+        if not out.exists() and (a.only is None or name in a.only):
+            cpu[name] = run(name, out, a.ca, a.cycles, a.tol)
+            (a.runs / f"ca{a.ca:g}_{name}.cpu").write_text(f"{cpu[name]:.1f}\n")
+    trajs = {}
+    for name in names:
+        out = a.runs / f"ca{a.ca:g}_{name}.h5"
+        if out.exists():
+            trajs[name] = bisolver.Trajectory.from_hdf5(out)
+            f = a.runs / f"ca{a.ca:g}_{name}.cpu"
+            cpu[name] = float(f.read_text()) if f.exists() else float("nan")
+    ref_name = next(n for n in ("fine", "default", "coarse") if n in trajs)
+    ref = trajs[ref_name]
+    strong = np.abs(ref.Ca_x) > 0.1 * a.ca
+    print(f"nu 0.8, LAOE Ca {a.ca:g}, De 1, {a.cycles:g} cycle(s), tol {a.tol:g}; differences from '{ref_name}'")
+    print(f"{'mesh':>8} {'N':>11} {'t end':>6} {'steps':>6} {'rej %':>6} {'remesh':>6} {'min ang':>7} "
+          f"{'CPU s':>7} {'max|dD|':>8} {'max|dN1|':>8} {'D range':>17}")
+    for name, tr in trajs.items():
+        at = tr.attrs
+        steps, rej = at.get("steps", len(tr)), at.get("rejected_steps", 0)
+        n = (f"{int(tr.remesh.n_after.min())}-{int(tr.remesh.n_after.max())}" if len(tr.remesh)
+             else str(len(tr.final_vertices)))
+        upto = ref.t <= tr.t[-1]
+        dD = np.abs(np.interp(ref.t[upto], tr.t, tr.D) - ref.D[upto]).max()
+        dN1 = np.abs(np.interp(ref.t[upto & strong], tr.t, tr.N1) - ref.N1[upto & strong]).max()
+        print(f"{name:>8} {n:>11} {tr.t[-1]:6.3f} {steps:6d} {100 * rej / max(steps + rej, 1):6.1f} {len(tr.remesh):6d} "
+              f"{np.nanmin(tr.min_angle_deg):7.1f} {cpu[name]:7.0f} {dD:8.4f} {dN1:8.3f} "
+              f"[{tr.D.min():+.3f}, {tr.D.max():+.3f}]")
+
+
+if __name__ == "__main__":
+    main()
