@@ -14,8 +14,6 @@ red. docs/solver.md ('Tubular vesicles') compares these with what the paper repo
 from __future__ import annotations
 
 import argparse
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -29,10 +27,10 @@ NU, CA, CYCLES = 0.64, 21.3, 3
 
 
 def run_case(De: float, out: Path, level: int, tol: float) -> None:
-    cmd = [sys.executable, "-m", "bisolver", "run", "--nu", str(NU), "--ca", str(CA), "--de", str(De),
-           "--cycles", str(CYCLES), "--level", str(level), "--tol", str(tol), "--remesh", "--no-progress",
-           "--out", str(out)]
-    subprocess.run(cmd, check=True)
+    """``bisolver run`` for one case (a SimulationError keeps the run up to its last checkpoint)."""
+    from bisolver.commands.cli import main as bisolver_cli
+    bisolver_cli(["run", "--nu", str(NU), "--ca", str(CA), "--de", str(De), "--cycles", str(CYCLES),
+                  "--level", str(level), "--tol", str(tol), "--remesh", "--no-progress", "--out", str(out)])
 
 
 def concave_fraction(v: np.ndarray, f: np.ndarray) -> float:
@@ -49,6 +47,8 @@ def cycle_table(traj: bisolver.Trajectory, De: float) -> list[dict]:
     rows = []
     for c in range(CYCLES):
         m = (t >= c * T - 1e-12) & (t <= (c + 1) * T + 1e-12)
+        if not m.any():
+            break   # the run stopped before this cycle
         end = int(np.argmin(np.abs(t - (c + 1) * T)))
         conc = [concave_fraction(s.vertices, s.faces) for ts, s in snaps if c * T - 1e-9 <= ts <= (c + 1) * T + 1e-9]
         rows.append({"cycle": c + 1, "D_min": float(D[m].min()), "D_max": float(D[m].max()), "D_end": float(D[end]),

@@ -429,10 +429,12 @@ def _check_manifold(v: np.ndarray, f: np.ndarray, t: float) -> None:
 
 
 def remesh(v: np.ndarray, f: np.ndarray, settings: RemeshSettings | None = None, max_edge: float | None = None,
-           t: float = 0.0) -> RemeshResult:
+           t: float = 0.0, retry: bool = True) -> RemeshResult:
     """A new mesh of the surface that (v, f) samples, with edges that follow the size field
     (module docstring); ``max_edge`` overrides ``settings.max_edge`` (the caller passes the
-    starting mesh's mean edge). Raises SimulationError (at time t) if it cannot keep a closed
+    starting mesh's mean edge). A result whose smallest angle is below both the old mesh's and
+    ``floor_min_angle_deg`` is remeshed once more (``retry``; its own fits and size field), and
+    the better of the two kept. Raises SimulationError (at time t) if it cannot keep a closed
     genus-0 manifold."""
     s = settings or RemeshSettings()
     v = np.asarray(v, dtype=float)
@@ -505,6 +507,12 @@ def remesh(v: np.ndarray, f: np.ndarray, settings: RemeshSettings | None = None,
     if np.any(np.einsum("ij,ij->i", face_vectors(v2, f2), face_vectors(v2, f2)) <= 0):
         raise SimulationError(t, 0.0, "remesh left a degenerate triangle")
     angle_after = min_angle_deg(v2, f2)
+    if retry and angle_after < min(angle_before, s.floor_min_angle_deg):
+        # measured at Ca 300: 22.0 -> 13.9, 17.3 -> 8.3 deg, each mended by the next remesh (22.5, 25.1)
+        again = remesh(v2, f2, s, L_max, t, retry=False)
+        if again.min_angle_after_deg > angle_after:
+            v2, f2, angle_after = again.vertices, again.faces, again.min_angle_after_deg
+            splits, collapses, flips = splits + again.splits, collapses + again.collapses, flips + again.flips
     if angle_after < min(angle_before, FALLBACK_BELOW_DEG):
         # the size field asked for more than the mesh can give somewhere (a crease the fits do
         # not resolve): keep the connectivity where it was and only repair the worst triangles
