@@ -133,17 +133,38 @@ def test_large_Ca_three_cycles_remeshed():
 
 @pytest.mark.slow
 def test_tubular_vesicle_full_cycle_with_remeshing():
-    """nu = 0.64, LAOE Ca = 10, De = 1, a full cycle from level 3 with remeshing: the fixed
-    level-3 mesh shears to 3 deg within a quarter cycle (below); remeshed, the cycle completes.
-    Measured (docs/solver.md): 553 steps (134 rejected), 10 remeshes, min angle 6.1 deg, D in
-    [-0.657, +0.657], 270 s beside two other jobs. Issue 19 asks for 15 deg: not met yet, so the
-    bound here is the tubes' TUBE_MIN_ANGLE_DEG."""
-    v = bisolver.make_vesicle(nu=0.64, level=3, shape="prolate", relax=True)
+    """nu = 0.64, LAOE Ca = 10, De = 1, a full cycle from level 3 with remeshing, started from
+    the level-4 equilibrium sampled on level 3 (as ``bisolver run --remesh``): the fixed level-3
+    mesh shears to 3 deg within a quarter cycle (below); remeshed, the cycle completes with the
+    smallest angle above issue 19's 15 deg throughout. Measured (docs/solver.md): 170 steps (44
+    rejected), 12 remeshes, min angle 16.8 deg (the starting mesh's), D in [-0.661, +0.657],
+    42 s beside two other jobs (from level 3's own, dimpled equilibrium and the I step
+    control: 553 steps, 134 rejected, 6.1 deg, 270 s)."""
+    v = bisolver.make_vesicle(nu=0.64, level=3, shape="prolate", relax=True, relax_level=4)
     traj = bisolver.simulate(v, bisolver.LAOE(Ca=10.0, De=1.0), t_end=1.0, tol=TOL, remesh=True)
-    assert_healthy(traj, "nu=0.64 level 3 remeshed, one cycle", TUBE_MIN_ANGLE_DEG)
+    assert_healthy(traj, "nu=0.64 level 3 remeshed, one cycle", REMESHED_MIN_ANGLE_DEG)
     assert traj.D.max() > 0.6 and traj.D.min() < -0.6 and len(traj.remesh) >= 1
+    assert traj.attrs["rejected_steps"] < 0.3 * (traj.attrs["steps"] + traj.attrs["rejected_steps"])
 
 
+@pytest.mark.slow
+def test_paper_tube_at_De_17_7_recovers_its_shape_every_cycle():
+    """The paper's tubular run nu = 0.64, Ca = 21.3, De = 17.7 (three cycles, level 3 remeshed,
+    default tol): the tube pulsates along x, buckles in compression (concave regions) and
+    returns to the same D at the end of each cycle (paper: 'the vesicle reaches the same value
+    of deformation parameter D ~ 0.7 at the end of each of the three repeated flow cycles';
+    its simulations lower). Measured (docs/solver.md, 'Tubular vesicles'): D at the cycle ends
+    +0.604, +0.606, +0.607, minimum D +0.29."""
+    v = bisolver.make_vesicle(nu=0.64, level=3, shape="prolate", relax=True, relax_level=4)
+    De = 17.7
+    traj = bisolver.simulate(v, bisolver.LAOE(Ca=21.3, De=De), t_end=3 / De, remesh=True)
+    assert_healthy(traj, "nu=0.64 De 17.7 three cycles", REMESHED_MIN_ANGLE_DEG)
+    ends = [traj.D[int(np.argmin(np.abs(traj.t - c / De)))] for c in (1, 2, 3)]
+    assert min(ends) > 0.55 and max(ends) - min(ends) < 0.02, ends
+    assert 0.2 < traj.D.min() < 0.4            # pulsating along x: never reoriented
+
+
+REMESHED_MIN_ANGLE_DEG = 15.0   # issue 19's bound for remeshed runs
 TUBE_MIN_ANGLE_DEG = 5.0   # the compressed tube buckles (paper: wrinkling/buckling of tubular vesicles)
 
 

@@ -368,8 +368,8 @@ def _smooth(m: _Mesh, projector: SurfaceProjector, ids: list[int], amount: float
 
 
 QUALITY_ANGLE_DEG = 25.0   # the cleanup works on triangles with an angle below this
-FALLBACK_BELOW_DEG = 15.0  # a remesh whose smallest angle ends below this (and below the old one's)
-                           # is replaced by a repair of the old mesh's worst triangles, if that is better
+FALLBACK_BELOW_DEG = 15.0  # a remesh whose smallest angle ends below this is replaced by a repair of
+                           # the old mesh's worst triangles, if that is better
 
 
 def _triangle_min_angles(m: _Mesh) -> dict[int, float]:
@@ -513,9 +513,10 @@ def remesh(v: np.ndarray, f: np.ndarray, settings: RemeshSettings | None = None,
         if again.min_angle_after_deg > angle_after:
             v2, f2, angle_after = again.vertices, again.faces, again.min_angle_after_deg
             splits, collapses, flips = splits + again.splits, collapses + again.collapses, flips + again.flips
-    if angle_after < min(angle_before, FALLBACK_BELOW_DEG):
+    if angle_after < FALLBACK_BELOW_DEG:
         # the size field asked for more than the mesh can give somewhere (a crease the fits do
-        # not resolve): keep the connectivity where it was and only repair the worst triangles
+        # not resolve): keep the connectivity where it was and only repair the worst triangles,
+        # if that ends better (measured at Ca 300: 6.7 deg -> remesh 6.9 or repair 25.1)
         q = _Mesh(v, f)
         _improve_worst(q, projector, target)
         v3, f3 = q.compact()
