@@ -119,13 +119,15 @@ def test_extreme_viscosity_ratio_cycles(lam):
 
 @pytest.mark.slow
 def test_large_Ca_three_cycles_remeshed():
-    """nu = 0.8, LAOE Ca = 300, De = 1, three cycles from level 3 with remeshing (issue 19).
-    Measured (docs/solver.md): 8411 steps (3398 rejected), 55 remeshes (567-1887 vertices), min
-    angle 6.3 deg, D in [-0.489, +0.490] in every cycle (the fixed level-3 mesh's one cycle:
-    [-0.499, +0.500]), drift 4e-15, 1875 s beside three other jobs on 2 cores."""
-    v = bisolver.make_vesicle(nu=0.8, level=3, shape="prolate", relax=True)
+    """nu = 0.8, LAOE Ca = 300, De = 1, three cycles from level 3 with remeshing (issue 19),
+    started as ``bisolver run --remesh`` (the level-4 equilibrium sampled on level 3).
+    Measured (docs/solver.md): 13522 steps (1052 rejected, 7 % of the solves), 66 remeshes
+    (577-1997 vertices), min angle 15.8 deg, D in [-0.489, +0.489] in every cycle (the fixed
+    level-3 mesh's one cycle: [-0.499, +0.500]), 1111 s beside one other job on 2 cores."""
+    v = bisolver.make_vesicle(nu=0.8, level=3, shape="prolate", relax=True, relax_level=4)
     traj = bisolver.simulate(v, bisolver.LAOE(Ca=300.0, De=1.0), t_end=3.0, tol=TOL, remesh=True)
-    assert_healthy(traj, "Ca=300, level 3 remeshed, three cycles", TUBE_MIN_ANGLE_DEG)
+    assert_healthy(traj, "Ca=300, level 3 remeshed, three cycles", REMESHED_MIN_ANGLE_DEG)
+    assert traj.attrs["rejected_steps"] < 0.2 * (traj.attrs["steps"] + traj.attrs["rejected_steps"])
     for c in range(3):
         D = traj.D[(traj.t >= c) & (traj.t <= c + 1)]
         assert 0.47 < D.max() < 0.51 and -0.51 < D.min() < -0.47, (c, D.min(), D.max())
@@ -220,3 +222,22 @@ def test_level4_tip_through_the_flow_reversal():
     assert st.state.min_angle_deg > MIN_ANGLE_DEG
     assert abs(bisolver.Vesicle(x, f).area / area0 - 1) < DRIFT
     assert abs(bisolver.Vesicle(x, f).volume / volume0 - 1) < DRIFT
+
+
+@pytest.mark.slow
+def test_an_asymmetric_dumbbell_forms_in_laoe_at_Ca_52_5_and_not_at_Ca_20():
+    """nu = 0.69 in LAOE at De = 1.2, one cycle (the experiments: an asymmetric dumbbell forms
+    within a cycle at Ca = 52.5, not at Ca = 20). Level-4 equilibrium sampled on level 3, one
+    end lengthened by x -> x + 0.02 x^2 / (lx/2) (asymmetry 0.005), remeshed. Measured
+    (benchmarks/dumbbell_laoe.py, docs/solver.md): largest |end asymmetry| 0.79 at Ca 52.5 (a
+    big bulb, a thread and a small bulb along y), 0.03 at Ca 20; 130 s and 53 s."""
+    v = bisolver.make_vesicle(nu=0.69, level=3, shape="prolate", relax=True, relax_level=4)
+    x = v.vertices.copy()
+    x[:, 0] += 0.02 * x[:, 0] ** 2 / (0.5 * np.ptp(x[:, 0]))
+    seeded = bisolver.Vesicle(vertices=x, faces=v.faces)
+    peak = {}
+    for Ca in (20.0, 52.5):
+        traj = bisolver.simulate(seeded, bisolver.LAOE(Ca=Ca, De=1.2), t_end=1 / 1.2, tol=TOL, remesh=True)
+        assert_healthy(traj, f"nu 0.69 LAOE Ca {Ca}", REMESHED_MIN_ANGLE_DEG)
+        peak[Ca] = float(np.abs(traj.asymmetry).max())
+    assert peak[52.5] > 0.5 and peak[20.0] < 0.1, peak
