@@ -156,7 +156,7 @@ def test_paper_tube_at_De_17_7_recovers_its_shape_every_cycle():
     returns to the same D at the end of each cycle (paper: 'the vesicle reaches the same value
     of deformation parameter D ~ 0.7 at the end of each of the three repeated flow cycles';
     its simulations lower). Measured (docs/solver.md, 'Tubular vesicles'): D at the cycle ends
-    +0.604, +0.606, +0.607, minimum D +0.29."""
+    +0.604, +0.607, +0.609, minimum D +0.29, min angle 15.8 deg, 128 s."""
     v = bisolver.make_vesicle(nu=0.64, level=3, shape="prolate", relax=True, relax_level=4)
     De = 17.7
     traj = bisolver.simulate(v, bisolver.LAOE(Ca=21.3, De=De), t_end=3 / De, remesh=True)
