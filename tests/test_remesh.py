@@ -260,3 +260,16 @@ def test_every_row_records_the_smallest_angle_of_its_mesh(tmp_path):
     assert traj.min_angle_deg.min() == pytest.approx(traj.attrs["min_angle_deg"], abs=1e-9)
     back = bisolver.Trajectory.from_hdf5(tmp_path / "r.h5")
     np.testing.assert_array_equal(back.min_angle_deg, traj.min_angle_deg)
+
+
+def test_a_remesh_never_ends_below_both_its_input_and_15_degrees():
+    """The remesh's contract for the stepper: its smallest angle is at least min(the input's,
+    15 deg) - by a second pass, the repair of the input, or the input itself (then futile)."""
+    rng = np.random.default_rng(1)
+    v, f = bisolver.icosphere(2)
+    for axes, noise in (((2.5, 0.5, 0.5), 0.0), ((1.0, 1.0, 1.0), 0.02), ((3.0, 1.0, 0.4), 0.01)):
+        x = v * np.array(axes) + rng.normal(0.0, noise, v.shape)
+        r = remesh(x, f)
+        _valid(r.vertices, r.faces)
+        assert r.min_angle_after_deg >= min(r.min_angle_before_deg, 15.0) - 1e-9, (axes, r)
+        assert r.min_angle_after_deg == pytest.approx(min_angle_deg(r.vertices, r.faces))

@@ -516,12 +516,17 @@ def remesh(v: np.ndarray, f: np.ndarray, settings: RemeshSettings | None = None,
     if angle_after < FALLBACK_BELOW_DEG:
         # the size field asked for more than the mesh can give somewhere (a crease the fits do
         # not resolve): keep the connectivity where it was and only repair the worst triangles,
-        # if that ends better (measured at Ca 300: 6.7 deg -> remesh 6.9 or repair 25.1)
+        # if that ends better (measured at Ca 300: 6.7 deg -> remesh 6.9 or repair 25.1), and
+        # the input itself if both end worse
         q = _Mesh(v, f)
         _improve_worst(q, projector, target)
         v3, f3 = q.compact()
         _check_manifold(v3, f3, t)
         angle_q = min_angle_deg(v3, f3)
         if angle_q > angle_after:
-            return RemeshResult(v3, f3, 0, 0, 0, angle_before, angle_q)
+            v2, f2, angle_after, splits, collapses, flips = v3, f3, angle_q, 0, 0, 0
+        if angle_before > angle_after:
+            # neither remesh nor repair beats the input (measured at Ca 1000: 16.3 -> 4.3 deg):
+            # keep it; the stepper takes the unchanged mesh for a futile remesh and waits
+            return RemeshResult(v.copy(), f.copy(), 0, 0, 0, angle_before, angle_before)
     return RemeshResult(v2, f2, splits, collapses, flips, angle_before, angle_after)
