@@ -12,9 +12,10 @@ max_edge), R the smallest radius of curvature):
 
 and on the fixed level-3 mesh. Runs already in ``--runs`` are read, not repeated. Printed: the
 vertex counts, steps, rejected steps, remeshes, the smallest angle, CPU seconds of each run,
-and the largest difference in D(t) and N1(t) from the finest run (both interpolated onto the
-finest run's times; N1 is compared away from the flow's reversals, |Ca_x| > 0.1 Ca, where it
-changes sign within a step).
+and the differences from the finest run: the largest and the rms difference in D(t) (interpolated
+onto the finest run's times), the difference of the D extremes, the largest shift of the times
+where D changes sign, and the largest difference in N1(t) away from the flow's reversals
+(|Ca_x| > 0.1 Ca, where it changes sign within a step).
 """
 from __future__ import annotations
 
@@ -47,6 +48,13 @@ def run(name: str, out: Path, Ca: float, cycles: float, tol: float) -> float:
     return time.process_time() - c0
 
 
+def zero_crossings(t: np.ndarray, D: np.ndarray) -> np.ndarray:
+    """Times where D changes sign (linear between rows): the flips, where a small time shift
+    makes a large pointwise difference in D."""
+    i = np.flatnonzero(np.sign(D[1:]) != np.sign(D[:-1]))
+    return t[i] - D[i] * (t[i + 1] - t[i]) / (D[i + 1] - D[i])
+
+
 def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--runs", type=Path, default=Path("remesh_convergence_runs"))
@@ -75,7 +83,7 @@ def main(argv: list[str] | None = None) -> None:
     strong = np.abs(ref.Ca_x) > 0.1 * a.ca
     print(f"nu 0.8, LAOE Ca {a.ca:g}, De 1, {a.cycles:g} cycle(s), tol {a.tol:g}; differences from '{ref_name}'")
     print(f"{'mesh':>8} {'N':>11} {'t end':>6} {'steps':>6} {'rej %':>6} {'remesh':>6} {'min ang':>7} "
-          f"{'CPU s':>7} {'max|dD|':>8} {'max|dN1|':>8} {'D range':>17}")
+          f"{'CPU s':>7} {'max|dD|':>8} {'rms dD':>7} {'d extr':>7} {'d t0':>8} {'max|dN1|':>8} {'D range':>17}")
     for name, tr in trajs.items():
         at = tr.attrs
         steps, rej = at.get("steps", len(tr)), at.get("rejected_steps", 0)
@@ -84,9 +92,14 @@ def main(argv: list[str] | None = None) -> None:
         upto = ref.t <= tr.t[-1]
         dD = np.abs(np.interp(ref.t[upto], tr.t, tr.D) - ref.D[upto]).max()
         dN1 = np.abs(np.interp(ref.t[upto & strong], tr.t, tr.N1) - ref.N1[upto & strong]).max()
+        d = np.interp(ref.t[upto], tr.t, tr.D) - ref.D[upto]
+        extremes = max(abs(tr.D.min() - ref.D.min()), abs(tr.D.max() - ref.D.max()))
+        z, zr = zero_crossings(tr.t, tr.D), zero_crossings(ref.t[upto], ref.D[upto])
+        k = min(len(z), len(zr))
+        shift = float(np.abs(z[:k] - zr[:k]).max()) if k else float("nan")
         print(f"{name:>8} {n:>11} {tr.t[-1]:6.3f} {steps:6d} {100 * rej / max(steps + rej, 1):6.1f} {len(tr.remesh):6d} "
-              f"{np.nanmin(tr.min_angle_deg):7.1f} {cpu[name]:7.0f} {dD:8.4f} {dN1:8.3f} "
-              f"[{tr.D.min():+.3f}, {tr.D.max():+.3f}]")
+              f"{np.nanmin(tr.min_angle_deg):7.1f} {cpu[name]:7.0f} {dD:8.4f} {np.sqrt(np.mean(d ** 2)):7.4f} "
+              f"{extremes:7.4f} {shift:8.1e} {dN1:8.3f} [{tr.D.min():+.3f}, {tr.D.max():+.3f}]")
 
 
 if __name__ == "__main__":
