@@ -113,9 +113,7 @@ class Stepper:
         self._faces = np.asarray(vesicle.faces, dtype=np.int64)
         v = np.asarray(vesicle.vertices, dtype=float).copy()
         dt0 = self.settings.first_dt(Ca)
-        given = self.settings.remesh_options.max_edge   # (None: the starting mesh's mean edge)
-        max_edge = float(given) if given is not None else mean_edge_length(v, self._faces)
-        remeshing = dict(faces=self._faces, max_edge=max_edge) if self.settings.remesh else {}
+        remeshing = dict(faces=self._faces, max_edge=self._max_edge(v)) if self.settings.remesh else {}
         self._state = StepperState(t=float(t0), vertices=v, dt=dt0, area0=total_area(v, self._faces),
                                    volume0=enclosed_volume(v, self._faces), **remeshing)
         self._last_evaluation = None
@@ -161,6 +159,11 @@ class Stepper:
                 self._remesh_if_needed()
         self._last_evaluation = res.evaluation
         return res
+
+    def _max_edge(self, v: np.ndarray) -> float:
+        """The remesher's largest target edge: ``RemeshSettings.max_edge``, else the starting mesh's mean edge."""
+        given = self.settings.remesh_options.max_edge
+        return float(given) if given is not None else mean_edge_length(v, self._faces)
 
     def _remesh_if_needed(self) -> None:
         st, opts = self._state, self.settings.remesh_options
