@@ -26,6 +26,7 @@ __getattr__, __dir__, __all__ = lazy_loader.attach(__name__, submodules=["files"
     "surface.construction": ["make_vesicle"],
     "surface.mesh": ["icosphere"],
     "surface.refine": ["refine_vesicle"],
+    "surface.spherical_grid": ["SphericalGrid"],
     "dynamics.flows": ["LAOE", "PlanarExtension", "LinearFlow"],
     "dynamics.settings": ["SolverSettings"],
     "dynamics.stepper": ["Stepper"],
@@ -35,4 +36,7 @@ __getattr__, __dir__, __all__ = lazy_loader.attach(__name__, submodules=["files"
     "analysis.fourier": ["fourier_modes"],
     "analysis.quasispherical": ["QuasiSphericalVesicle", "paper_D", "phase_boundaries"],
     "analysis.settle": ["settle_limit_cycle"],
+    "analysis.thermal": ["ThermalModes", "equatorial_spectrum", "relaxation_rate", "mode_variance",
+                         "exposure_factor", "tension_from_excess_area", "thermal_excess_area"],
+    "analysis.fluctuating": ["FluctuatingVesicle"],
 })
