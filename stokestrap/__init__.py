@@ -24,6 +24,8 @@ __getattr__, __dir__, __all__ = lazy_loader.attach(__name__, submod_attrs={
     "imaging.fields": ["detect_stack"],
     "imaging.stack": ["read_stack"],
     "imaging.analyze": ["analyze_stack"],
+    "imaging.flicker": ["flicker"],
+    "camera.fluctuating": ["synthetic_flicker_stack"],
     # virtual experiments
     "scene": ["Scene"],
     "experiment": ["run_experiment"],

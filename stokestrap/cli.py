@@ -16,6 +16,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "scene": ("scene", "check a scene TOML (every problem at once) and print it, or print the scene JSON Schema"),
     "analyze": ("analyze", "measure D, nu and a in every frame of a microscopy stack"),
     "detect": ("detect", "every vesicle of a field (and of every frame of a field stack): centre, radius, D, nu, a"),
+    "flicker": ("flicker", "bending rigidity and tension of one vesicle from its contour fluctuations in a time-lapse"),
     "tune": ("tune", "controller tuning study: sweep horizon, weights, period, lag"),
     "trap": ("trap", "closed-loop trap with a point vesicle; print the metrics"),
 }

@@ -266,6 +266,8 @@ class EffectsConfig:
     photobleaching: bool = spec(False, doc="fluorescence decays with exposure (rendered imaging only)")
     out_of_plane_drift_um_per_s: float = spec(0.0, lo=-10.0, hi=10.0, unit="um/s",
                                               doc="slow z drift of the vesicle relative to the focal plane")
+    thermal: bool = spec(False, doc="thermal shape fluctuations (quasi-spherical model; tension from the excess "
+                                    "area of nu and kappa; docs/flicker.md)")
 
 
 @table
@@ -297,6 +299,9 @@ class Scene:
             problems.append(Problem(("controller", "period_s"), f" = {self.controller.period_s} s is too long for the "
                                     f"LAOE period {self.period_s:.3g} s: allowed at most period/10 = "
                                     f"{self.period_s / 10:.3g} s (ten control updates per cycle)"))
+        if self.effects.thermal and self.vesicle.model != "quasi-spherical":
+            problems.append(Problem(("effects", "thermal"), f" = true needs vesicle.model = \"quasi-spherical\" (the "
+                                    f"fluctuating quasi-spherical theory), got model = \"{self.vesicle.model}\""))
         problems += self._check_sizes()
         if problems:
             raise ConfigError(problems)
@@ -394,6 +399,7 @@ class Scene:
             "brownian": self.effects.brownian,
             "photobleaching": self.effects.photobleaching and self.imaging.mode == "rendered",
             "out_of_plane_drift": self.effects.out_of_plane_drift_um_per_s != 0.0,
+            "thermal_fluctuations": self.effects.thermal,
         }
 
 

@@ -8,7 +8,8 @@ device actually realised, plus ``true_D``, ``true_nu``, ``true_a_um`` and ``surf
 
 - ``tracer``: a point (no shape; D = 0 by convention, no surface).
 - ``rigid``: a rigid sphere of radius a (D = 0, a spherical surface).
-- ``quasi-spherical``: the l = 2 mode theory of bisolver (cheap, accurate for nu near 1).
+- ``quasi-spherical``: the l = 2 mode theory of bisolver (cheap, accurate for nu near 1); with
+  the scene's ``effects.thermal`` its fluctuating version (``ThermalQuasiSphericalModel``).
 - ``bi``: the full boundary-integral shape (bisolver.Stepper).
 
 Solver time is t_s / tau_b with tau_b = mu a^3 / kappa; the solver's velocity gradient is
@@ -206,6 +207,28 @@ class QuasiSphericalModel(DeformableVesicle):
         # amplitude the surface 1 + n.Q.n has a reduced volume below the theory's nu (true_nu
         # reports the mesh's own)
         return v * np.sqrt(4 * np.pi / bisolver.Vesicle(v, f).area), f
+
+
+@dataclass
+class ThermalQuasiSphericalModel(DeformableVesicle):
+    """The quasi-spherical vesicle with thermal shape fluctuations (bisolver.FluctuatingVesicle):
+    the mean l = 2 shape follows the flow at the tension that keeps the excess area, and the
+    modes l = 2..l_max fluctuate about it. Starts at thermal equilibrium at rest (mean sphere);
+    kT is k_B T / kappa; the solver's R (volume radius) stands for a (they differ at O(Delta))."""
+
+    kT: float = 1.0 / 22.3
+    seed: int | None = None
+    model: Any = None
+
+    def __post_init__(self) -> None:
+        import bisolver
+        self.model = bisolver.FluctuatingVesicle(nu=self.nu, kT=self.kT, lam=self.lam, seed=self.seed)
+
+    def _advance_shape(self, grad, tau0, tau1) -> None:
+        self.model.advance(grad, tau0, tau1)
+
+    def unit_surface(self):
+        return self.model.surface()
 
 
 @dataclass

@@ -42,6 +42,11 @@ def build_vesicle(scene: Scene) -> TracerVesicle:
     if v.model == "rigid":
         from ..vesicle_models import RigidSphereVesicle
         return RigidSphereVesicle(level=v.level, **common)
+    if v.model == "quasi-spherical" and scene.effects.thermal:
+        from ..vesicle_models import ThermalQuasiSphericalModel
+        return ThermalQuasiSphericalModel(nu=v.nu, lam=v.lam, shape=v.shape, level=v.level,
+                                          kT=1.0 / scene.fluid.kappa_kt, seed=scene.output.seed,
+                                          t_shape_s=-scene.protocol.equilibration_s, **common)   # fluctuates from the start
     if v.model == "quasi-spherical":
         from ..vesicle_models import QuasiSphericalModel
         return QuasiSphericalModel(nu=v.nu, lam=v.lam, shape=v.shape, level=v.level, **common)
