@@ -152,7 +152,7 @@ def ring_contour(img: np.ndarray, cx: float, cy: float, r_min: float, r_max: flo
         return None
     # a gap of g radians without valid rays supports about pi/g modes: fewer keep the fit stable
     gap = float(np.max(np.diff(np.append(th, th[0] + 2.0 * math.pi))))
-    k_fit = max(2, min(n_modes, int(math.pi / gap), (th.size - 8) // 4))
+    k_fit = max(2, min(n_modes, int(math.pi / gap), (th.size - 10) // 4))     # 2 (2k + 1) + 8 <= rays
     p = 2 * k_fit + 1
     if th.size < 2 * p + 8:
         return None

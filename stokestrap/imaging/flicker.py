@@ -11,7 +11,8 @@ weighted least squares in log P with the standard error of each P_q from its int
 autocorrelation time (frames may be correlated), on log kappa and log(sigma_bar + 6); the errors come from the
 fit's covariance, scaled up by the reduced chi^2 when it exceeds 1. The contour's own noise,
 sigma_r^2 / (n_eff R^2) per mode (sigma_r: ray scatter about the contour), is subtracted,
-the lateral blur along the contour (PSF and the pipeline's pre-blur) is in the model,
+the lateral blur along the contour (PSF, the pixel's box and the pipeline's pre-blur) is in
+the model,
 and bounds q_max (P_q must exceed twice it). docs/flicker.md: equations, tests, accuracy.
 """
 from __future__ import annotations
@@ -29,6 +30,7 @@ from .measure import PRE_BLUR_PX, check_pixel_size, measure
 N_MODES = 40            # contour modes fitted per frame (the pipeline's most)
 MIN_FRAMES = 16
 NOISE_MARGIN = 2.0      # a mode is used while its power exceeds this many times the contour noise
+PIXEL_BOX_VARIANCE = 1.0 / 12.0   # a pixel integrates over its width: variance 1/12 px^2
 
 
 @dataclass
@@ -142,8 +144,12 @@ class FlickerResult:
         ax.plot(s["q"], s["model"], "-", color="tab:red",
                 label=f"fit: kappa {self.kappa_kT:.1f} +- {self.kappa_kT_err:.1f} kBT, sigma_bar {self.sigma_bar:.3g}")
         ax.plot(s["q"], s["noise"], ":", color="tab:blue", label="contour noise")
+        from matplotlib.ticker import NullFormatter, ScalarFormatter
         ax.set_xscale("log")
         ax.set_yscale("log")
+        ax.set_xticks([t for t in (2, 3, 5, 10, 20, 30, 40) if t <= s["q"].max()])
+        ax.xaxis.set_major_formatter(ScalarFormatter())
+        ax.xaxis.set_minor_formatter(NullFormatter())
         ax.set_xlabel("q (equatorial mode)")
         ax.set_ylabel(r"$\langle|c_q|^2\rangle$")
         ax.set_title(f"flicker: R = {self.radius_um:.1f} um, exposure {self.exposure_ms:g} ms, "
@@ -257,7 +263,7 @@ def flicker(frames, pixel_size_um: float, exposure_ms: float, temperature_K: flo
                              "no spectrum to fit (more signal, less noise or a softer vesicle)")
     used = (q >= q_min) & (q <= q_max)
     R_um = float(np.mean(cm.radius_px)) * pixel_size_um
-    blur_um = math.hypot(psf_sigma_um, PRE_BLUR_PX * pixel_size_um)
+    blur_um = math.hypot(psf_sigma_um, pixel_size_um * math.sqrt(PRE_BLUR_PX ** 2 + PIXEL_BOX_VARIANCE))
     x, cov, chi2 = fit_spectrum(q[used], power[used], err[used], radius_um=R_um, temperature_K=temperature_K,
                                 exposure_ms=exposure_ms, viscosity_pa_s=viscosity_pa_s, lam=lam,
                                 section_sigma_um=section_sigma_um, blur_um=blur_um)
