@@ -209,8 +209,14 @@ def simulate(vesicle: Any, flow: Any, lam: float = 1.0, t_end: float = 1.0, dt: 
     mesh follows the shape (``dynamics.remeshing``; None: ``settings.remesh``, off by default);
     its remeshes are in ``Trajectory.remesh``.
     Returns a ``Trajectory`` with one row per accepted step plus t = 0 and t_end.
+    A ``bisolver.Droplet`` (``make_droplet``) is moved by the drop's law instead
+    (``dynamics.droplet_run``: drop units, flow.Ca the drop capillary number; dt, tol,
+    snapshot_every, progress and output, written when the run ends, apply).
     """
     _check_numbers(t_end=t_end, lam=lam, dt=dt, tol=tol, snapshot_every=snapshot_every)
+    if getattr(vesicle, "model", None) == "droplet":
+        return _simulate_droplet(vesicle, flow, lam, t_end, dt, tol, output, snapshot_every, progress,
+                                 scheme=scheme, settings=settings, resume=resume, max_steps=max_steps, remesh=remesh)
     s = _settings(settings, scheme, tol, dt, remesh)
     _check_arguments(t_end, lam, snapshot_every, resume, output)
     faces = np.asarray(vesicle.faces, dtype=np.int64)
@@ -238,6 +244,24 @@ def simulate(vesicle: Any, flow: Any, lam: float = 1.0, t_end: float = 1.0, dt: 
             bar.close()
         if writer is not None:
             writer.close()
+    return traj
+
+
+def _simulate_droplet(drop: Any, flow: Any, lam: float, t_end: float, dt: float | None, tol: float | None,
+                      output: str | Path | None, snapshot_every: float | None, progress: bool, **vesicle_only: Any):
+    """simulate() for a Droplet: the options of the vesicle solver are refused by name."""
+    from .droplet_run import DropletSettings, simulate_droplet
+    given = [k for k, v in vesicle_only.items() if v not in (None, False)]
+    if given:
+        raise ValueError(f"{', '.join(given)}: not available for a droplet (its run takes dt, tol, snapshot_every, "
+                         "progress and output)")
+    if output is not None:
+        from .. import files
+        files.check_output_path(Path(output), "output")
+    kw = {k: v for k, v in (("tol", tol), ("dt_initial", dt)) if v is not None}
+    traj = simulate_droplet(drop, flow, lam, t_end, DropletSettings(**kw), snapshot_every, progress)
+    if output is not None:
+        traj.to_hdf5(output)
     return traj
 
 

@@ -1,0 +1,57 @@
+"""Clean drops against Taylor's small-deformation theory: steady D and N1 in planar extension.
+
+Run:  python benchmarks/droplet_taylor.py [--levels 3] [--lams 0.1,1,10] [--cas 0.04,0.02,0.01]
+                                          [--convergence]
+One thread. Each drop starts spherical and runs to t = 9 tau (tau the l = 2 relaxation time);
+prints D and N1 at the end against D = 2 Ca (19 lam + 16)/(16 lam + 16) and
+N1 = 10 (lam + 0.4)/(lam + 1), with the steps and CPU seconds. --convergence adds levels 2-4 at
+lam = 1, Ca = 0.01 and Richardson's extrapolation with the observed ratio.
+"""
+from __future__ import annotations
+
+import os
+
+for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
+    os.environ[_v] = "1"
+
+import argparse   # noqa: E402
+import time       # noqa: E402
+
+import bisolver   # noqa: E402
+
+
+def run(level: int, lam: float, Ca: float):
+    tau = (2 * lam + 3) * (19 * lam + 16) / (40 * (lam + 1))
+    t0 = time.process_time()
+    tr = bisolver.simulate(bisolver.make_droplet(level), bisolver.PlanarExtension(Ca=Ca), lam=lam, t_end=9 * tau)
+    return tr, time.process_time() - t0
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--levels", default="3")
+    ap.add_argument("--lams", default="0.1,1,10")
+    ap.add_argument("--cas", default="0.04,0.02,0.01")
+    ap.add_argument("--convergence", action="store_true")
+    a = ap.parse_args()
+    print("| level | lambda | Ca_d | D | Taylor | D error | N1 error | steps | CPU s |\n|" + " --- |" * 9)
+    for level in (int(x) for x in a.levels.split(",")):
+        for lam in (float(x) for x in a.lams.split(",")):
+            for Ca in (float(x) for x in a.cas.split(",")):
+                tr, cpu = run(level, lam, Ca)
+                D0 = 2 * Ca * (19 * lam + 16) / (16 * lam + 16)
+                N10 = 10 * (lam + 0.4) / (lam + 1)
+                print(f"| {level} | {lam:g} | {Ca:g} | {tr.D[-1]:.6f} | {D0:.6f} | {100 * (tr.D[-1] / D0 - 1):+.2f} % "
+                      f"| {100 * (tr.N1[-1] / N10 - 1):+.2f} % | {len(tr)} | {cpu:.1f} |", flush=True)
+    if a.convergence:
+        print("\n| level | D (lam 1, Ca 0.01) | error |\n| --- | --- | --- |")
+        D = {}
+        for level in (2, 3, 4):
+            D[level] = run(level, 1.0, 0.01)[0].D[-1]
+            print(f"| {level} | {D[level]:.6f} | {100 * (D[level] / 0.021875 - 1):+.2f} % |", flush=True)
+        r = (D[2] - D[3]) / (D[3] - D[4])          # the observed convergence ratio, theory not used
+        print(f"\nRichardson (observed ratio {r:.2f}): {D[4] + (D[4] - D[3]) / (r - 1):.6f}; Taylor 0.021875")
+
+
+if __name__ == "__main__":
+    main()

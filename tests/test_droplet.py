@@ -1,0 +1,84 @@
+"""Clean drops in Stokes flow: the interface law of bie.droplet and its run, against Taylor's
+small-deformation theory and the exact velocity of a spherical drop in a strain."""
+import numpy as np
+import pytest
+
+import bisolver
+from bisolver.bie.droplet import droplet_velocity
+
+
+def taylor_D(Ca, lam):
+    """Steady D of a drop in planar extension grad u = Ca diag(1, -1, 0), first order in Ca (Taylor 1932)."""
+    return 2 * Ca * (19 * lam + 16) / (16 * lam + 16)
+
+
+def taylor_N1(lam):
+    """S_xx - S_yy of the stresslet coefficient S = S~ / (Ca V) at Ca -> 0: 2 x 5 (lam + 2/5) / (lam + 1)."""
+    return 10 * (lam + 0.4) / (lam + 1)
+
+
+def relaxation_time(lam):
+    """l = 2 shape relaxation time of a drop, mu a / gamma."""
+    return (2 * lam + 3) * (19 * lam + 16) / (40 * (lam + 1))
+
+
+@pytest.mark.parametrize("lam", [0.1, 1.0, 10.0])
+def test_spherical_drop_velocity_in_a_strain_is_exact(lam):
+    """On a sphere the capillary traction is uniform and the interface moves with
+    u.n = 5 / (2 lam + 3) n.E.n (Taylor 1932; bubble 5/3, rigid sphere 0)."""
+    v, f = bisolver.icosphere(3)
+    E = np.diag([1.0, -1.0, 0.0])
+    ev = droplet_velocity(v, f, E, lam)
+    nEn = np.einsum("ij,jk,ik->i", ev.normals, E, ev.normals)
+    assert np.abs(ev.normal_velocity - 5 / (2 * lam + 3) * nEn).max() < 0.01 * 5 / (2 * lam + 3)
+    rest = droplet_velocity(v, f, np.zeros((3, 3)), lam)
+    assert np.abs(rest.u).max() < 5e-3            # a sphere at rest stays (Young-Laplace only)
+
+
+def test_taylor_deformation_converges_with_the_mesh():
+    """lam = 1, Ca = 0.02: the steady D approaches Taylor's as h^2 (the error falls > 3.5x from level
+    2 to 3); the h^2 extrapolation D3 + (D3 - D2)/3 lands within 1 % of it, level 3 alone within 4 %."""
+    Ca, lam = 0.02, 1.0
+    D = {}
+    for level in (2, 3):
+        tr = bisolver.simulate(bisolver.make_droplet(level), bisolver.PlanarExtension(Ca=Ca), lam=lam,
+                               t_end=9 * relaxation_time(lam))
+        D[level] = tr.D[-1]
+        assert abs(tr.volume[-1] / tr.volume[0] - 1) < 1e-12
+        assert abs(tr.D[-1] - tr.D[-5]) < 1e-3 * tr.D[-1]      # steady
+    e2, e3 = (D[2] / taylor_D(Ca, lam) - 1), (D[3] / taylor_D(Ca, lam) - 1)
+    assert abs(e3) < 0.04 and e2 / e3 > 3.5
+    extrapolated = D[3] + (D[3] - D[2]) / 3.0
+    assert abs(extrapolated / taylor_D(Ca, lam) - 1) < 0.01
+
+
+def test_taylor_stresslet_and_run_records():
+    tr = bisolver.simulate(bisolver.make_droplet(3), bisolver.PlanarExtension(Ca=0.01), lam=1.0,
+                           t_end=9 * relaxation_time(1.0), snapshot_every=5.0)
+    assert abs(tr.N1[-1] / taylor_N1(1.0) - 1) < 0.02
+    assert abs(tr.N2[-1] - (-taylor_N1(1.0) / 2)) < 0.05 * taylor_N1(1.0)     # S_yy - S_zz = -5 (lam + 0.4)/(lam + 1)
+    assert len(tr.shape_t) >= 3 and tr.attrs["model"] == "droplet"
+    assert np.all(np.diff(tr.t) > 0) and tr.t[-1] == pytest.approx(9 * relaxation_time(1.0))
+
+
+def test_droplet_refuses_vesicle_options_and_bad_input(tmp_path):
+    d = bisolver.make_droplet(2)
+    with pytest.raises(ValueError, match="remesh"):
+        bisolver.simulate(d, bisolver.PlanarExtension(Ca=0.1), t_end=0.1, remesh=True)
+    with pytest.raises(ValueError, match="level"):
+        bisolver.make_droplet(0)
+    with pytest.raises(ValueError, match="lam"):
+        bisolver.simulate(d, bisolver.PlanarExtension(Ca=0.1), lam=-1.0, t_end=0.1)
+    out = tmp_path / "drop.h5"
+    tr = bisolver.simulate(d, bisolver.PlanarExtension(Ca=0.1), t_end=0.2, output=out)
+    back = bisolver.Trajectory.from_hdf5(out)
+    assert np.allclose(back.D, tr.D) and back.attrs["model"] == "droplet"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("lam", [0.1, 1.0, 10.0])
+def test_taylor_within_two_percent_at_level_4(lam):
+    """The issue's check: Taylor's D within 2 % at Ca_d = 0.02 for lam 0.1, 1, 10 (level 4)."""
+    tr = bisolver.simulate(bisolver.make_droplet(4), bisolver.PlanarExtension(Ca=0.02), lam=lam,
+                           t_end=9 * relaxation_time(lam))
+    assert abs(tr.D[-1] / taylor_D(0.02, lam) - 1) < 0.02
