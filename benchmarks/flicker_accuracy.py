@@ -67,27 +67,41 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=8)
     ap.add_argument("--frames", default="50,100,200,400,800")
     ap.add_argument("--quick", action="store_true", help="3 repeats, frames 50,200, fewer conditions")
+    ap.add_argument("--table", choices=("1", "2", "both"), default="both")
+    ap.add_argument("--conditions", default=None,
+                    help="table 2: only the conditions whose label contains one of these comma-separated words")
     a = ap.parse_args()
     reps = 3 if a.quick else a.repeats
     Ns = [50, 200] if a.quick else [int(x) for x in a.frames.split(",")]
-    print(f"## Table 1: kappa against the number of frames (R = 8 um, sigma_bar = 50, exposure 10 ms, {reps} seeds)\n")
-    print(HEAD.format("frames"))
-    stacks = [stack(max(Ns), seed) for seed in range(reps)]
-    for n in Ns:
-        res, ft = zip(*(fit(f[:n], t) for f, t, _ in stacks))
-        row(str(n), res, 50.0, float(np.mean([g for _, _, g in stacks])), float(np.mean(ft)))
+    if a.table in ("1", "both"):
+        print(f"## Table 1: kappa against the number of frames (R = 8 um, sigma_bar = 50, exposure 10 ms, {reps} seeds)\n")
+        print(HEAD.format("frames"))
+        stacks = [stack(max(Ns), seed) for seed in range(reps)]
+        for n in Ns:
+            res, ft = zip(*(fit(f[:n], t) for f, t, _ in stacks))
+            row(str(n), res, 50.0, float(np.mean([g for _, _, g in stacks])), float(np.mean(ft)))
+    if a.table == "1":
+        return
     print(f"\n## Table 2: 200 frames, {reps} seeds per condition\n")
     print(HEAD.format("condition"))
     conds = [("R 5 um", dict(radius_um=5.0)), ("R 8 um", dict()), ("R 12 um", dict(radius_um=12.0)),
              ("R 15 um", dict(radius_um=15.0)), ("exposure 1 ms", dict(exposure_ms=1.0)),
              ("exposure 30 ms", dict(exposure_ms=30.0)), ("exposure 100 ms", dict(exposure_ms=100.0)),
-             ("photons / 5", dict(photons=3e5)), ("photons / 25", dict(photons=6e4)),
+             ("photons / 5", dict(photons=3e5)), ("photons / 10", dict(photons=1.5e5)),
+             ("photons / 25", dict(photons=6e4)),
              ("sigma_bar 5", dict(sigma_bar=5.0)), ("sigma_bar 500", dict(sigma_bar=500.0))]
     if a.quick:
         conds = conds[:1] + conds[5:7]
+    if a.conditions:
+        words = [w.strip() for w in a.conditions.split(",")]
+        conds = [c for c in conds if any(w in c[0] for w in words)]
     for label, kw in conds:
         made = [stack(200, 100 + seed, **kw) for seed in range(reps)]
-        res, ft = zip(*(fit(f, t) for f, t, _ in made))
+        try:
+            res, ft = zip(*(fit(f, t) for f, t, _ in made))
+        except ValueError as exc:           # e.g. a ring too dim for the pipeline to find
+            print(f"| {label} | no fit: {exc} |" + " |" * 12, flush=True)
+            continue
         row(label, res, kw.get("sigma_bar", 50.0), float(np.mean([g for _, _, g in made])), float(np.mean(ft)))
         if label == "exposure 100 ms":
             res, ft = zip(*(fit(f, t, exposure=False) for f, t, _ in made))

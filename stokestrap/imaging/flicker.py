@@ -9,11 +9,11 @@ averaged over the optical section's depth and with each mode l's variance multip
 al. 2004, Gamma_l = kappa E_l l (l + 1) / (mu R^3 Z_l) (Milner & Safran 1987). The fit is
 weighted least squares in log P with the standard error of each P_q from its integrated
 autocorrelation time (frames may be correlated), on log kappa and log(sigma_bar + 6); the errors come from the
-fit's covariance, scaled up by the reduced chi^2 when it exceeds 1. The contour's own noise,
-sigma_r^2 / (n_eff R^2) per mode (sigma_r: ray scatter about the contour), is subtracted,
-the lateral blur along the contour (PSF, the pixel's box and the pipeline's pre-blur) is in
-the model,
-and bounds q_max (P_q must exceed twice it). docs/flicker.md: equations, tests, accuracy.
+fit's covariance, scaled up by the reduced chi^2 when it exceeds 1. The lateral blur along the
+contour (PSF, the pixel's box and the pipeline's pre-blur) is in the model, and so is the
+contour's white noise, a constant floor n fitted with kappa and sigma (its estimate from the
+ray scatter, sigma_r^2 / (n_eff R^2), missed it by 0.25x to 1.6x on rendered stacks, and
+subtracting that biased kappa by up to 6 %). docs/flicker.md: equations, tests, accuracy.
 """
 from __future__ import annotations
 
@@ -29,7 +29,6 @@ from .measure import PRE_BLUR_PX, check_pixel_size, measure
 
 N_MODES = 40            # contour modes fitted per frame (the pipeline's most)
 MIN_FRAMES = 16
-NOISE_MARGIN = 2.0      # a mode is used while its power exceeds this many times the contour noise
 PIXEL_BOX_VARIANCE = 1.0 / 12.0   # a pixel integrates over its width: variance 1/12 px^2
 
 
@@ -101,8 +100,8 @@ def correlated_standard_error(x: np.ndarray, window_factor: float = 5.0) -> np.n
 @dataclass
 class FlickerResult:
     """kappa (k_B T and J), sigma (N/m) and sigma_bar = sigma R^2 / kappa with 1-sigma errors;
-    ``spectrum``: one row per q (power, its standard error, the contour noise, the fitted model,
-    whether the fit used it)."""
+    ``spectrum``: one row per q (power, its standard error, the fitted noise floor, the fitted
+    model including that floor, whether the fit used it)."""
 
     kappa_kT: float
     kappa_kT_err: float
@@ -143,7 +142,7 @@ class FlickerResult:
                     color="0.5", label="measured (not fitted)")
         ax.plot(s["q"], s["model"], "-", color="tab:red",
                 label=f"fit: kappa {self.kappa_kT:.1f} +- {self.kappa_kT_err:.1f} kBT, sigma_bar {self.sigma_bar:.3g}")
-        ax.plot(s["q"], s["noise"], ":", color="tab:blue", label="contour noise")
+        ax.plot(s["q"], s["noise"], ":", color="tab:blue", label="fitted noise floor")
         from matplotlib.ticker import NullFormatter, ScalarFormatter
         ax.set_xscale("log")
         ax.set_yscale("log")
@@ -175,29 +174,37 @@ def _model(q: np.ndarray, log_kappa_kT: float, log_s6: float, R_m: float, kT_J: 
 
 def fit_spectrum(q, power, power_err, *, radius_um: float, temperature_K: float, exposure_ms: float,
                  viscosity_pa_s: float, lam: float, section_sigma_um: float = 0.0,
-                 blur_um: float = 0.0) -> tuple[np.ndarray, np.ndarray, float]:
-    """Weighted least squares of log P_q: (log kappa_kT, log(sigma_bar + 6)), covariance, reduced chi^2."""
+                 blur_um: float = 0.0, noise0: float = 0.0) -> tuple[np.ndarray, np.ndarray, float]:
+    """Weighted least squares of log P_q with P_q = model + n: parameters (log kappa_kT,
+    log(sigma_bar + 6), n >= 0, the contour's white noise floor, started at ``noise0``);
+    returns them, their covariance and the reduced chi^2."""
     from scipy.optimize import least_squares
     q = np.asarray(q, int)
     P, dP = np.asarray(power, float), np.asarray(power_err, float)
     args = (radius_um * 1e-6, K_BOLTZMANN_J_PER_K * temperature_K, exposure_ms * 1e-3, viscosity_pa_s, lam,
             section_sigma_um * 1e-6, blur_um * 1e-6)
     w = P / dP
+    scale = float(P.min())                     # n in units of the smallest power: a well-scaled parameter
 
     def res(p):
-        return (np.log(P) - np.log(_model(q, p[0], p[1], *args))) * w
+        return (np.log(P) - np.log(_model(q, p[0], p[1], *args) + p[2] * scale)) * w
 
     # start: the q = 2 mode sets kappa at a moderate tension; a coarse scan of the tension first
     k0 = float(np.clip(1.0 / (P[0] * 24.0), 0.2, 5e3))
-    starts = [(math.log(k0), s) for s in np.log(np.array([0.5, 10, 100, 1e3, 1e4]) + 6)]
-    bounds = ([math.log(0.1), -20.0], [math.log(1e4), 25.0])     # kappa 0.1..1e4 kT, sigma_bar + 6 > 2e-9
+    n0 = float(np.clip(noise0 / scale, 0.0, 0.5))
+    starts = [(math.log(k0), s, n0) for s in np.log(np.array([0.5, 10, 100, 1e3, 1e4]) + 6)]
+    bounds = ([math.log(0.1), -20.0, 0.0], [math.log(1e4), 25.0, 1.0])   # kappa 0.1..1e4 kT; n below every P_q
     best = min((least_squares(res, x0, method="trf", bounds=bounds, xtol=1e-12, ftol=1e-12) for x0 in starts),
                key=lambda r: r.cost)
-    dof = max(q.size - 2, 1)
+    dof = max(q.size - 3, 1)
     chi2 = 2.0 * best.cost / dof
     J = best.jac
     cov = np.linalg.pinv(J.T @ J) * max(chi2, 1.0)
-    return best.x, cov, float(chi2)
+    x = best.x.copy()
+    x[2] *= scale
+    cov[2, :] *= scale
+    cov[:, 2] *= scale
+    return x, cov, float(chi2)
 
 
 def flicker(frames, pixel_size_um: float, exposure_ms: float, temperature_K: float = TEMPERATURE_K, *,
@@ -213,8 +220,8 @@ def flicker(frames, pixel_size_um: float, exposure_ms: float, temperature_K: flo
     viscosity (Pa s; default the paper's medium, 0.030); lam: inner/outer viscosity ratio;
     section_sigma_um: Gaussian sigma (um) of the focal plane's axial weight (the contour averages
     the membrane over it; a confocal Camera's ``sigma_z_um``; 0: an ideal equatorial cut);
-    q_min, q_max: the fitted modes (q_max default: the largest q with every mode q_min..q
-    above twice the contour noise, at most n_modes). Returns a FlickerResult.
+    q_min, q_max: the fitted modes (q_max default: every mode the contours have, at most
+    n_modes; the noise floor is fitted). Returns a FlickerResult.
     """
     import pandas as pd
 
@@ -249,24 +256,20 @@ def flicker(frames, pixel_size_um: float, exposure_ms: float, temperature_K: flo
         raise ValueError(f"frames: only {n} of {len(frames)} frames have a usable contour; need {MIN_FRAMES}")
     dev = cm.c - cm.c.mean(axis=0)
     sq = np.abs(dev) ** 2 * (n / (n - 1.0))
-    noise = float(np.mean(cm.noise))
-    power = sq.mean(axis=0) - noise
+    power = sq.mean(axis=0)
     err = correlated_standard_error(sq)
     q = cm.q
     if q_max is None:
-        good = (power > NOISE_MARGIN * noise) & (q >= q_min)
-        q_max = q_min
-        while q_max + 1 <= q[-1] and good[q_max + 1 - 2]:
-            q_max += 1
-        if q_max < q_min + 2:
-            raise ValueError(f"frames: the fluctuations are below the contour noise above q = {q_max}; "
-                             "no spectrum to fit (more signal, less noise or a softer vesicle)")
+        q_max = int(q[-1])
+    elif q_max > q[-1]:
+        raise ValueError(f"q_max: the contours have modes up to {int(q[-1])} only (fewer rays than {q_max} modes need), "
+                         f"got {q_max}")
     used = (q >= q_min) & (q <= q_max)
     R_um = float(np.mean(cm.radius_px)) * pixel_size_um
     blur_um = math.hypot(psf_sigma_um, pixel_size_um * math.sqrt(PRE_BLUR_PX ** 2 + PIXEL_BOX_VARIANCE))
     x, cov, chi2 = fit_spectrum(q[used], power[used], err[used], radius_um=R_um, temperature_K=temperature_K,
                                 exposure_ms=exposure_ms, viscosity_pa_s=viscosity_pa_s, lam=lam,
-                                section_sigma_um=section_sigma_um, blur_um=blur_um)
+                                section_sigma_um=section_sigma_um, blur_um=blur_um, noise0=float(np.mean(cm.noise)))
     kappa_kT = math.exp(x[0])
     s_bar = math.exp(x[1]) - 6.0
     kappa_err = kappa_kT * math.sqrt(cov[0, 0])
@@ -275,10 +278,11 @@ def flicker(frames, pixel_size_um: float, exposure_ms: float, temperature_K: flo
     R_m = R_um * 1e-6
     sigma = s_bar * kappa_kT * kT / R_m ** 2
     # sigma = sigma_bar kappa / R^2: both fitted (log) parameters carry its error
-    g = np.array([sigma, math.exp(x[1]) * kappa_kT * kT / R_m ** 2])
+    g = np.array([sigma, math.exp(x[1]) * kappa_kT * kT / R_m ** 2, 0.0])
     sigma_err = float(math.sqrt(max(g @ cov @ g, 0.0)))
+    noise = float(x[2])
     model = _model(q, x[0], x[1], R_m, kT, exposure_ms * 1e-3, viscosity_pa_s, lam, section_sigma_um * 1e-6,
-                   blur_um * 1e-6)
+                   blur_um * 1e-6) + noise
     spectrum = pd.DataFrame({"q": q, "power": power, "power_err": err, "noise": np.full(q.size, noise),
                              "model": model, "used": used})
     return FlickerResult(kappa_kT=kappa_kT, kappa_kT_err=kappa_err, sigma=sigma, sigma_err=sigma_err,
