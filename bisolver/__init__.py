@@ -32,6 +32,7 @@ __getattr__, __dir__, __all__ = lazy_loader.attach(__name__, submodules=["files"
     "dynamics.settings": ["SolverSettings"],
     "dynamics.stepper": ["Stepper"],
     "dynamics.simulate": ["simulate"],
+    "dynamics.droplet_run": ["DropletStepper", "DropletSettings"],
     "dynamics.trajectory": ["Trajectory"],
     "analysis.regimes": ["classify_regime"],
     "analysis.fourier": ["fourier_modes"],

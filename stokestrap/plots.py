@@ -7,6 +7,8 @@ from typing import Any
 
 import numpy as np
 
+from .scene import particle_label
+
 
 def new_figure(nrows: int = 1, ncols: int = 1, **kw: Any):
     """(Figure, axes) as ``plt.subplots``, but not kept by pyplot (closed at once): the caller
@@ -65,7 +67,7 @@ def summary_line(result: Any) -> str:
     m = result.metrics
     d = m.get("D_rms_error", float("nan"))
     d_txt = f", D RMS error {d:.4f}" if np.isfinite(d) else ""
-    return (f"{result.scene.name}: {result.scene.vesicle.model} vesicle, {'trapped' if m['trapped'] else 'ESCAPED'}, "
+    return (f"{result.scene.name}: {particle_label(result.scene.vesicle.model)}, {'trapped' if m['trapped'] else 'ESCAPED'}, "
             f"RMS position error {m['rms_position_error_um']:.3f} um, strain-rate error "
             f"{100 * m['strain_rate_rel_rms_error']:.2f}%{d_txt}, {m['simulated_s']:.1f} s simulated in "
             f"{m['wall_s']:.1f} s ({m['realtime_factor']:.2f}x real time)")

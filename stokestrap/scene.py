@@ -25,8 +25,13 @@ from .control.mpc import MPCConfig
 from .control.pi import PIConfig
 from .device.crossslot import CrossSlot
 
-VesicleModel = Literal["tracer", "rigid", "quasi-spherical", "bi"]
+VesicleModel = Literal["tracer", "rigid", "quasi-spherical", "bi", "droplet"]
 VESICLE_MODELS = get_args(VesicleModel)
+def particle_label(model: str) -> str:
+    """What a summary line calls the scene's particle: "droplet", or "<model> vesicle"."""
+    return "droplet" if model == "droplet" else f"{model} vesicle"
+
+
 MAX_SAVED_FRAMES_BYTES = 2 ** 31    # imaging.save_frames keeps the frames in memory until the run ends
 
 
@@ -64,7 +69,8 @@ class VesicleConfig:
     """The vesicle: its model and its size and shape."""
 
     model: VesicleModel = spec("tracer", doc="tracer point | rigid sphere | quasi-spherical l=2 theory | "
-                                             "full boundary integral")
+                                             "full boundary integral | clean droplet (boundary integral; "
+                                             "fluid.interfacial_tension_mN_per_m; nu and shape are not used)")
     radius_um: float = spec(10.0, lo=1.0, hi=50.0, unit="um", doc="equivalent radius a = sqrt(A / 4 pi)")
     nu: float = spec(0.9, lo=NU_RANGE[0], hi=NU_RANGE[1], doc="reduced volume (bisolver.NU_RANGE)")
     lam: float = spec(1.0, lo=0.01, hi=100.0, doc="viscosity ratio mu_in / mu_out")
@@ -90,6 +96,9 @@ class FluidConfig:
     viscosity_pa_s: float = spec(C.MU_OUT_PA_S, lo=1e-4, hi=10.0, unit="Pa s", doc="viscosity of the outer fluid")
     temperature_c: float = spec(22.0, lo=0.0, hi=60.0, unit="C")
     kappa_kt: float = spec(22.3, lo=1.0, hi=200.0, unit="k_B T", doc="bending modulus")
+    interfacial_tension_mN_per_m: float = spec(0.01, lo=1e-5, hi=100.0, unit="mN/m",
+                                               doc="interfacial tension gamma of a droplet (vesicle.model = "
+                                                   "\"droplet\"; 0.01 mN/m: an aqueous two-phase system)")
 
 
 @table
@@ -362,26 +371,34 @@ class Scene:
 
     @property
     def bending_time_s(self) -> float:
-        """mu a^3 / kappa: one solver time unit in seconds."""
+        """mu a^3 / kappa: one vesicle solver time unit in seconds."""
         return C.bending_time_s(self.radius_m, self.fluid.viscosity_pa_s, self.kappa_j)
+
+    @property
+    def time_unit_s(self) -> float:
+        """One solver time unit in seconds: mu a / gamma for a droplet, mu a^3 / kappa otherwise;
+        Ca and De of the scene are in this unit (a droplet's Ca is mu eps0 a / gamma)."""
+        if self.vesicle.model == "droplet":
+            return self.fluid.viscosity_pa_s * self.radius_m / (self.fluid.interfacial_tension_mN_per_m * 1e-3)
+        return self.bending_time_s
 
     @property
     def eps0_per_s(self) -> float:
         p = self.protocol
-        return p.eps0_per_s if p.eps0_per_s is not None else p.Ca / self.bending_time_s
+        return p.eps0_per_s if p.eps0_per_s is not None else p.Ca / self.time_unit_s
 
     @property
     def period_s(self) -> float:
         p = self.protocol
-        return p.period_s if p.period_s is not None else self.bending_time_s / p.De
+        return p.period_s if p.period_s is not None else self.time_unit_s / p.De
 
     @property
     def Ca(self) -> float:
-        return self.eps0_per_s * self.bending_time_s
+        return self.eps0_per_s * self.time_unit_s
 
     @property
     def De(self) -> float:
-        return self.bending_time_s / self.period_s
+        return self.time_unit_s / self.period_s
 
     @property
     def duration_s(self) -> float:
@@ -391,8 +408,8 @@ class Scene:
     def needs(self) -> dict[str, bool]:
         """The components this scene calls for (nothing else is built)."""
         return {
-            "shape_solver": self.vesicle.model == "bi",
-            "shape_model": self.vesicle.model in ("bi", "quasi-spherical"),
+            "shape_solver": self.vesicle.model in ("bi", "droplet"),
+            "shape_model": self.vesicle.model in ("bi", "quasi-spherical", "droplet"),
             "rendering": self.imaging.mode == "rendered",
             "regulator_dynamics": self.device.regulators == "lagged",
             "controller": self.controller.type != "none",

@@ -11,6 +11,8 @@ device actually realised, plus ``true_D``, ``true_nu``, ``true_a_um`` and ``surf
 - ``quasi-spherical``: the l = 2 mode theory of bisolver (cheap, accurate for nu near 1); with
   the scene's ``effects.thermal`` its fluctuating version (``ThermalQuasiSphericalModel``).
 - ``bi``: the full boundary-integral shape (bisolver.Stepper).
+- ``droplet``: a clean drop on the same boundary-integral operators (bisolver.DropletStepper);
+  its time unit tau_b_s is mu a / gamma.
 
 Solver time is t_s / tau_b with tau_b = mu a^3 / kappa; the solver's velocity gradient is
 grad_u (1/s) times tau_b.
@@ -283,3 +285,26 @@ class BoundaryIntegralModel(DeformableVesicle):
             t0, v0 = self._prev
             v = v + (self._tau_now - st.t) / (st.t - t0) * (v - v0)
         return np.asarray(v), np.asarray(self.stepper.faces)
+
+
+@dataclass
+class DropletModel(ShapedVesicle):
+    """A clean drop (bisolver.DropletStepper, drop units) under the realised gradient; its shape
+    advances to each sync time exactly (its steps stop there). tau_b_s is mu a / gamma."""
+
+    lam: float = 1.0
+    level: int = 3
+    tol: float = 2e-4               # drop step tolerance (bisolver.DropletSettings.tol, units of a)
+    stepper: Any = None
+
+    def __post_init__(self) -> None:
+        import bisolver
+        self.stepper = bisolver.DropletStepper(bisolver.make_droplet(self.level), lam=self.lam,
+                                               settings=bisolver.DropletSettings(tol=self.tol))
+
+    def _advance_shape(self, grad, tau0, tau1) -> None:
+        while self.stepper.t < tau1 - 1e-12:
+            self.stepper.step(grad, tau1)
+
+    def unit_surface(self):
+        return np.asarray(self.stepper.vertices), np.asarray(self.stepper.faces)

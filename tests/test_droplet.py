@@ -82,3 +82,21 @@ def test_taylor_within_two_percent_at_level_4(lam):
     tr = bisolver.simulate(bisolver.make_droplet(4), bisolver.PlanarExtension(Ca=0.02), lam=lam,
                            t_end=9 * relaxation_time(lam))
     assert abs(tr.D[-1] / taylor_D(0.02, lam) - 1) < 0.02
+
+
+def test_droplet_scene_runs_in_the_twin(tmp_path):
+    """vesicle.model = "droplet": the trap holds a drop, the camera images its interface and the
+    pipeline measures its D; Ca and De are the drop's (time unit mu a / gamma)."""
+    import stokestrap
+    s = stokestrap.Scene.from_dict({
+        "vesicle": {"model": "droplet", "radius_um": 8.0, "level": 2},
+        "fluid": {"interfacial_tension_mN_per_m": 0.002},
+        "protocol": {"Ca": 0.1, "De": 0.05, "cycles": 0.5, "equilibration_s": 0.2},
+        "imaging": {"mode": "rendered", "camera": {"shape": [176, 176], "sectioning": "confocal"}}})
+    assert s.time_unit_s == pytest.approx(0.030 * 8e-6 / 2e-6) and s.Ca == pytest.approx(0.1)
+    res = stokestrap.run_experiment(s, out=tmp_path / "drop.h5")
+    m = res.metrics
+    assert m["trapped"] and res.effects["shape_solver"]
+    assert m["D_true_min"] < -0.1                 # compressed along x in the first half cycle
+    assert m["D_rms_error"] < 0.01
+    assert "droplet," in str(res) and "vesicle" not in str(res).split(":")[1].split(",")[0]

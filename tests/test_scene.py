@@ -41,7 +41,7 @@ def test_toml_round_trip(tmp_path):
     ({"vesicle": {"colour": "red"}}, ["unknown key vesicle.colour", "radius_um"]),
     ({"vesicle": {"nu": 1.3}}, ["vesicle.nu", "out of range", "<= 1.0"]),
     ({"vesicle": {"radius_um": -2}}, ["vesicle.radius_um", "um"]),
-    ({"vesicle": {"model": "droplet"}}, ["vesicle.model", "'bi'"]),
+    ({"vesicle": {"model": "capsule"}}, ["vesicle.model", "'bi'"]),
     ({"protocol": {"cycles": 2}}, ["protocol", "missing value"]),
     ({"protocol": {"eps0_per_s": 1, "period_s": 2, "Ca": 3}}, ["not both"]),
     ({"fluid": {"viscosity_pa_s": -0.03}}, ["fluid.viscosity_pa_s", "Pa s"]),

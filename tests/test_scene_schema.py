@@ -112,7 +112,7 @@ def test_the_schema_has_the_sections_and_bisolvers_ranges():
     assert (vesicle["nu"]["minimum"], vesicle["nu"]["maximum"]) == bisolver.NU_RANGE
     assert (vesicle["level"]["minimum"], vesicle["level"]["maximum"]) == bisolver.LEVEL_RANGE
     assert vesicle["radius_um"]["unit"] == "um" and vesicle["model"]["enum"] == ["tracer", "rigid",
-                                                                                  "quasi-spherical", "bi"]
+                                                                                  "quasi-spherical", "bi", "droplet"]
     assert schema["$defs"]["VesicleConfig"]["additionalProperties"] is False
     jsonschema = pytest.importorskip("jsonschema")
     jsonschema.Draft202012Validator.check_schema(schema)

@@ -53,75 +53,98 @@ def _project_volume(x: np.ndarray, f: np.ndarray, volume0: float, iters: int = 3
     return x
 
 
-def simulate_droplet(drop: Any, flow: Any, lam: float = 1.0, t_end: float = 1.0,
-                     settings: DropletSettings | None = None, snapshot_every: float | None = None,
-                     progress: bool = False) -> Trajectory:
-    """Run the drop; returns a Trajectory (one row per accepted step, plus t_end)."""
-    s = settings or DropletSettings()
-    if not (np.isfinite(t_end) and t_end > 0):
-        raise ValueError(f"t_end must be a positive number, got {t_end}")
-    if not (np.isfinite(lam) and lam >= 0):
-        raise ValueError(f"lam must be a finite number >= 0, got {lam}")
-    grad_fn = as_grad_fn(flow)
-    Ca = float(getattr(flow, "Ca", 1.0)) or 1.0
-    ca_x = flow.Ca_x if hasattr(flow, "Ca_x") else (lambda t: float(grad_fn(t)[0, 0]))
-    f = np.asarray(drop.faces, dtype=np.int64)
-    x = np.array(drop.vertices, dtype=float)
-    volume0 = enclosed_volume(x, f)
-    traj = Trajectory.empty({"model": "droplet", "Ca": Ca, "De": float(getattr(flow, "De", 0.0)), "lam": float(lam),
-                             "t_end": float(t_end), "tol": s.tol, "units": "lengths a, time mu_out a / gamma"}, f)
-    evaluate = lambda y, t: droplet_velocity(y, f, grad_fn(t), lam, s.quad)    # noqa: E731
+class DropletStepper:
+    """A drop's state (t, vertices) advanced by accepted Heun steps; the next step's size in ``dt``."""
 
-    def record(t: float, y: np.ndarray, ev: DropletEvaluation) -> None:
-        traj.append(t, vertices=y, S=stresslet_coefficient(ev.S_tilde, Ca, enclosed_volume(y, f)), Ca_x=ca_x(t))
+    def __init__(self, drop: Any, lam: float = 1.0, settings: DropletSettings | None = None, t0: float = 0.0) -> None:
+        if not (np.isfinite(lam) and lam >= 0):
+            raise ValueError(f"lam must be a finite number >= 0, got {lam}")
+        self.s = settings or DropletSettings()
+        self.lam = float(lam)
+        self.faces = np.asarray(drop.faces, dtype=np.int64)
+        self.vertices = np.array(drop.vertices, dtype=float)
+        self.volume0 = enclosed_volume(self.vertices, self.faces)
+        self.t, self.dt = float(t0), self.s.dt_initial
+        self._ev: tuple[float, DropletEvaluation] | None = None
 
-    t, dt = 0.0, s.dt_initial
-    next_snap = 0.0 if snapshot_every else None
-    traj.add_shape(0.0, x)
-    bar = None
-    if progress:
-        from tqdm import tqdm
-        bar = tqdm(total=t_end, desc="droplet", unit="t", leave=False)
-    ev0 = evaluate(x, t)
-    record(t, x, ev0)
-    try:
-        while t < t_end - 1e-12:
-            dt = min(dt, t_end - t, s.dt_max)
+    def evaluate(self, grad_fn: Any, t: float | None = None) -> DropletEvaluation:
+        """The velocity at the current shape (cached for the current time)."""
+        t = self.t if t is None else t
+        if self._ev is None or self._ev[0] != t:
+            self._ev = (t, droplet_velocity(self.vertices, self.faces, grad_fn(t), self.lam, self.s.quad))
+        return self._ev[1]
+
+    def step(self, grad_fn: Any, t_max: float) -> float:
+        """One accepted step, ending at or before t_max; returns its size."""
+        s, f, x = self.s, self.faces, self.vertices
+        ev0 = self.evaluate(grad_fn)
+        while True:
+            dt = min(self.dt, t_max - self.t, s.dt_max)
             un0 = ev0.normal_velocity
-            x1 = x + dt * un0[:, None] * ev0.normals
-            ev1 = evaluate(x1, t + dt)
+            ev1 = droplet_velocity(x + dt * un0[:, None] * ev0.normals, f, grad_fn(self.t + dt), self.lam, s.quad)
             un1 = ev1.normal_velocity
             err = 0.5 * dt * float(np.max(np.abs(un1 - un0)))
             factor = 0.9 * np.sqrt(s.tol / max(err, 1e-300))
             if err > s.tol:
-                dt *= max(0.2, factor)
-                if dt < 1e-10:
-                    raise SimulationError(t, dt, "the step fell below 1e-10 (the interface is unresolved)")
+                self.dt = dt * max(0.2, factor)
+                if self.dt < 1e-10:
+                    raise SimulationError(self.t, dt, "the step fell below 1e-10 (the interface is unresolved)")
                 continue
-            step = 0.5 * dt * (un0[:, None] * ev0.normals + un1[:, None] * ev1.normals)
-            xn = x + step
-            E = 0.5 * (grad_fn(t) + grad_fn(t).T)
+            xn = x + 0.5 * dt * (un0[:, None] * ev0.normals + un1[:, None] * ev1.normals)
+            E = 0.5 * (grad_fn(self.t) + grad_fn(self.t).T)
             xn = relax_tangential(xn, f, ev1.normals, min(0.5, s.relax_rate * dt * (1.0 + float(np.linalg.norm(E)))))
-            xn = _project_volume(xn, f, volume0)
+            xn = _project_volume(xn, f, self.volume0)
             if np.any(np.einsum("ij,ij->i", face_vectors(x, f), face_vectors(xn, f)) <= 0):
-                dt *= 0.5
+                self.dt = 0.5 * dt
                 continue
-            x, t = xn, t + dt
-            angle = min_angle_deg(x, f)
-            if angle < s.min_angle_deg:
-                raise SimulationError(t, dt, f"the mesh's smallest angle fell to {angle:.1f} deg "
-                                             f"(below {s.min_angle_deg:g}): the drop outgrew its mesh")
-            ev0 = evaluate(x, t)
-            record(t, x, ev0)
-            if next_snap is not None and t >= next_snap + snapshot_every - 1e-12:
-                traj.add_shape(t, x)
-                next_snap = t
+            break
+        self.vertices, self.t = xn, self.t + dt
+        angle = min_angle_deg(xn, f)
+        if angle < s.min_angle_deg:
+            raise SimulationError(self.t, dt, f"the mesh's smallest angle fell to {angle:.1f} deg "
+                                              f"(below {s.min_angle_deg:g}): the drop outgrew its mesh")
+        self.dt = dt * min(2.0, factor)
+        return dt
+
+
+def simulate_droplet(drop: Any, flow: Any, lam: float = 1.0, t_end: float = 1.0,
+                     settings: DropletSettings | None = None, snapshot_every: float | None = None,
+                     progress: bool = False) -> Trajectory:
+    """Run the drop; returns a Trajectory (one row per accepted step, plus t_end)."""
+    if not (np.isfinite(t_end) and t_end > 0):
+        raise ValueError(f"t_end must be a positive number, got {t_end}")
+    stepper = DropletStepper(drop, lam, settings)
+    s, f = stepper.s, stepper.faces
+    grad_fn = as_grad_fn(flow)
+    Ca = float(getattr(flow, "Ca", 1.0)) or 1.0
+    ca_x = flow.Ca_x if hasattr(flow, "Ca_x") else (lambda t: float(grad_fn(t)[0, 0]))
+    traj = Trajectory.empty({"model": "droplet", "Ca": Ca, "De": float(getattr(flow, "De", 0.0)), "lam": float(lam),
+                             "t_end": float(t_end), "tol": s.tol, "units": "lengths a, time mu_out a / gamma"}, f)
+
+    def record() -> None:
+        ev, y = stepper.evaluate(grad_fn), stepper.vertices
+        traj.append(stepper.t, vertices=y, S=stresslet_coefficient(ev.S_tilde, Ca, enclosed_volume(y, f)),
+                    Ca_x=ca_x(stepper.t))
+
+    last_snap = 0.0
+    traj.add_shape(0.0, stepper.vertices)
+    bar = None
+    if progress:
+        from tqdm import tqdm
+        bar = tqdm(total=t_end, desc="droplet", unit="t", leave=False)
+    record()
+    try:
+        while stepper.t < t_end - 1e-12:
+            dt = stepper.step(grad_fn, t_end)
+            record()
+            if snapshot_every and stepper.t >= last_snap + snapshot_every - 1e-12:
+                traj.add_shape(stepper.t, stepper.vertices)
+                last_snap = stepper.t
             if bar is not None:
                 bar.update(dt)
-            dt *= min(2.0, factor)
     finally:
         if bar is not None:
             bar.close()
-    if not traj.shape_t or traj.shape_t[-1] < t:
-        traj.add_shape(t, x)
+    if traj.shape_t[-1] < stepper.t:
+        traj.add_shape(stepper.t, stepper.vertices)
     return traj

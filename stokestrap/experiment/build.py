@@ -36,7 +36,7 @@ def build_vesicle(scene: Scene) -> TracerVesicle:
     centre = PointVesicle(radius_um=v.radius_um, viscosity_pa_s=scene.fluid.viscosity_pa_s,
                           kT_j=scene.kt_j, brownian=scene.effects.brownian,
                           position_m=np.array([v.x0_um, v.y0_um]) * M_PER_UM)
-    common = dict(centre=centre, tau_b_s=scene.bending_time_s)
+    common = dict(centre=centre, tau_b_s=scene.time_unit_s)
     if v.model == "tracer":
         return TracerVesicle(centre=centre)
     if v.model == "rigid":
@@ -50,6 +50,9 @@ def build_vesicle(scene: Scene) -> TracerVesicle:
     if v.model == "quasi-spherical":
         from ..vesicle_models import QuasiSphericalModel
         return QuasiSphericalModel(nu=v.nu, lam=v.lam, shape=v.shape, level=v.level, **common)
+    if v.model == "droplet":
+        from ..vesicle_models import DropletModel
+        return DropletModel(lam=v.lam, level=v.level, tol=v.tol, **common)
     from ..vesicle_models import BoundaryIntegralModel
     return BoundaryIntegralModel(nu=v.nu, lam=v.lam, shape=v.shape, level=v.level, tol=v.tol, **common)
 

@@ -14,6 +14,8 @@ from typing import Any
 
 import numpy as np
 
+from ..scene import particle_label
+
 from ..constants import MS_PER_S
 from ..scene import Scene
 from .build import build_components
@@ -41,7 +43,7 @@ class ExperimentResult:
         trapped = "trapped" if m.get("trapped") else "ESCAPED"
         d = m.get("D_rms_error", float("nan"))
         d_txt = f", D RMS error {d:.4f}" if np.isfinite(d) else ""
-        return (f"ExperimentResult({self.scene.name!r}: {self.scene.vesicle.model} vesicle, {n} control periods, "
+        return (f"ExperimentResult({self.scene.name!r}: {particle_label(self.scene.vesicle.model)}, {n} control periods, "
                 f"{trapped}, RMS position error {m.get('rms_position_error_um', float('nan')):.3f} um{d_txt}, "
                 f"{m.get('simulated_s', float('nan')):.3g} s simulated in {m.get('wall_s', float('nan')):.3g} s"
                 + (f"; {self.path}" if self.path is not None else "") + ")")
