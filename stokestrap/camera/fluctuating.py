@@ -36,8 +36,8 @@ class FlickerTruth:
     viscosity_pa_s: float
     temperature_K: float
     l_max: int
-    section_sigma_um: float      # the camera's axial sigma, and its lateral one (the splat's
-    psf_sigma_um: float          # tent adds 1/12 px^2 to the PSF): what stokestrap.flicker is told
+    section_sigma_um: float      # the camera's axial and lateral sigmas:
+    psf_sigma_um: float          # what stokestrap.flicker is told
 
 
 def synthetic_flicker_stack(n_frames: int = 200, *, radius_um: float = 8.0, kappa_kT: float = 22.3,
@@ -85,6 +85,5 @@ def synthetic_flicker_stack(n_frames: int = 200, *, radius_um: float = 8.0, kapp
                          sigma_N_per_m=sigma_bar * kappa_kT * kT_J / R_m ** 2, radius_um=radius_um,
                          exposure_ms=exposure_ms, frame_interval_s=frame_interval_s,
                          viscosity_pa_s=viscosity_pa_s, temperature_K=temperature_K, l_max=l_max,
-                         section_sigma_um=cam.sigma_z_um,
-                         psf_sigma_um=math.sqrt(cam.lateral_sigma_um ** 2 + cam.pixel_size_um ** 2 / 12.0))
+                         section_sigma_um=cam.sigma_z_um, psf_sigma_um=cam.lateral_sigma_um)
     return frames, truth
