@@ -22,7 +22,6 @@ from ..bie.layer_potentials import QuadratureConfig
 from ..bie.stresslet import stresslet_coefficient
 from ..errors import SimulationError
 from ..surface.geometry import area_volume_and_gradients, enclosed_volume, face_vectors, min_angle_deg
-from ..surface.vesicle import Vesicle
 from .mesh_motion import relax_tangential
 from .stepper import as_grad_fn
 from .trajectory import Trajectory
