@@ -52,6 +52,24 @@ def test_taylor_deformation_converges_with_the_mesh():
     assert abs(extrapolated / taylor_D(Ca, lam) - 1) < 0.01
 
 
+@pytest.mark.parametrize("lam", [0.1, 1.0])
+def test_transient_approach_follows_the_small_deformation_theory(lam):
+    """From a sphere, D(t) = D_inf (1 - exp(-t / tau)) (Taylor's linear theory, whose initial
+    slope 5 Ca / (2 lam + 3) is the spherical drop's exact velocity): within 0.5 % of D_inf over
+    the first half relaxation time and 4 % throughout at level 3, 3.5x closer than level 2."""
+    Ca, tau = 0.01, relaxation_time(lam)
+    err = {}
+    for level in (2, 3):
+        tr = bisolver.simulate(bisolver.make_droplet(level), bisolver.PlanarExtension(Ca=Ca), lam=lam,
+                               t_end=5 * tau, tol=5e-5)
+        theory = taylor_D(Ca, lam) * (1 - np.exp(-tr.t / tau))
+        rel = np.abs(tr.D - theory) / taylor_D(Ca, lam)
+        err[level] = rel.max()
+        if level == 3:
+            assert rel[tr.t < 0.5 * tau].max() < 0.005 and rel.max() < 0.04
+    assert err[2] / err[3] > 3.5
+
+
 def test_taylor_stresslet_and_run_records():
     tr = bisolver.simulate(bisolver.make_droplet(3), bisolver.PlanarExtension(Ca=0.01), lam=1.0,
                            t_end=9 * relaxation_time(1.0), snapshot_every=5.0)
