@@ -118,3 +118,19 @@ def test_droplet_scene_runs_in_the_twin(tmp_path):
     assert m["D_true_min"] < -0.1                 # compressed along x in the first half cycle
     assert m["D_rms_error"] < 0.01
     assert "droplet," in str(res) and "vesicle" not in str(res).split(":")[1].split(",")[0]
+
+
+def test_bisolver_run_droplet_writes_a_file_plot_and_export_read(tmp_path, capsys):
+    from bisolver.commands.cli import main
+    out = tmp_path / "drop.h5"
+    assert main(["run", "--droplet", "--ca", "0.1", "--de", "1", "--cycles", "1", "--level", "2",
+                 "--out", str(out), "--no-progress"]) == 0
+    assert "bisolver run: droplet Ca=0.1" in capsys.readouterr().out
+    tr = bisolver.Trajectory.from_hdf5(out)
+    assert tr.attrs["model"] == "droplet" and tr.D.min() < -0.01 and len(tr.shape_t) > 8
+    assert main(["run", "--droplet", "--ca", "0.1", "--out", str(out), "--overwrite", "--no-progress",
+                 "--cycles", "0.25", "--level", "2"]) == 0
+    assert bisolver.Trajectory.from_hdf5(out).t[-1] == pytest.approx(0.25)
+    assert main(["plot", str(out), "--out", str(tmp_path / "drop.png")]) == 0
+    assert main(["run", "--droplet", "--remesh", "--out", str(tmp_path / "x.h5")]) == 2
+    assert "--remesh" in capsys.readouterr().err and not (tmp_path / "x.h5").exists()

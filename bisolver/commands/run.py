@@ -52,6 +52,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="the mesh follows the shape: split, collapse, flip, smooth when quality or resolution "
                         "asks (docs/solver.md, 'Remeshing'); the start is the next level's equilibrium sampled on "
                         "this level's mesh; default: the starting connectivity throughout")
+    p.add_argument("--droplet", action="store_true",
+                   help="a clean drop instead of a vesicle (drop units: --ca is mu eps0 a / gamma, --de is "
+                        "mu a / (gamma T); --nu, --shape, --scheme and --fit-ridge do not apply; no --resume or "
+                        "--remesh; the file is written when the run ends; docs/droplets.md)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
@@ -131,6 +135,30 @@ def _resumed_vesicle(args: argparse.Namespace):
     return bisolver.Vesicle(vertices=np.asarray(ck["vertices"]), faces=faces)
 
 
+def _run_droplet(args: argparse.Namespace, flow, t_end: float) -> int:
+    """``bisolver run --droplet``: a clean drop (bisolver.make_droplet), written at the end."""
+    import bisolver
+    for flag in ("resume", "remesh"):
+        if getattr(args, flag):
+            raise ValueError(f"--{flag}: not available with --droplet (a drop's run is written when it ends)")
+    t0 = time.perf_counter()
+    try:
+        traj = bisolver.simulate(bisolver.make_droplet(args.level), flow, lam=args.lam, t_end=t_end, dt=args.dt,
+                                 tol=args.tol, snapshot_every=snapshot_every(args), progress=not args.no_progress)
+    except bisolver.SimulationError as exc:
+        import sys
+        print(f"bisolver run: {exc}; nothing was written (try a finer --level or a smaller --tol)", file=sys.stderr)
+        return 3
+    from ..files import atomic_write
+    with atomic_write(args.out) as tmp:        # complete or absent, the checked --out (--overwrite) replaced
+        traj.to_hdf5(tmp)
+    D = traj.D
+    print(f"bisolver run: droplet Ca={args.ca} De={args.de} lam={args.lam} level={args.level}: {len(D) - 1} steps "
+          f"in {time.perf_counter() - t0:.1f} s to t={traj.t[-1]:.4g}; D in [{D.min():+.3f}, {D.max():+.3f}], "
+          f"volume drift {traj.volume[-1] / traj.volume[0] - 1:.1e} -> {args.out}")
+    return 0
+
+
 def run(args: argparse.Namespace) -> int:
     _check(args)
     import bisolver
@@ -138,6 +166,8 @@ def run(args: argparse.Namespace) -> int:
 
     flow = bisolver.LAOE(Ca=args.ca, De=args.de) if args.flow == "laoe" else bisolver.PlanarExtension(Ca=args.ca)
     t_end = args.cycles / args.de
+    if args.droplet:
+        return _run_droplet(args, flow, t_end)
     if args.resume:
         v = _resumed_vesicle(args)
     else:
