@@ -27,6 +27,8 @@ from .device.crossslot import CrossSlot
 
 VesicleModel = Literal["tracer", "rigid", "quasi-spherical", "bi", "droplet"]
 VESICLE_MODELS = get_args(VesicleModel)
+
+
 def particle_label(model: str) -> str:
     """What a summary line calls the scene's particle: "droplet", or "<model> vesicle"."""
     return "droplet" if model == "droplet" else f"{model} vesicle"

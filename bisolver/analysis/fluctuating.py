@@ -73,12 +73,6 @@ class FluctuatingVesicle:
         la = np.log(max(rem, np.exp(self._log_area[0])))
         return float(SIGMA_MIN + np.exp(np.interp(la, self._log_area, self._log_s)))
 
-    def rate(self, Q: np.ndarray, grad_u: np.ndarray) -> np.ndarray:
-        """dQ/dt of the module docstring."""
-        L = np.asarray(grad_u, float)
-        E, W = 0.5 * (L + L.T), 0.5 * (L - L.T)
-        return W @ Q - Q @ W + (60.0 * E - 24.0 * (6.0 + self.tension(Q)) * Q) / (32.0 + 23.0 * self.lam)
-
     def _implicit_step(self, Q: np.ndarray, grad_u: np.ndarray, h: float) -> np.ndarray:
         """Q + h (W.Q - Q.W + 60 E / Z) = (1 + h gamma(|Q_new|)) Q_new, gamma = 24 (6 + sigma_bar) / Z:
         the restoring term implicit (it is stiff once the flow has taken the area), solved for

@@ -90,7 +90,8 @@ class DropletStepper:
                     raise SimulationError(self.t, dt, "the step fell below 1e-10 (the interface is unresolved)")
                 continue
             xn = x + 0.5 * dt * (un0[:, None] * ev0.normals + un1[:, None] * ev1.normals)
-            E = 0.5 * (grad_fn(self.t) + grad_fn(self.t).T)
+            L = grad_fn(self.t)
+            E = 0.5 * (L + L.T)
             xn = relax_tangential(xn, f, ev1.normals, min(0.5, s.relax_rate * dt * (1.0 + float(np.linalg.norm(E)))))
             xn = _project_volume(xn, f, self.volume0)
             if np.any(np.einsum("ij,ij->i", face_vectors(x, f), face_vectors(xn, f)) <= 0):

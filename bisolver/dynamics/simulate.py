@@ -255,13 +255,14 @@ def _simulate_droplet(drop: Any, flow: Any, lam: float, t_end: float, dt: float 
     if given:
         raise ValueError(f"{', '.join(given)}: not available for a droplet (its run takes dt, tol, snapshot_every, "
                          "progress and output)")
+    from .. import files
     if output is not None:
-        from .. import files
         files.check_output_path(Path(output), "output")
     kw = {k: v for k, v in (("tol", tol), ("dt_initial", dt)) if v is not None}
     traj = simulate_droplet(drop, flow, lam, t_end, DropletSettings(**kw), snapshot_every, progress)
     if output is not None:
-        traj.to_hdf5(output)
+        with files.atomic_write(output) as tmp:     # complete or absent
+            traj.to_hdf5(tmp)
     return traj
 
 

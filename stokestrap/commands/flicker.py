@@ -18,7 +18,7 @@ from .stack_options import api_error, check_outputs, written
 API_TO_OPTION = (("exposure_ms:", "--exposure-ms:"), ("temperature_K:", "--temperature-k:"),
                  ("viscosity_pa_s:", "--viscosity:"), ("lam:", "--lam:"), ("q_min:", "--q-min:"),
                  ("q_max:", "--q-max:"), ("section_sigma_um:", "--section-sigma:"),
-                 ("psf_sigma_um:", "--psf-sigma:"), ("pixel_size_um:", "--pixel-size:"))
+                 ("psf_sigma_um:", "--psf-sigma:"))     # pixel_size_um: stack_options.api_error
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:

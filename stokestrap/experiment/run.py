@@ -14,10 +14,8 @@ from typing import Any
 
 import numpy as np
 
-from ..scene import particle_label
-
 from ..constants import MS_PER_S
-from ..scene import Scene
+from ..scene import Scene, particle_label
 from .build import build_components
 from .metrics import ComponentTimer, shape_error_metrics, simulated_effects
 from .recording import SERIES, ExperimentRow, ExperimentWriter, series_dataframe, series_dataset, stack_rows
