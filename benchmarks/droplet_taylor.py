@@ -1,11 +1,12 @@
 """Clean drops against Taylor's small-deformation theory: steady D and N1 in planar extension.
 
 Run:  python benchmarks/droplet_taylor.py [--levels 3] [--lams 0.1,1,10] [--cas 0.04,0.02,0.01]
-                                          [--convergence]
+                                          [--convergence] [--transient] [--relaxation]
 One thread. Each drop starts spherical and runs to t = 9 tau (tau the l = 2 relaxation time);
 prints D and N1 at the end against D = 2 Ca (19 lam + 16)/(16 lam + 16) and
 N1 = 10 (lam + 0.4)/(lam + 1), with the steps and CPU seconds. --convergence adds levels 2-4 at
-lam = 1, Ca = 0.01 and Richardson's extrapolation with the observed ratio.
+lam = 1, Ca = 0.01 and Richardson's extrapolation with the observed ratio; --transient and
+--relaxation print the tables of those sections of docs/droplets.md instead.
 """
 from __future__ import annotations
 
@@ -17,6 +18,8 @@ for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_
 import argparse   # noqa: E402
 import time       # noqa: E402
 
+import numpy as np   # noqa: E402
+
 import bisolver   # noqa: E402
 
 
@@ -27,13 +30,48 @@ def run(level: int, lam: float, Ca: float):
     return tr, time.process_time() - t0
 
 
+def transient() -> None:
+    """Ca 0.01, tol 5e-5, to 5 tau: errors as fractions of D_inf (docs/droplets.md)."""
+    print("| lambda | level | error over the first tau/2 | largest error to 5 tau |\n| --- | --- | --- | --- |")
+    for lam in (1.0, 0.1):
+        tau, Ca = (2 * lam + 3) * (19 * lam + 16) / (40 * (lam + 1)), 0.01
+        D_inf = 2 * Ca * (19 * lam + 16) / (16 * lam + 16)
+        for level in (2, 3):
+            tr = bisolver.simulate(bisolver.make_droplet(level), bisolver.PlanarExtension(Ca=Ca), lam=lam,
+                                   t_end=5 * tau, tol=5e-5)
+            rel = np.abs(tr.D - D_inf * (1 - np.exp(-tr.t / tau))) / D_inf
+            print(f"| {lam:g} | {level} | {100 * rel[tr.t < 0.5 * tau].max():.2f} % | {100 * rel.max():.1f} % |",
+                  flush=True)
+
+
+def relaxation() -> None:
+    """D of a drop stretched 1 % along x decays as exp(-t/tau); tau fitted after 0.3 tau (lambda 1)."""
+    tau = 35.0 / 16.0
+    print("| level | fitted tau | theory | error |\n| --- | --- | --- | --- |")
+    for level in (2, 3, 4):
+        v, f = bisolver.icosphere(level)
+        drop = bisolver.Droplet(np.asarray(v) * np.array([1.01, 1.01 ** -0.5, 1.01 ** -0.5]), f)
+        tr = bisolver.simulate(drop, bisolver.PlanarExtension(Ca=1e-12), lam=1.0, t_end=1.5 * tau, tol=2e-5)
+        sel = tr.t > 0.3 * tau
+        fitted = -1.0 / np.polyfit(tr.t[sel], np.log(tr.D[sel]), 1)[0]
+        print(f"| {level} | {fitted:.4f} | {tau:.4f} | {100 * (fitted / tau - 1):+.1f} % |", flush=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--levels", default="3")
     ap.add_argument("--lams", default="0.1,1,10")
     ap.add_argument("--cas", default="0.04,0.02,0.01")
     ap.add_argument("--convergence", action="store_true")
+    ap.add_argument("--transient", action="store_true", help="D(t) from a sphere against D_inf (1 - exp(-t/tau))")
+    ap.add_argument("--relaxation", action="store_true", help="a slightly prolate drop at rest: fitted tau")
     a = ap.parse_args()
+    if a.transient:
+        transient()
+    if a.relaxation:
+        relaxation()
+    if a.transient or a.relaxation:
+        return
     print("| level | lambda | Ca_d | D | Taylor | D error | N1 error | steps | CPU s |\n|" + " --- |" * 9)
     for level in (int(x) for x in a.levels.split(",")):
         for lam in (float(x) for x in a.lams.split(",")):
