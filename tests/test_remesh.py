@@ -119,6 +119,17 @@ def test_the_mesh_follows_a_strong_flow_past_where_the_fixed_mesh_stops():
     assert area < 1e-4 and vol < 1e-4
 
 
+def test_the_conservation_bound_holds_on_the_steps_right_after_a_remesh():
+    """The same run with conservation_tol = 1e-4: no step, those right after a remesh included,
+    leaves more than 1e-4 in area or volume before the projection (without the bound the
+    largest are 1.2e-4 and 2.3e-4, docs/solver.md)."""
+    v = bisolver.make_vesicle(nu=0.8, level=2)
+    traj = bisolver.simulate(v, bisolver.LAOE(Ca=100.0, De=1.0), t_end=0.3, tol=1e-3,
+                             settings=bisolver.SolverSettings(remesh=True, conservation_tol=1e-4))
+    assert traj.t[-1] == pytest.approx(0.3) and len(traj.remesh) >= 1
+    assert max(traj.step_conservation()) <= 1e-4
+
+
 def test_remeshed_runs_are_recorded_and_resume_across_remeshes(tmp_path):
     """Variable-N snapshots (shapes/<k>/...), remesh events in the file, and a run killed
     after its first remeshes resumes to the same result as an uninterrupted one."""

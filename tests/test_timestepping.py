@@ -90,3 +90,36 @@ def test_explicit_unstable_where_semi_implicit_is_stable(wrinkled):
         for dt in (0.1, 0.3):
             ok_s, W0, W = _run(wrinkled, scheme, dt, steps=12)
             assert ok_s and W < W0, (scheme, dt)
+
+
+def test_conservation_retry_factor_is_bounded_and_shrinks_with_the_excess():
+    from bisolver.dynamics.step_loop import conservation_factor, CONSERVATION_SAFETY
+    assert conservation_factor(1e-4, 4e-4) == pytest.approx(CONSERVATION_SAFETY * 0.5)
+    assert conservation_factor(1e-4, 1e-2) == pytest.approx(0.2)     # at most 5x shorter per retry
+    assert conservation_factor(1e-4, 1.01e-4) == pytest.approx(CONSERVATION_SAFETY / 1.01 ** 0.5)   # (below 0.9)
+
+
+def test_steps_that_break_the_conservation_bound_are_retried_shorter():
+    """Semi-implicit Euler over a strong half cycle (nu 0.85, Ca 28.8, De 6.4, level 3): without
+    the bound 30 of its 149 steps change the area or volume by more than 1e-4 before the
+    projection; with conservation_tol = 1e-4 none does, for a few more steps, and D is the same."""
+    v = bisolver.make_vesicle(nu=0.85, level=3, shape="prolate", relax=True)
+    flow = bisolver.LAOE(Ca=28.8, De=6.4)
+    out = {}
+    for ctol in (None, 1e-4):
+        tr = bisolver.simulate(v, flow, t_end=0.5 / 6.4,
+                               settings=SolverSettings(scheme="semi-implicit", conservation_tol=ctol))
+        change = np.maximum(np.abs(tr.step_area_change), np.abs(tr.step_volume_change))
+        out[ctol] = (change[np.isfinite(change)], tr.attrs["steps"], tr.D[-1])
+    loose, bounded = out[None], out[1e-4]
+    assert (loose[0] > 1e-4).sum() >= 10
+    assert bounded[0].max() <= 1e-4
+    assert loose[1] < bounded[1] < 1.3 * loose[1]
+    assert abs(bounded[2] - loose[2]) < 2e-3
+
+
+def test_conservation_tol_is_validated():
+    for bad in (0.0, -1e-4, float("nan")):
+        with pytest.raises(ValueError, match="conservation_tol"):
+            SolverSettings(conservation_tol=bad)
+    assert SolverSettings().conservation_tol is None   # off unless asked for (docs/solver.md)

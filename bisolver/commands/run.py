@@ -45,6 +45,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--fit-ridge", type=float, default=0.0,
                    help="ridge 0..1 on the curvature fits (default 0; 1e-3 with --scheme semi-implicit gets "
                         "level-4 vesicles through LAOE flow reversals, docs/solver.md)")
+    p.add_argument("--conservation-tol", type=float, default=None,
+                   help="retry an adaptive step shorter when it changes area or volume by more than this before "
+                        "the projection (default: no bound; 1e-4 holds remeshed runs to it, docs/solver.md)")
     p.add_argument("--snapshot-every", type=float, default=None,
                    help=f"time between shape snapshots (default: T/{SNAPSHOTS_PER_CYCLE} = 1/({SNAPSHOTS_PER_CYCLE} De) "
                         f"for LAOE, the run's duration/{SNAPSHOTS_PER_CYCLE} for planar)")
@@ -92,6 +95,8 @@ def _check(args: argparse.Namespace) -> None:
         bad("tol", "> 0", args.tol)
     if not (math.isfinite(args.fit_ridge) and 0.0 <= args.fit_ridge <= 1.0):
         bad("fit-ridge", "in [0, 1]", args.fit_ridge)
+    if args.conservation_tol is not None and not (math.isfinite(args.conservation_tol) and args.conservation_tol > 0):
+        bad("conservation-tol", "> 0", args.conservation_tol)
     if args.snapshot_every is not None and not (math.isfinite(args.snapshot_every) and args.snapshot_every > 0):
         bad("snapshot-every", "> 0", args.snapshot_every)
     if args.ade_alpha is not None and not (math.isfinite(args.ade_alpha) and 0 <= args.ade_alpha <= 1e6):
@@ -200,7 +205,8 @@ def run(args: argparse.Namespace) -> int:
     try:
         traj = bisolver.simulate(v, flow, lam=args.lam, t_end=t_end, dt=args.dt, scheme=args.scheme, tol=args.tol,
                                  output=args.out, snapshot_every=snapshot_every(args), progress=not args.no_progress,
-                                 resume=args.resume, settings=SolverSettings(fit_ridge=args.fit_ridge),
+                                 resume=args.resume, settings=SolverSettings(fit_ridge=args.fit_ridge,
+                                                                              conservation_tol=args.conservation_tol),
                                  remesh=args.remesh)
     except bisolver.SimulationError as exc:
         import sys

@@ -26,6 +26,9 @@ class SolverSettings:
     bending_force: "fit" (pointwise-convergent curvature fits) or "variational" (exact gradient of the discrete energy).
     fit_ridge: ridge on the degree-4 coefficients of the fit of H that gives Delta_s H (0: plain fits).
     tol: local error per step, largest normal displacement error (units of a); adaptive runs only.
+    conservation_tol: an adaptive step whose relative area or volume change before the projection exceeds
+        this is retried shorter (the linearised constraints leave a second-order change, largest right after
+        a remesh); None (default): no bound (docs/solver.md, "Conservation bound").
     dt_initial: first step (None: FIRST_DT_SCALE / (1 + Ca)); with adaptive=False, every step.
     dt_min, dt_max: bounds of the step.
     min_angle_stop_deg: stop with SimulationError when a triangle angle falls below this (0: never).
@@ -47,6 +50,7 @@ class SolverSettings:
     bending_force: str = "fit"
     fit_ridge: float = 0.0
     tol: float = 2e-4
+    conservation_tol: float | None = None
     dt_initial: float | None = None
     dt_min: float = 1e-9
     dt_max: float = 0.05
@@ -73,6 +77,8 @@ class SolverSettings:
             raise ValueError(f"mesh_motion must be 'normal' or 'material', got {self.mesh_motion!r}")
         if not (np.isfinite(self.tol) and self.tol > 0):
             raise ValueError(f"tol must be a positive number, got {self.tol}")
+        if self.conservation_tol is not None and not (np.isfinite(self.conservation_tol) and self.conservation_tol > 0):
+            raise ValueError(f"conservation_tol must be a positive number or None, got {self.conservation_tol}")
         if self.dt_initial is not None and not (np.isfinite(self.dt_initial) and self.dt_initial > 0):
             raise ValueError(f"dt must be a positive number, got {self.dt_initial}")
         if not 0 < self.dt_min <= self.dt_max:

@@ -21,10 +21,20 @@ from ..errors import SimulationError
 from ..surface.ade import ADE
 from ..surface.geometry import min_angle_deg
 from .mesh_motion import checked_min_angle, move_vertices
-from .schemes import scheme_for, step_factor
+from .schemes import MIN_STEP_FACTOR, scheme_for, step_factor
 from .settings import SolverSettings
 
 MESH_RETRY_FACTOR = 0.25   # a step that tangles the mesh is retried with this fraction of dt
+CONSERVATION_SAFETY = 0.8  # a step that changed area or volume by more than conservation_tol is retried
+                           # with 0.8 (tol / change)^(1/2) dt: the change is second order in the displacement
+MAX_CONSERVATION_RETRIES = 3   # then the step is taken (its change is in the trajectory): a change that does
+                               # not shrink with dt must not stall the run at dt_min
+
+
+def conservation_factor(conservation_tol: float, drift: float) -> float:
+    """dt_retry / dt after a step whose area or volume change before the projection, ``drift``,
+    exceeded ``conservation_tol``: CONSERVATION_SAFETY (tol/drift)^(1/2), within [MIN_STEP_FACTOR, 0.9]."""
+    return min(0.9, max(MIN_STEP_FACTOR, CONSERVATION_SAFETY * (conservation_tol / drift) ** 0.5))
 
 
 @dataclass
@@ -120,7 +130,7 @@ def take_step(s: StepperState, f: np.ndarray, grad_fn: Callable[[float], np.ndar
     scheme = scheme_for(settings, s)
     dt, last, shortened = scheme.propose(s, t_stop - s.t)
     lagged = reusable_factorization(s.factorization, s.steps, int(settings.refactor_every), s.lagged_iterations)
-    rejected, err, judge = s.rejected, 0.0, True
+    rejected, err, judge, conservation_retries = s.rejected, 0.0, True, 0
     system, system_at, new_dt = None, None, s.dt
     while True:
         x_eval = scheme.shape_at(s, dt)
@@ -152,16 +162,25 @@ def take_step(s: StepperState, f: np.ndarray, grad_fn: Callable[[float], np.ndar
         try:
             moved = move_vertices(s.vertices, f, scheme.displacement(s, ev, un, dt), ev.ops.normals, grad, dt,
                                   s.area0, s.volume0, s.t, settings.relax_rate)
-            break
+            bound = settings.conservation_tol
+            drift = max(abs(moved.area_change), abs(moved.volume_change))
+            if not (settings.adaptive and bound is not None and drift > bound and dt > settings.dt_min
+                    and conservation_retries < MAX_CONSERVATION_RETRIES):
+                break
+            factor = conservation_factor(bound, drift)   # the constraints' linearisation failed
+            conservation_retries += 1
         except SimulationError:   # the step tangles the mesh: not accepted, retried shorter (adaptive runs)
             if not settings.adaptive or dt <= settings.dt_min:
                 raise
-            dt = max(settings.dt_min, MESH_RETRY_FACTOR * dt)
-            last = shortened = False
-            rejected += 1
-            judge = scheme.judges_retried_steps
-            if not judge:
-                new_dt = min(new_dt, dt)
+            factor = MESH_RETRY_FACTOR
+        dt = max(settings.dt_min, factor * dt)
+        last = shortened = False
+        rejected += 1
+        judge = scheme.judges_retried_steps
+        if not judge:
+            new_dt = min(new_dt, dt)
+    if conservation_retries:   # the error estimate does not see what limited this step: do not grow past it
+        new_dt = min(new_dt, dt)
     x, v_hist = moved.vertices, moved.history
     angle = checked_min_angle(x, f, s.t, dt, settings.min_angle_stop_deg)
     t_new = t_stop if last else s.t + dt
