@@ -21,7 +21,9 @@ largest value, the drift of D over the last 5 tau, steps, CPU s) and a summary t
 --remesh F: the drop's mesh follows its shape (edges at most F x the local radius of curvature;
 0.15 is simulate(..., remesh=True)); --levels is then the starting icosphere.
 --quick: level 2, lambda 1, bracket from 0.05, width 0.01, no confirmation run. --at: classify
-those Ca only, without bisection (to check a bracket on another mesh: --levels 4 --at 0.1,0.115).
+those Ca only, without bisection (to check a bracket on another mesh: --levels 4 --at 0.1,0.115);
+with three or more breaking runs among them it also prints the saddle-node fit of their times to
+break and the apparent Ca_c for a finite observation time (``analysis.breakup.saddle_node_fit``).
 The lambda = 0.1 runs at level 3 overshoot to L/B 2.9 and settle, so L/B = 3 does not separate
 the outcomes there (docs/droplets.md, "Breakup in steady planar extension").
 """
@@ -35,7 +37,8 @@ for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_
 import argparse   # noqa: E402
 from dataclasses import replace   # noqa: E402
 
-from bisolver.analysis.breakup import BreakupCriteria, BreakupRun, bisect_critical_ca, classify_run  # noqa: E402
+from bisolver.analysis.breakup import (BreakupCriteria, BreakupRun, bisect_critical_ca, classify_run,  # noqa: E402
+                                      saddle_node_fit)
 from bisolver.dynamics.droplet_run import DropletSettings  # noqa: E402
 from bisolver.surface.remesh import RemeshSettings  # noqa: E402
 
@@ -44,6 +47,23 @@ def row(r: BreakupRun) -> str:
     drift = "" if r.drift != r.drift else f"{r.drift:+.1e}"
     return (f"| {r.lam:g} | {r.level} | {r.Ca:.5f} | {r.outcome} | {r.reason} | {r.t_end / r.tau:.1f} | {r.D_end:.4f} "
             f"| {r.D_max:.4f} | {drift} | {r.steps} | {r.cpu_s:.0f} |")
+
+
+WINDOWS_TAU = (20, 30, 40, 60, 100)   # observation times for the apparent Ca_c
+
+
+def print_slowing_down(runs: list[BreakupRun]) -> None:
+    """With three or more breaking runs: the saddle-node fit t = A (Ca - Ca_c)^(-1/2) + t0 of their
+    times to L/B 3, and the Ca_c an observer would find who watches each drop for T tau."""
+    br = [r for r in runs if r.outcome == "breaking"]
+    if len(br) < 3:
+        return
+    fit = saddle_node_fit([r.Ca for r in br], [r.t_end / r.tau for r in br])
+    print(f"\nsaddle-node fit through {len(br)} breaking runs: Ca_c = {fit.Ca_c:.4f}, A = {fit.A:.3f}, "
+          f"t0 = {fit.t0:.2f} tau, rms {fit.rms:.2g} tau")
+    print("| watched for (tau) | " + " | ".join(f"{w:g}" for w in WINDOWS_TAU) + " |\n|" + " --- |" * (len(WINDOWS_TAU) + 1))
+    print("| apparent Ca_c | " + " | ".join(f"{fit.apparent_critical_ca(w):.4f}" for w in WINDOWS_TAU) + " |",
+          flush=True)
 
 
 def main() -> None:
@@ -72,8 +92,11 @@ def main() -> None:
     if a.at:
         for level in (int(x) for x in a.levels.split(",")):
             for lam in (float(x) for x in a.lams.split(",")):
+                runs = []
                 for Ca in (float(x) for x in a.at.split(",")):
-                    print(row(classify_run(Ca, lam, level, crit, st)), flush=True)
+                    runs.append(classify_run(Ca, lam, level, crit, st))
+                    print(row(runs[-1]), flush=True)
+                print_slowing_down(runs)
         return
     for level in (int(x) for x in a.levels.split(",")):
         for lam in (float(x) for x in a.lams.split(",")):

@@ -70,3 +70,19 @@ def test_remeshed_drop_brackets_ca_c_near_0_1225():
     st = DropletSettings(remesh=RemeshSettings(curvature_fraction=0.10))
     assert classify_run(0.120, 1.0, 3, settings=st).outcome == "steady"
     assert classify_run(0.125, 1.0, 3, settings=st).outcome == "breaking"
+
+
+def test_saddle_node_fit_recovers_a_known_passage_law_and_the_apparent_critical_ca():
+    from bisolver.analysis.breakup import saddle_node_fit
+    ca = np.array([0.125, 0.13, 0.14, 0.16])
+    t = 2.0 * (ca - 0.1225) ** -0.5 - 5.0
+    fit = saddle_node_fit(ca, t)
+    assert fit.Ca_c == pytest.approx(0.1225, abs=1e-7)
+    assert fit.A == pytest.approx(2.0, rel=1e-5) and fit.t0 == pytest.approx(-5.0, abs=1e-4)
+    # a drop that needs longer than the window is counted as steady: the window's Ca_c is higher
+    assert fit.apparent_critical_ca(25.0) == pytest.approx(0.1225 + (2.0 / 30.0) ** 2, abs=1e-7)
+    assert fit.apparent_critical_ca(25.0) > fit.apparent_critical_ca(100.0) > fit.Ca_c
+    with pytest.raises(ValueError, match="window_tau"):
+        fit.apparent_critical_ca(-6.0)
+    with pytest.raises(ValueError, match="three"):
+        saddle_node_fit(ca[:2], t[:2])

@@ -145,3 +145,45 @@ def bisect_critical_ca(lam: float, lo: float, hi: float, width: float, level: in
         else:
             break
     return lo, hi, runs
+
+
+@dataclass(frozen=True)
+class SaddleNodeFit:
+    """t_break = A (Ca - Ca_c)^(-1/2) + t0, the passage time past a saddle-node (times in tau)."""
+
+    Ca_c: float
+    A: float
+    t0: float
+    rms: float        # rms residual of the fitted times (tau)
+
+    def apparent_critical_ca(self, window_tau: float) -> float:
+        """The Ca below which a drop watched for ``window_tau`` (> t0) does not break in time:
+        Ca_c + (A / (window_tau - t0))^2."""
+        if not window_tau > self.t0:
+            raise ValueError(f"window_tau must exceed t0 = {self.t0:.3g}, got {window_tau}")
+        return self.Ca_c + (self.A / (window_tau - self.t0)) ** 2
+
+
+def saddle_node_fit(ca: Any, t_break_tau: Any) -> SaddleNodeFit:
+    """Ca_c, A and t0 of t_break = A (Ca - Ca_c)^(-1/2) + t0 through the times (in tau) at which
+    drops above Ca_c break (critical slowing down near a saddle-node bifurcation): least squares
+    in (A, t0) for each Ca_c, and Ca_c below the smallest Ca by a bounded scalar search; three
+    runs give an exact fit."""
+    from scipy.optimize import minimize_scalar
+
+    ca, t = np.asarray(ca, dtype=float), np.asarray(t_break_tau, dtype=float)
+    if ca.shape != t.shape or ca.size < 3:
+        raise ValueError(f"need at least three (Ca, t_break) pairs of equal length, got {ca.size} and {t.size}")
+    if not (np.all(np.isfinite(ca)) and np.all(np.isfinite(t)) and np.all(t > 0)):
+        raise ValueError("Ca and t_break must be finite and t_break > 0")
+
+    def solve(cc: float) -> tuple[float, np.ndarray]:
+        X = np.column_stack([(ca - cc) ** -0.5, np.ones_like(ca)])
+        coef = np.linalg.lstsq(X, t, rcond=None)[0]
+        return float(np.sum((X @ coef - t) ** 2)), coef
+
+    top = ca.min()
+    res = minimize_scalar(lambda cc: solve(cc)[0], bounds=(top - 10 * (ca.max() - top + 1e-12), top * (1 - 1e-9)),
+                          method="bounded", options={"xatol": 1e-10})
+    rss, (A, t0) = solve(float(res.x))
+    return SaddleNodeFit(float(res.x), float(A), float(t0), float(np.sqrt(rss / ca.size)))
