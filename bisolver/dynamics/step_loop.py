@@ -6,9 +6,8 @@ reused by retries at that shape); the step rejected and retried shorter when its
 estimate exceeds tol; the mesh moved (``mesh_motion``), and the step retried with
 MESH_RETRY_FACTOR dt when that tangles the mesh, or shorter when it changed the area or volume
 by more than ``SolverSettings.conservation_tol`` before the projection (if set); the new state
-returned, the input state
-left as it was. Factorisations of the reduced system are reused across steps by the policy
-of ``bie.factorization``. Failures raise ``SimulationError``.
+returned, the input state left as it was. Factorisations of the reduced system are reused
+across steps by the policy of ``bie.factorization``. Failures raise ``SimulationError``.
 """
 from __future__ import annotations
 
