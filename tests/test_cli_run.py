@@ -41,10 +41,21 @@ def test_fit_ridge_reaches_the_solver(tmp_path, capsys):
         assert h.attrs["solver_fit_ridge"] == pytest.approx(1e-3) and h.attrs["solver_scheme"] == "semi-implicit"
 
 
+def test_conservation_tol_reaches_the_solver(tmp_path, capsys):
+    out = tmp_path / "bound.h5"
+    rc = main(["run", "--nu", "0.9", "--ca", "2", "--cycles", "0.005", "--level", "2",
+               "--conservation-tol", "1e-4", "--out", str(out), "--no-progress"])
+    assert rc == 0
+    with h5py.File(out, "r") as h:
+        assert h.attrs["solver_conservation_tol"] == pytest.approx(1e-4)
+        assert np.nanmax(np.abs(h["step_area_change"][:])) <= 1e-4
+
+
 @pytest.mark.parametrize("args, name", [
     (["--nu", "1.2"], "--nu"), (["--ca", "-1"], "--ca"), (["--de", "0"], "--de"),
     (["--lam", "-2"], "--lam"), (["--level", "7"], "--level"), (["--cycles", "0"], "--cycles"),
-    (["--dt=-1e-3"], "--dt"), (["--tol", "0"], "--tol"), (["--fit-ridge", "2"], "--fit-ridge")])
+    (["--dt=-1e-3"], "--dt"), (["--tol", "0"], "--tol"), (["--fit-ridge", "2"], "--fit-ridge"),
+    (["--conservation-tol", "0"], "--conservation-tol")])
 def test_bad_parameters_exit_2(tmp_path, capsys, args, name):
     rc = main(["run", "--out", str(tmp_path / "x.h5"), "--no-progress"] + args)
     assert rc == 2
