@@ -134,6 +134,25 @@ def test_large_Ca_three_cycles_remeshed():
 
 
 @pytest.mark.slow
+def test_large_Ca_three_cycles_remeshed_with_the_conservation_bound():
+    """The same run with conservation_tol = 1e-4 and the size field checked every step: issue
+    19's per-step bound holds on every step, remeshes included. Measured (docs/solver.md,
+    "Conservation bound"): 13411 steps (1351 rejected), 87 remeshes (552-1506 vertices), min angle
+    17.2 deg, largest per-step change 9.8e-5, 1099 s beside one other job on 2 cores."""
+    from bisolver.surface.remesh import RemeshSettings
+    v = bisolver.make_vesicle(nu=0.8, level=3, shape="prolate", relax=True, relax_level=4)
+    settings = bisolver.SolverSettings(remesh=True, tol=TOL, conservation_tol=1e-4,
+                                       remesh_options=RemeshSettings(resolution_every=1))
+    traj = bisolver.simulate(v, bisolver.LAOE(Ca=300.0, De=1.0), t_end=3.0, settings=settings)
+    assert_healthy(traj, "Ca=300, level 3 remeshed, bound, three cycles", REMESHED_MIN_ANGLE_DEG)
+    assert max(traj.step_conservation()) <= 1e-4
+    assert traj.attrs["rejected_steps"] < 0.2 * (traj.attrs["steps"] + traj.attrs["rejected_steps"])
+    for c in range(3):
+        D = traj.D[(traj.t >= c) & (traj.t <= c + 1)]
+        assert 0.47 < D.max() < 0.51 and -0.51 < D.min() < -0.47, (c, D.min(), D.max())
+
+
+@pytest.mark.slow
 def test_tubular_vesicle_full_cycle_with_remeshing():
     """nu = 0.64, LAOE Ca = 10, De = 1, a full cycle from level 3 with remeshing, started from
     the level-4 equilibrium sampled on level 3 (as ``bisolver run --remesh``): the fixed level-3

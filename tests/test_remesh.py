@@ -284,3 +284,28 @@ def test_a_remesh_never_ends_below_both_its_input_and_15_degrees():
         _valid(r.vertices, r.faces)
         assert r.min_angle_after_deg >= min(r.min_angle_before_deg, 15.0) - 1e-9, (axes, r)
         assert r.min_angle_after_deg == pytest.approx(min_angle_deg(r.vertices, r.faces))
+
+
+def test_the_size_field_is_checked_every_resolution_every_steps():
+    """resolution_every = 1: the edges are judged against the size field on every step from the
+    second after a remesh (a Ca 300 flip outgrew the mesh between checks every 10 steps,
+    docs/solver.md); by default it follows check_every (10): on multiples of 10 steps, from the
+    tenth after a remesh; a futile remesh's back-off delays both."""
+    from dataclasses import replace
+
+    from bisolver.dynamics.remeshing import needs_remesh
+    v = bisolver.make_vesicle(nu=0.9, level=2)
+    base = StepperState(t=0.0, vertices=v.vertices, dt=1e-3, area0=v.area, volume0=v.volume, steps=13,
+                        min_angle_deg=40.0)
+    every = RemeshSettings(trigger_ratio=1.0001, resolution_every=1)   # any mesh is off this size field
+    assert not needs_remesh(base, v.faces, every, 1.0, 1)
+    assert needs_remesh(base, v.faces, every, 1.0, 2)
+    assert not needs_remesh(replace(base, remesh_wait=8), v.faces, every, 1.0, 9)
+    assert needs_remesh(replace(base, remesh_wait=8), v.faces, every, 1.0, 10)
+    sparse = RemeshSettings(trigger_ratio=1.0001)
+    assert not needs_remesh(base, v.faces, sparse, 1.0, 12)                      # step 13: not a multiple of 10
+    assert needs_remesh(replace(base, steps=20), v.faces, sparse, 1.0, 12)
+    assert not needs_remesh(replace(base, steps=20), v.faces, sparse, 1.0, 9)    # too fresh
+    assert not needs_remesh(base, v.faces, RemeshSettings(), 1.0, 5)            # a mesh on its size field
+    with pytest.raises(ValueError, match="resolution_every"):
+        RemeshSettings(resolution_every=0)

@@ -2,9 +2,10 @@
 
 The stepper remeshes (``surface.remesh``) after an accepted step when the mesh's smallest
 angle falls below ``RemeshSettings.floor_min_angle_deg`` (at once, however fresh the mesh)
-or below ``trigger_min_angle_deg`` (once the mesh is check_every steps old), or, checked every ``check_every``
-steps, when the edges stray from the size field by more than ``trigger_ratio`` (98th
-percentile) or one edge is longer than LONG_EDGE_TRIGGER x trigger_ratio x its target. Then:
+or below ``trigger_min_angle_deg`` (once the mesh is check_every steps old), or, checked every
+``resolution_every`` steps (default: check_every), when the edges stray from the size field by more than
+``trigger_ratio`` (98th percentile) or one edge is longer than LONG_EDGE_TRIGGER x
+trigger_ratio x its target. Then:
 
 * area and volume are restored exactly (``geometry.project_area_volume``; the relative
   corrections it makes are recorded: they measure how much the new mesh's flat triangles
@@ -61,11 +62,10 @@ def needs_remesh(s: "StepperState", faces: np.ndarray, opts: RemeshSettings, max
     """Whether the mesh after an accepted step should be remeshed (module docstring)."""
     if s.min_angle_deg < opts.floor_min_angle_deg and steps_since >= (1 if s.remesh_wait == 0 else opts.check_every):
         return True    # below the floor at once, unless the last remesh did not help (then after check_every)
-    if steps_since < opts.check_every + s.remesh_wait:
-        return False   # a fresh mesh gets check_every steps (more after futile remeshes) before it is judged again
-    if s.min_angle_deg < opts.trigger_min_angle_deg:
-        return True
-    if s.steps % opts.check_every:
+    if steps_since >= opts.check_every + s.remesh_wait and s.min_angle_deg < opts.trigger_min_angle_deg:
+        return True    # a fresh mesh gets check_every steps (more after futile remeshes) before this trigger
+    every = opts.resolution_cadence
+    if steps_since < max(2, every) + s.remesh_wait or s.steps % every:
         return False
     return off_size_field(s.vertices, faces, opts, max_edge)
 

@@ -51,7 +51,12 @@ class RemeshSettings:
     trigger_min_angle_deg: the stepper remeshes when a triangle angle falls below this.
     floor_min_angle_deg: ... and below this at once, without the wait after a remesh.
     trigger_ratio: ... or when an edge is longer than this x (or shorter than 1/this x) its target.
-    check_every: steps between the stepper's resolution checks (the angle is checked every step).
+    check_every: steps a fresh mesh gets before the angle trigger judges it (the floor acts at once);
+        the base of the back-off after remeshes that did not help.
+    resolution_every: steps between the stepper's checks of the edges against the size field, from the
+        max(2, resolution_every)-th step after a remesh (None: check_every); 1 (every step) with
+        ``SolverSettings(conservation_tol=1e-4)`` carries the Ca 300 flips that 10 steps can miss, and needs
+        it (docs/solver.md, "Conservation bound").
     """
 
     curvature_fraction: float = 0.35
@@ -64,6 +69,7 @@ class RemeshSettings:
     floor_min_angle_deg: float = 17.0
     trigger_ratio: float = 1.7
     check_every: int = 10
+    resolution_every: int | None = None
 
     def __post_init__(self) -> None:
         def bad(name: str, rng: str, value: object) -> None:
@@ -88,6 +94,13 @@ class RemeshSettings:
             bad("trigger_ratio", "> 1", self.trigger_ratio)
         if int(self.check_every) < 1:
             bad("check_every", ">= 1", self.check_every)
+        if self.resolution_every is not None and int(self.resolution_every) < 1:
+            bad("resolution_every", ">= 1 or None", self.resolution_every)
+
+    @property
+    def resolution_cadence(self) -> int:
+        """Steps between the size-field checks: resolution_every, or check_every if it is None."""
+        return int(self.check_every if self.resolution_every is None else self.resolution_every)
 
 
 def mean_edge_length(v: np.ndarray, f: np.ndarray) -> float:
