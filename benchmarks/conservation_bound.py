@@ -1,17 +1,21 @@
 """What the per-step conservation bound (``SolverSettings.conservation_tol``) costs and buys.
 
-Run: ``python benchmarks/conservation_bound.py [--cases half,ten,ca300]``
+Run: ``python benchmarks/conservation_bound.py [--cases half,ten,ca300] [--variants none,bound]``
 
-Each case runs twice, without the bound (conservation_tol = None, the default) and with
-1e-4, and prints the steps, rejected steps, the largest per-step area or volume
-change before the projection (``Trajectory.step_area_change`` / ``step_volume_change``), how
-many steps exceed 1e-4, the D range and the CPU seconds:
+Each case runs in each variant: ``none`` (the defaults), ``bound`` (conservation_tol = 1e-4)
+and ``combined`` (the bound and, for remeshed cases, the size field checked every step,
+``RemeshSettings(resolution_every=1)``). Printed: the steps, rejected steps, the largest
+per-step area or volume change before the projection (``Trajectory.step_area_change`` /
+``step_volume_change``), how many steps exceed 1e-4, the D range and the CPU seconds. Cases:
 
 * ``half``: nu 0.85, LAOE Ca 28.8, De 6.4, level 3, half a cycle, semi-implicit Euler;
 * ``ten``: the same flow over 10 cycles with sbdf2 (the no-regression run of issue 19);
-* ``ca300``: nu 0.8, LAOE Ca 300, De 1, level 3 remeshed, tol 1e-3, to t = 0.25.
+* ``ca300``: nu 0.8, LAOE Ca 300, De 1, level 3 remeshed, tol 1e-3, to t = 0.25;
+* ``tube4.7``, ``tube8.9``, ``tube17.7``: nu 0.64, LAOE Ca 21.3, three cycles, level 3 remeshed
+  from the level-4 equilibrium (the paper's tubular runs, as ``bisolver run --remesh``).
 
-About 5 minutes single-threaded (docs/solver.md, "Conservation bound").
+The default cases and variants take about 5 minutes single-threaded; the three tubes in the
+``combined`` variant about 6 (docs/solver.md, "Conservation bound").
 """
 from __future__ import annotations
 
@@ -21,18 +25,28 @@ import time
 import numpy as np
 
 import bisolver
+from bisolver.surface.remesh import RemeshSettings
 
 CASES = {
     "half": dict(nu=0.85, flow=(28.8, 6.4), t_end=0.5 / 6.4, settings=dict(scheme="semi-implicit")),
     "ten": dict(nu=0.85, flow=(28.8, 6.4), t_end=10 / 6.4, settings=dict()),
     "ca300": dict(nu=0.8, flow=(300.0, 1.0), t_end=0.25, settings=dict(remesh=True, tol=1e-3)),
+    **{f"tube{De:g}": dict(nu=0.64, flow=(21.3, De), t_end=3 / De, settings=dict(remesh=True), relax_level=4)
+       for De in (4.7, 8.9, 17.7)},
 }
+VARIANTS = ("none", "bound", "combined")
 
 
-def run(case: dict, conservation_tol: float | None) -> dict:
-    v = bisolver.make_vesicle(nu=case["nu"], level=3, shape="prolate", relax=True)
+def run(case: dict, variant: str) -> dict:
+    v = bisolver.make_vesicle(nu=case["nu"], level=3, shape="prolate", relax=True,
+                              relax_level=case.get("relax_level"))
     Ca, De = case["flow"]
-    settings = bisolver.SolverSettings(conservation_tol=conservation_tol, **case["settings"])
+    extra = {}
+    if variant in ("bound", "combined"):
+        extra["conservation_tol"] = 1e-4
+    if variant == "combined" and case["settings"].get("remesh"):
+        extra["remesh_options"] = RemeshSettings(resolution_every=1)
+    settings = bisolver.SolverSettings(**case["settings"], **extra)
     c0 = time.process_time()
     tr = bisolver.simulate(v, bisolver.LAOE(Ca=Ca, De=De), t_end=case["t_end"], settings=settings)
     cpu = time.process_time() - c0
@@ -45,17 +59,22 @@ def run(case: dict, conservation_tol: float | None) -> dict:
 def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--cases", default="half,ten,ca300", help="comma-separated: " + ", ".join(CASES))
+    p.add_argument("--variants", default="none,bound", help="comma-separated: " + ", ".join(VARIANTS))
     a = p.parse_args(argv)
     names = [c for c in a.cases.split(",") if c]
+    variants = [c for c in a.variants.split(",") if c]
     for c in names:
         if c not in CASES:
             p.error(f"--cases: unknown case {c!r}; choose from {', '.join(CASES)}")
-    print("| case | conservation_tol | steps | rejected | largest change | steps above 1e-4 | D range | CPU s |")
+    for c in variants:
+        if c not in VARIANTS:
+            p.error(f"--variants: unknown variant {c!r}; choose from {', '.join(VARIANTS)}")
+    print("| case | variant | steps | rejected | largest change | steps above 1e-4 | D range | CPU s |")
     print("| --- | --- | --- | --- | --- | --- | --- | --- |")
     for name in names:
-        for ctol in (None, 1e-4):
-            r = run(CASES[name], ctol)
-            print(f"| {name} | {ctol} | {r['steps']} | {r['rejected']} | {r['largest']:.2e} | {r['above']} | "
+        for variant in variants:
+            r = run(CASES[name], variant)
+            print(f"| {name} | {variant} | {r['steps']} | {r['rejected']} | {r['largest']:.2e} | {r['above']} | "
                   f"[{r['D'][0]:+.4f}, {r['D'][1]:+.4f}] | {r['cpu']:.0f} |", flush=True)
 
 
