@@ -12,6 +12,9 @@ Rules (README, "Files and exit codes"), shared by both packages' writers and com
 * ``atomic_write``: a whole-file output (CSV, PNG) is written to a temporary file in the same
   folder and renamed into place, so that a reader never sees half a file and a crash leaves
   the old file (or none).
+* ``uninterrupted``: a record's update (a row and its count, a checkpoint) is written whole:
+  Ctrl-C and SIGTERM wait until it is (h5py replaces an attribute by deleting and re-creating
+  it, and a checkpoint group the same way, so a signal in between left neither).
 * ``label_axes``: the axes of a dataset named by HDF5 dimension scales, with ``units``, as
   netCDF-4 lays them out, so that ``xarray.open_dataset(path, engine="h5netcdf")`` gives named
   dimensions and units while h5py readers see the same datasets as before.
@@ -20,6 +23,8 @@ from __future__ import annotations
 
 import contextlib
 import os
+import signal
+import threading
 from pathlib import Path
 from typing import Any, Iterator
 
@@ -156,6 +161,29 @@ def atomic_write(path: str | os.PathLike) -> Iterator[Path]:
             tmp.unlink()
 
 
+@contextlib.contextmanager
+def uninterrupted() -> Iterator[None]:
+    """SIGINT and SIGTERM held back while the block runs, then delivered (so the block's file
+    update is whole). In the main thread only (where Python runs signal handlers); a signal
+    whose handler was not set from Python is left alone."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    held: list[int] = []
+    previous = {}
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        handler = signal.getsignal(sig)
+        if callable(handler):
+            previous[sig] = signal.signal(sig, lambda signum, frame: held.append(signum))
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+        for sig in dict.fromkeys(held):
+            signal.raise_signal(sig)
+
+
 def hdf5_attribute(value: Any) -> Any:
     """A value as an HDF5 attribute: numbers and strings as they are, None as "None", a bool
     as 0/1, anything else as JSON."""
@@ -230,26 +258,28 @@ class HDF5Table:
                                  dtype="f8", chunks=(256,) + tuple(trailing), fillvalue=np.nan)
 
     def append(self, row: dict[str, Any]) -> None:
-        """Add one row (a value for every column); n_rows follows."""
+        """Add one row (a value for every column); n_rows follows (``uninterrupted``)."""
         h, n = self.h, self.n
-        for name in self.columns:
-            d = h[name]
-            d.resize((n + 1,) + d.shape[1:])
-            d[n] = row[name]
-        self.n = n + 1
-        h.attrs["n_rows"] = self.n
-        if self.n % self.flush_every == 0:
-            h.flush()
+        with uninterrupted():
+            for name in self.columns:
+                d = h[name]
+                d.resize((n + 1,) + d.shape[1:])
+                d[n] = row[name]
+            self.n = n + 1
+            h.attrs["n_rows"] = self.n
+            if self.n % self.flush_every == 0:
+                h.flush()
 
     def truncate(self, n_rows: int) -> None:
         """Drop the rows after ``n_rows`` (e.g. those written after the last checkpoint)."""
         if not 0 <= n_rows <= self.n:
             raise ValueError(f"n_rows must be in 0..{self.n}, got {n_rows}")
-        for name in self.columns:
-            d = self.h[name]
-            d.resize((n_rows,) + d.shape[1:])
-        self.n = n_rows
-        self.h.attrs["n_rows"] = n_rows
+        with uninterrupted():
+            for name in self.columns:
+                d = self.h[name]
+                d.resize((n_rows,) + d.shape[1:])
+            self.n = n_rows
+            self.h.attrs["n_rows"] = n_rows
 
     def label(self, index: str, dims: dict[str, tuple[str, ...]] | None = None, coords: dict[str, Any] | None = None,
               attrs: dict[str, dict[str, str]] | None = None) -> None:
@@ -264,8 +294,9 @@ class HDF5Table:
 
     def set_attributes(self, attrs: dict[str, Any]) -> None:
         """Root attributes (``hdf5_attribute`` encoding)."""
-        for k, v in attrs.items():
-            self.h.attrs[k] = hdf5_attribute(v)
+        with uninterrupted():
+            for k, v in attrs.items():
+                self.h.attrs[k] = hdf5_attribute(v)
 
     def flush(self) -> None:
         self.h.flush()

@@ -220,3 +220,85 @@ def test_a_failure_inside_a_step_is_a_simulation_error_not_a_usage_error(tmp_pat
     err = capsys.readouterr().err
     assert "internal error in the step" in err and "usage:" not in err
     assert _rows(out) >= 25     # what was written before the failure is kept
+
+
+def _interrupt_inside_h5py(monkeypatch, name: str) -> None:
+    """Deliver SIGINT right after the first call of ``h5py.<name>`` (e.g. "h5a.delete"): the
+    moment between deleting an attribute or group and writing its replacement, where a Ctrl-C
+    used to leave a record without ``n_rows`` (h5py replaces an attribute by delete and re-create)."""
+    module_name, func = name.split(".")
+    module = getattr(h5py, module_name)
+    original = getattr(module, func)
+    calls = {"n": 0}
+
+    def interrupting(*args, **kwargs):
+        out = original(*args, **kwargs)
+        calls["n"] += 1
+        if calls["n"] == 1:
+            signal.raise_signal(signal.SIGINT)   # the Python handler runs at the next bytecode
+        return out
+    monkeypatch.setattr(module, func, interrupting)
+
+
+def test_a_ctrl_c_while_a_row_is_written_leaves_the_row_count(tmp_path, monkeypatch):
+    """The stokestrap experiment lost its n_rows once after SIGINT (CI at cfb9532): the signal
+    arrived between h5py's delete and re-create of the attribute. A row is written whole or
+    not at all, and the interruption comes after it."""
+    path = tmp_path / "run.h5"
+    f = bisolver.icosphere(1)[1]
+    v = bisolver.icosphere(1)[0]
+    w = TrajectoryWriter(path, {"nu": 0.9}, f)
+    try:
+        for k in range(3):
+            w.append(float(k), vertices=v)
+        _interrupt_inside_h5py(monkeypatch, "h5a.delete")
+        with pytest.raises(KeyboardInterrupt):
+            w.append(3.0, vertices=v)
+    finally:
+        monkeypatch.undo()
+        w.close()
+    assert _rows(path) == 4
+
+
+def test_a_ctrl_c_while_a_checkpoint_is_replaced_leaves_a_whole_checkpoint(tmp_path, monkeypatch):
+    """write_checkpoint deletes the old checkpoint group and writes the new one: a Ctrl-C in
+    between left no checkpoint (``--resume`` then refused the run)."""
+    path = tmp_path / "run.h5"
+    f = bisolver.icosphere(1)[1]
+    v = bisolver.icosphere(1)[0]
+    w = TrajectoryWriter(path, {"nu": 0.9}, f)
+    try:
+        w.append(0.0, vertices=v)
+        w.write_checkpoint(0.0, v, dt=1e-3)
+        w.append(1.0, vertices=v)
+        _interrupt_inside_h5py(monkeypatch, "h5a.create")   # the old group is gone, the new one bare
+        with pytest.raises(KeyboardInterrupt):
+            w.write_checkpoint(1.0, v + 1.0, dt=2e-3)
+    finally:
+        monkeypatch.undo()
+        w.close()
+    with h5py.File(path, "r") as h:
+        g = h["checkpoint"]
+        assert g.attrs["t"] == 1.0 and g.attrs["dt"] == 2e-3 and g.attrs["n_rows"] == 2
+        np.testing.assert_array_equal(g["vertices"][:], v + 1.0)
+
+
+def test_uninterrupted_holds_sigterm_and_ctrl_c_until_the_block_ends():
+    """The commands turn SIGTERM into an exception (``subcommands.Terminated``): held back, it
+    comes after the block, once, and the handlers are the same as before."""
+    from bisolver.files import uninterrupted
+    from bisolver.subcommands import Terminated, _raise_terminated
+
+    previous = signal.signal(signal.SIGTERM, _raise_terminated)
+    done = []
+    try:
+        with pytest.raises(Terminated):
+            with uninterrupted():
+                signal.raise_signal(signal.SIGTERM)
+                signal.raise_signal(signal.SIGINT)
+                done.append("the block ran to its end")
+        assert done == ["the block ran to its end"]
+        assert signal.getsignal(signal.SIGTERM) is _raise_terminated
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    finally:
+        signal.signal(signal.SIGTERM, previous)

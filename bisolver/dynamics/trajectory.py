@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from ..files import uninterrupted
 from ..surface import geometry
 from ..surface.asymmetry import end_asymmetry
 from ..surface.extents import surface_lengths
@@ -289,31 +290,33 @@ class TrajectoryWriter:
     def add_shape(self, t: float, vertices: np.ndarray, faces: np.ndarray | None = None) -> None:
         """Append a shape snapshot and flush: shapes/t and shapes/vertices, or, when the mesh
         changes, the group shapes/<k:05d> with vertices, faces and the attribute t."""
-        g = self.h["shapes"]
-        v = np.asarray(vertices, dtype=float)
-        if self.variable_mesh:
+        with uninterrupted():
+            g = self.h["shapes"]
+            v = np.asarray(vertices, dtype=float)
+            if self.variable_mesh:
+                k = int(g.attrs.get("n_shapes", 0))
+                s = g.create_group(f"{k:05d}")
+                s.attrs["t"] = float(t)
+                s.create_dataset("vertices", data=v)
+                mesh = faces if faces is not None else g["faces"][:]
+                s.create_dataset("faces", data=np.asarray(mesh, dtype=np.int64))
+                g.attrs["n_shapes"] = k + 1
+                self.h.flush()
+                return
+            if "vertices" not in g:
+                g.create_dataset("t", shape=(0,), maxshape=(None,), dtype="f8")
+                g.create_dataset("vertices", shape=(0,) + v.shape, maxshape=(None,) + v.shape, dtype="f8",
+                                 chunks=(1,) + v.shape)
             k = int(g.attrs.get("n_shapes", 0))
-            s = g.create_group(f"{k:05d}")
-            s.attrs["t"] = float(t)
-            s.create_dataset("vertices", data=v)
-            s.create_dataset("faces", data=np.asarray(faces if faces is not None else g["faces"][:], dtype=np.int64))
+            g["t"].resize((k + 1,))
+            g["t"][k] = t
+            g["vertices"].resize((k + 1,) + v.shape)
+            g["vertices"][k] = v
             g.attrs["n_shapes"] = k + 1
+            if k == 0:
+                from .labels import label_shapes
+                label_shapes(g)
             self.h.flush()
-            return
-        if "vertices" not in g:
-            g.create_dataset("t", shape=(0,), maxshape=(None,), dtype="f8")
-            g.create_dataset("vertices", shape=(0,) + v.shape, maxshape=(None,) + v.shape, dtype="f8",
-                             chunks=(1,) + v.shape)
-        k = int(g.attrs.get("n_shapes", 0))
-        g["t"].resize((k + 1,))
-        g["t"][k] = t
-        g["vertices"].resize((k + 1,) + v.shape)
-        g["vertices"][k] = v
-        g.attrs["n_shapes"] = k + 1
-        if k == 0:
-            from .labels import label_shapes
-            label_shapes(g)
-        self.h.flush()
 
     def write_final(self, vertices: np.ndarray, faces: np.ndarray | None = None) -> None:
         """Store the last shape (final/vertices, and final/faces if the mesh changed)."""
@@ -328,52 +331,55 @@ class TrajectoryWriter:
 
     def add_remesh(self, event: dict[str, Any]) -> None:
         """Append a remesh event to remesh/ (one dataset per field of REMESH_FIELDS) and flush."""
-        g = self.h.require_group("remesh")
-        m = int(g.attrs.get("n_events", 0))
-        for k in REMESH_FIELDS:
-            if k not in g:
-                g.create_dataset(k, shape=(0,), maxshape=(None,), dtype="i8" if k in REMESH_INT_FIELDS else "f8")
-            g[k].resize((m + 1,))
-            g[k][m] = event[k]
-        g.attrs["n_events"] = m + 1
-        self.h.flush()
+        with uninterrupted():
+            g = self.h.require_group("remesh")
+            m = int(g.attrs.get("n_events", 0))
+            for k in REMESH_FIELDS:
+                if k not in g:
+                    g.create_dataset(k, shape=(0,), maxshape=(None,), dtype="i8" if k in REMESH_INT_FIELDS else "f8")
+                g[k].resize((m + 1,))
+                g[k][m] = event[k]
+            g.attrs["n_events"] = m + 1
+            self.h.flush()
 
     def write_checkpoint(self, t: float, vertices: np.ndarray, **state: Any) -> None:
         """Replace ``checkpoint/``: time, vertices and any arrays or numbers needed to resume."""
-        if "checkpoint" in self.h:
-            del self.h["checkpoint"]
-        g = self.h.create_group("checkpoint")
-        g.attrs["t"] = float(t)
-        g.attrs["n_rows"] = self.n
-        g.attrs["n_shapes"] = int(self.h["shapes"].attrs.get("n_shapes", 0))
-        g.attrs["n_remesh"] = int(self.h["remesh"].attrs.get("n_events", 0)) if "remesh" in self.h else 0
-        g.create_dataset("vertices", data=np.asarray(vertices, dtype=float))
-        for k, v in state.items():
-            if np.ndim(v) == 0:
-                g.attrs[k] = v
-            else:
-                g.create_dataset(k, data=np.asarray(v))
-        self.h.flush()
+        with uninterrupted():
+            if "checkpoint" in self.h:
+                del self.h["checkpoint"]
+            g = self.h.create_group("checkpoint")
+            g.attrs["t"] = float(t)
+            g.attrs["n_rows"] = self.n
+            g.attrs["n_shapes"] = int(self.h["shapes"].attrs.get("n_shapes", 0))
+            g.attrs["n_remesh"] = int(self.h["remesh"].attrs.get("n_events", 0)) if "remesh" in self.h else 0
+            g.create_dataset("vertices", data=np.asarray(vertices, dtype=float))
+            for k, v in state.items():
+                if np.ndim(v) == 0:
+                    g.attrs[k] = v
+                else:
+                    g.create_dataset(k, data=np.asarray(v))
+            self.h.flush()
 
     def truncate(self, n_rows: int, n_shapes: int | None = None, n_remesh: int | None = None) -> None:
         """Drop rows, snapshots and remesh events after the counts given (e.g. those written
         after the last checkpoint)."""
-        self.table.truncate(n_rows)
-        g = self.h["shapes"]
-        if n_shapes is not None and self.variable_mesh:
-            for name in [k for k in g if k.isdigit() and int(k) >= n_shapes]:
-                del g[name]
-            g.attrs["n_shapes"] = n_shapes
-        elif n_shapes is not None and "vertices" in g:
-            g["t"].resize((n_shapes,))
-            g["vertices"].resize((n_shapes,) + g["vertices"].shape[1:])
-            g.attrs["n_shapes"] = n_shapes
-        if n_remesh is not None and "remesh" in self.h:
-            r = self.h["remesh"]
-            for k in r:
-                r[k].resize((n_remesh,))
-            r.attrs["n_events"] = n_remesh
-        self.h.flush()
+        with uninterrupted():
+            self.table.truncate(n_rows)
+            g = self.h["shapes"]
+            if n_shapes is not None and self.variable_mesh:
+                for name in [k for k in g if k.isdigit() and int(k) >= n_shapes]:
+                    del g[name]
+                g.attrs["n_shapes"] = n_shapes
+            elif n_shapes is not None and "vertices" in g:
+                g["t"].resize((n_shapes,))
+                g["vertices"].resize((n_shapes,) + g["vertices"].shape[1:])
+                g.attrs["n_shapes"] = n_shapes
+            if n_remesh is not None and "remesh" in self.h:
+                r = self.h["remesh"]
+                for k in r:
+                    r[k].resize((n_remesh,))
+                r.attrs["n_events"] = n_remesh
+            self.h.flush()
 
     def close(self) -> None:
         self.table.close()

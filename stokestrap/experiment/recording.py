@@ -122,14 +122,16 @@ class ExperimentWriter:
         self.table.append({name: getattr(row, name) for name in SERIES})
 
     def finish(self, attrs: dict[str, Any], frames: list | None = None) -> None:
-        """Write the closing attributes (numbers and strings as they are, the rest as JSON) and frames."""
-        self.table.set_attributes(attrs)
-        if frames:
-            from bisolver import files
-            self.h.create_dataset("frames", data=np.asarray(frames), compression="gzip", compression_opts=1)
-            files.label_axes(self.h, "frames", ("frame", "row", "col"), None,
-                             {"units": "ADU", "long_name": "rendered camera frames, in the order taken"})
-        self.table.flush()
+        """Write the closing attributes (numbers and strings as they are, the rest as JSON) and
+        frames (whole: a Ctrl-C waits, ``bisolver.files.uninterrupted``)."""
+        from bisolver import files
+        with files.uninterrupted():
+            self.table.set_attributes(attrs)
+            if frames:
+                self.h.create_dataset("frames", data=np.asarray(frames), compression="gzip", compression_opts=1)
+                files.label_axes(self.h, "frames", ("frame", "row", "col"), None,
+                                 {"units": "ADU", "long_name": "rendered camera frames, in the order taken"})
+            self.table.flush()
 
     def stopped(self, reason: str) -> None:
         """Mark a record that ends early (attribute ``stopped``: why; the rows before are complete)."""
