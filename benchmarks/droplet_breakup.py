@@ -23,7 +23,8 @@ largest value, the drift of D over the last 5 tau, steps, CPU s) and a summary t
 --quick: level 2, lambda 1, bracket from 0.05, width 0.01, no confirmation run. --at: classify
 those Ca only, without bisection (to check a bracket on another mesh: --levels 4 --at 0.1,0.115);
 with three or more breaking runs among them it also prints the saddle-node fit of their times to
-break and the apparent Ca_c for a finite observation time (``analysis.breakup.saddle_node_fit``).
+L/B 3 and, if --lb-break is larger, to it, and the apparent Ca_c for a finite observation time
+(``analysis.breakup.saddle_node_fit``).
 The lambda = 0.1 runs at level 3 overshoot to L/B 2.9 and settle, so L/B = 3 does not separate
 the outcomes there (docs/droplets.md, "Breakup in steady planar extension").
 """
@@ -52,18 +53,22 @@ def row(r: BreakupRun) -> str:
 WINDOWS_TAU = (20, 30, 40, 60, 100)   # observation times for the apparent Ca_c
 
 
-def print_slowing_down(runs: list[BreakupRun]) -> None:
-    """With three or more breaking runs: the saddle-node fit t = A (Ca - Ca_c)^(-1/2) + t0 of their
-    times to L/B 3, and the Ca_c an observer would find who watches each drop for T tau."""
-    br = [r for r in runs if r.outcome == "breaking"]
-    if len(br) < 3:
-        return
-    fit = saddle_node_fit([r.Ca for r in br], [r.t_end / r.tau for r in br])
-    print(f"\nsaddle-node fit through {len(br)} breaking runs: Ca_c = {fit.Ca_c:.4f}, A = {fit.A:.3f}, "
-          f"t0 = {fit.t0:.2f} tau, rms {fit.rms:.2g} tau")
-    print("| watched for (tau) | " + " | ".join(f"{w:g}" for w in WINDOWS_TAU) + " |\n|" + " --- |" * (len(WINDOWS_TAU) + 1))
-    print("| apparent Ca_c | " + " | ".join(f"{fit.apparent_critical_ca(w):.4f}" for w in WINDOWS_TAU) + " |",
-          flush=True)
+def print_slowing_down(runs: list[BreakupRun], thresholds: tuple[float, ...] = (3.0,)) -> None:
+    """With three or more breaking runs past L/B = lb: for each threshold lb, the saddle-node fit
+    t = A (Ca - Ca_c)^(-1/2) + t0 of their times to lb, and the Ca_c an observer would find who
+    watches each drop for T tau (the same Ca_c from two thresholds: the fit sees the bottleneck,
+    not the threshold)."""
+    for lb in thresholds:
+        past = [(r.Ca, r.time_to(lb)) for r in runs if r.outcome == "breaking" and r.time_to(lb) == r.time_to(lb)]
+        if len(past) < 3:
+            continue
+        fit = saddle_node_fit([c for c, _ in past], [t for _, t in past])
+        print(f"\nsaddle-node fit through the {len(past)} runs past L/B {lb:g}: Ca_c = {fit.Ca_c:.4f}, "
+              f"A = {fit.A:.3f}, t0 = {fit.t0:.2f} tau, rms {fit.rms:.2g} tau")
+        print("| watched for (tau) | " + " | ".join(f"{w:g}" for w in WINDOWS_TAU) + " |\n|"
+              + " --- |" * (len(WINDOWS_TAU) + 1))
+        print("| apparent Ca_c | " + " | ".join(f"{fit.apparent_critical_ca(w):.4f}" for w in WINDOWS_TAU) + " |",
+              flush=True)
 
 
 def main() -> None:
@@ -96,7 +101,7 @@ def main() -> None:
                 for Ca in (float(x) for x in a.at.split(",")):
                     runs.append(classify_run(Ca, lam, level, crit, st))
                     print(row(runs[-1]), flush=True)
-                print_slowing_down(runs)
+                print_slowing_down(runs, tuple(sorted({3.0, a.lb_break})))
         return
     for level in (int(x) for x in a.levels.split(",")):
         for lam in (float(x) for x in a.lams.split(",")):

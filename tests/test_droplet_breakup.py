@@ -86,3 +86,14 @@ def test_saddle_node_fit_recovers_a_known_passage_law_and_the_apparent_critical_
         fit.apparent_critical_ca(-6.0)
     with pytest.raises(ValueError, match="three"):
         saddle_node_fit(ca[:2], t[:2])
+
+
+def test_time_to_an_aspect_ratio_interpolates_the_first_crossing():
+    tau = relaxation_time(0.1)
+    t = np.array([0.0, 1.0, 2.0, 3.0, 4.0]) * tau
+    D = np.array([0.0, 0.3, 0.45, 0.55, 0.70])        # L/B 3 is D = 0.5, L/B 5 is D = 2/3
+    r = BreakupRun(0.2, 0.1, 3, "breaking", "", t[-1], D[-1], D.max(), float("nan"), 4, 0.0, t, D)
+    assert r.time_to(3.0) == pytest.approx(2.5)
+    assert r.time_to(5.0) == pytest.approx(3.0 + (2 / 3 - 0.55) / 0.15)
+    assert np.isnan(r.time_to(6.0))
+    assert r.time_to(1.0) == 0.0

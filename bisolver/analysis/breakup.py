@@ -74,6 +74,17 @@ class BreakupRun:
     def lb_end(self) -> float:
         return (1 + self.D_end) / (1 - self.D_end)
 
+    def time_to(self, lb: float) -> float:
+        """The first time (in tau) at which L/B reached ``lb``, linearly interpolated between
+        steps; NaN if it never did. Beyond Ca_c every L/B is reached, and the times to two
+        thresholds differ by the fast stretch after the saddle-node's bottleneck."""
+        d = (lb - 1) / (lb + 1)
+        k = int(np.argmax(self.D >= d)) if self.D.size and self.D.max() >= d else -1
+        if k <= 0:
+            return float("nan") if k < 0 else float(self.t[0]) / self.tau
+        t = self.t[k - 1] + (d - self.D[k - 1]) / (self.D[k] - self.D[k - 1]) * (self.t[k] - self.t[k - 1])
+        return float(t) / self.tau
+
 
 def classify_run(Ca: float, lam: float = 1.0, level: int = 3, criteria: BreakupCriteria | None = None,
                  settings: DropletSettings | None = None, drop: Any = None) -> BreakupRun:
