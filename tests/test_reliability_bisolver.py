@@ -100,6 +100,36 @@ def test_resume_refuses_other_physics_naming_the_parameter(tmp_path, capsys):
         bisolver.simulate(v, bisolver.LAOE(Ca=5.0, De=2.0), lam=3.0, t_end=0.05, output=path, resume=True)
 
 
+def _as_if_written_before(path: Path, setting: str, remesh_field: str) -> None:
+    """Make the file look written before ``SolverSettings.<setting>`` and
+    ``RemeshSettings.<remesh_field>`` existed: the attribute gone, the field out of the JSON."""
+    import json
+    with h5py.File(path, "a") as h:
+        del h.attrs[f"solver_{setting}"]
+        opts = json.loads(h.attrs["solver_remesh_options"])
+        del opts[remesh_field]
+        h.attrs["solver_remesh_options"] = json.dumps(opts, sort_keys=True)
+
+
+def test_a_file_from_before_a_new_setting_resumes_at_its_default(tmp_path):
+    """Adding a setting made every older file unresumable ("solver_conservation_tol differs").
+    New settings default to the old behaviour, so a file that predates one continues when the
+    run keeps it at its default, to the uninterrupted run's result; a run that sets it is
+    refused, and the message says the file predates it."""
+    v = bisolver.make_vesicle(nu=0.9, level=2)
+    flow, settings = bisolver.LAOE(Ca=5.0, De=2.0), bisolver.SolverSettings(remesh=True)
+    whole, part = tmp_path / "whole.h5", tmp_path / "part.h5"
+    ref = bisolver.simulate(v, flow, t_end=0.2, settings=settings, output=whole)
+    bisolver.simulate(v, flow, t_end=0.2, settings=settings, output=part, max_steps=30)
+    _as_if_written_before(part, "conservation_tol", "resolution_every")
+    with pytest.raises(ValueError, match="solver_conservation_tol = 0.0001 differs.*predates it.*'None'"):
+        bisolver.simulate(v, flow, t_end=0.2, output=part, resume=True,
+                          settings=bisolver.SolverSettings(remesh=True, conservation_tol=1e-4))
+    resumed = bisolver.simulate(v, flow, t_end=0.2, settings=settings, output=part, resume=True)
+    assert len(resumed.t) == len(ref.t) > 30
+    np.testing.assert_array_equal(resumed.D, ref.D)
+
+
 def test_resume_extends_a_run_and_keeps_t_end_true(tmp_path):
     path = tmp_path / "run.h5"
     _short_run(path, cycles=0.04)

@@ -8,6 +8,7 @@ by a, time by mu_out a^3 / kappa.
 """
 from __future__ import annotations
 
+import json
 from dataclasses import asdict, fields
 from pathlib import Path
 from typing import Any
@@ -149,18 +150,53 @@ def _same_value(a: Any, b: Any) -> bool:
     return str(a) == str(b)
 
 
+def _json_dict(a: Any) -> dict | None:
+    """A JSON-object attribute (``SolverSettings.as_attrs`` stores nested settings so) as a dict, else None."""
+    a = _plain(a)
+    if isinstance(a, str) and a.startswith("{"):
+        try:
+            out = json.loads(a)
+        except ValueError:
+            return None
+        return out if isinstance(out, dict) else None
+    return None
+
+
+def _default_of(key: str) -> Any:
+    """The default of a ``solver_<field>`` attribute (None for any other key)."""
+    return SolverSettings().as_attrs().get(key) if key.startswith("solver_") else None
+
+
+def _same_setting(key: str, old: dict, new: Any) -> bool:
+    """Whether the file's ``key`` (absent: written before that setting existed) matches ``new``.
+    A setting the file predates must be at its default, which keeps the behaviour before it
+    (every setting added to SolverSettings or RemeshSettings defaults so); in a nested settings
+    dict the same holds per field."""
+    default = _default_of(key)
+    if key not in old:
+        return default is not None and _same_value(default, new)
+    was, now, base = _json_dict(old[key]), _json_dict(new), _json_dict(default)
+    if was is not None and now is not None and base is not None:
+        return all((_same_value(was[k], v) if k in was else k in base and _same_value(base[k], v))
+                   for k, v in now.items()) and set(was) <= set(now)
+    return _same_value(old[key], new)
+
+
 def _verify_resume(output: Path, h: Any, attrs: dict, ck: dict, faces: np.ndarray) -> None:
     """Refuse to continue the run in ``output`` (open as h) with other physics or settings than
-    it was started with (a resumed run must repeat the uninterrupted one), naming the difference."""
+    it was started with (a resumed run must repeat the uninterrupted one), naming the difference.
+    A file written before a setting existed is continued when the run keeps that setting at its
+    default (``_same_setting``)."""
     old = dict(h.attrs)
     for key in sorted(k for k in old if k.startswith("ade_") and k not in attrs):
         raise ValueError(f"resume: the run in {output} has {key} = {_plain(old[key])!r} and this vesicle has no ADE; "
                          "resume with the run's own membrane or start a new file")
     for key in RESUME_MUST_MATCH + tuple(sorted(k for k in attrs if k.startswith(("solver_", "ade_")))):
-        if key not in old or not _same_value(old[key], attrs[key]):
+        if not _same_setting(key, old, attrs[key]):
+            was = (repr(_plain(old[key])) if key in old else "missing" if _default_of(key) is None else
+                   f"missing: the file predates it, so its run had the default {_plain(_default_of(key))!r}")
             raise ValueError(f"resume: {key} = {_plain(attrs[key])!r} differs from the run in {output} "
-                             f"({key} = {_plain(old.get(key, 'missing'))!r}); resume with the run's own parameters "
-                             f"or start a new file")
+                             f"({key} = {was}); resume with the run's own parameters or start a new file")
     old_faces = h["shapes/faces"][:] if "shapes/faces" in h else None
     same = [np.array_equal(m, faces) for m in (old_faces, ck.get("faces")) if m is not None]
     if not any(same):   # the run's first mesh, or (remeshed runs) the checkpoint's
