@@ -76,6 +76,31 @@ def test_a_step_that_tangles_the_mesh_is_retried_shorter(scheme):
     assert min_angle_deg(st.state.vertices, st.faces) > 20
 
 
+@pytest.mark.parametrize("remesh", [True, False])
+def test_a_step_that_wears_the_mesh_below_the_stop_is_retried_in_remeshed_runs(remesh):
+    """A remeshed run repairs its mesh after a step, so a step that leaves a triangle angle below
+    min_angle_stop_deg is retried shorter, as a tangling one (the Ca 300 flip from level 3's own
+    equilibrium stopped so at t = 0.5227 with 0.63 deg, docs/solver.md); on a fixed mesh no
+    later step can repair it, and the run stops. Here the stop is put half a degree below the
+    starting mesh's smallest angle, the error control made blind (tol = 10) and the tangential
+    relaxation off, and the vesicle compressed along its axis (Ca 10, dt 0.03 costs 1.2 deg)."""
+    from bisolver import SolverSettings, Stepper
+    from bisolver.surface.geometry import min_angle_deg
+    v = bisolver.make_vesicle(0.9, level=2, relax=True)
+    stop = min_angle_deg(v.vertices, v.faces) - 0.5
+    st = Stepper(v, 1.0, SolverSettings(tol=10.0, dt_initial=0.03, min_angle_stop_deg=stop, relax_rate=0.0,
+                                        remesh=remesh))
+    def compression(t):
+        return -10.0 * np.diag([1.0, -1.0, 0.0])
+    if not remesh:
+        with pytest.raises(bisolver.SimulationError, match="min angle"):
+            st.step(compression, 1e9)
+        return
+    res = st.step(compression, 1e9)
+    assert st.state.rejected >= 1 and res.dt <= 0.03 * 0.25
+    assert min_angle_deg(st.state.vertices, st.faces) >= stop
+
+
 def test_an_unresolved_shape_stops_with_a_clear_error():
     """Ca = 1000 at level 2: the tips outgrow the mesh within a tenth of a cycle. The run must
     end with SimulationError naming the degenerated mesh (min angle below the stop bound),

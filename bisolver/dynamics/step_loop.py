@@ -4,7 +4,9 @@ Every scheme (``schemes``) goes through the one loop of ``take_step``: a propose
 velocity solved where the scheme says (``bie.velocity.ShapeSystem``, built once per shape and
 reused by retries at that shape); the step rejected and retried shorter when its error
 estimate exceeds tol; the mesh moved (``mesh_motion``), and the step retried with
-MESH_RETRY_FACTOR dt when that tangles the mesh, or shorter when it changed the area or volume
+MESH_RETRY_FACTOR dt when that tangles the mesh (or, in remeshed runs, leaves a triangle angle
+below ``min_angle_stop_deg``: the remesher repairs a mesh after the step, not one that has
+degenerated), or shorter when it changed the area or volume
 by more than ``SolverSettings.conservation_tol`` before the projection (if set); the new state
 returned, the input state left as it was. Factorisations of the reduced system are reused
 across steps by the policy of ``bie.factorization``. Failures raise ``SimulationError``.
@@ -163,6 +165,8 @@ def take_step(s: StepperState, f: np.ndarray, grad_fn: Callable[[float], np.ndar
         try:
             moved = move_vertices(s.vertices, f, scheme.displacement(s, ev, un, dt), ev.ops.normals, grad, dt,
                                   s.area0, s.volume0, s.t, settings.relax_rate)
+            if settings.remesh:   # a step that wears the mesh below the stop is retried shorter: the
+                checked_min_angle(moved.vertices, f, s.t, dt, settings.min_angle_stop_deg)   # remesher repairs less
             bound = settings.conservation_tol
             drift = max(abs(moved.area_change), abs(moved.volume_change))
             if not (settings.adaptive and bound is not None and drift > bound and dt > settings.dt_min
