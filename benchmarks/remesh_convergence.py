@@ -1,8 +1,10 @@
 """Mesh convergence and accuracy against cost of the remeshed solver on one strong case (issue 19).
 
-Run: ``python benchmarks/remesh_convergence.py [--runs DIR] [--ca 300] [--cycles 1] [--tol 1e-3]``
+Run: ``python benchmarks/remesh_convergence.py [--runs DIR] [--ca 300] [--cycles 1] [--tol 1e-3]
+[--perturb 1e-6] [--tight]``
 
-nu = 0.8 (equilibrium prolate), LAOE Ca = 300, De = 1, lambda = 1, from level 3, tol 1e-3, at
+nu = 0.8 (equilibrium prolate), LAOE Ca = 300, De = 1, lambda = 1, from level 3 (the level-4
+equilibrium sampled on level 3, as ``bisolver run --remesh`` starts), tol 1e-3, at
 three resolutions of the remesher (``RemeshSettings``: the target edge is clip(c R, min_edge,
 max_edge), R the smallest radius of curvature):
 
@@ -10,12 +12,17 @@ max_edge), R the smallest radius of curvature):
 * ``default``: c = 0.35, max_edge = the level-3 mean edge (``--remesh`` as it ships);
 * ``fine``: c = 0.25, max_edge = 0.7 x the level-3 mean edge;
 
-and on the fixed level-3 mesh. Runs already in ``--runs`` are read, not repeated. Printed: the
+and on the fixed level-3 mesh; with ``--perturb EPS`` also ``perturbed``, the default
+resolution from the start displaced by EPS x a standard normal per vertex coordinate (seed 7),
+and with ``--tight`` also ``tight``, the default resolution at tol / 4. Runs already in ``--runs`` are read, not repeated. Printed: the
 vertex counts, steps, rejected steps, remeshes, the smallest angle, CPU seconds of each run,
 and the differences from the finest run: the largest and the rms difference in D(t) (interpolated
 onto the finest run's times), the difference of the D extremes, the largest shift of the times
 where D changes sign, and the largest difference in N1(t) away from the flow's reversals
-(|Ca_x| > 0.1 Ca, where it changes sign within a step).
+(|Ca_x| > 0.1 Ca, where it changes sign within a step). A second table splits the largest
+difference in D of each run from ``default`` into the dwell before the first reversal (t <
+0.45), the flip (0.45 <= t < 0.6) and after it: the flip amplifies whatever difference the
+dwell carries, whether it comes from the mesh, the step tolerance or the perturbation.
 """
 from __future__ import annotations
 
@@ -31,18 +38,23 @@ from bisolver.surface.remesh import RemeshSettings, mean_edge_length
 RESOLUTIONS = {"coarse": (0.5, 1.3), "default": (0.35, 1.0), "fine": (0.25, 0.7)}   # c, max_edge / level-3 mean edge
 
 
-def run(name: str, out: Path, Ca: float, cycles: float, tol: float) -> float:
-    """Simulate one resolution into ``out``; returns the CPU seconds."""
-    v = bisolver.make_vesicle(nu=0.8, level=3, shape="prolate", relax=True)
+def run(name: str, out: Path, Ca: float, cycles: float, tol: float, perturb: float = 0.0) -> float:
+    """Simulate one resolution (``perturbed``: the default one from a start displaced by
+    ``perturb``; ``tight``: the default one at tol / 4) into ``out``; returns the CPU seconds."""
+    v = bisolver.make_vesicle(nu=0.8, level=3, shape="prolate", relax=True, relax_level=4)
+    if name == "perturbed":
+        x = v.vertices + perturb * np.random.default_rng(7).standard_normal(v.vertices.shape)
+        v = bisolver.Vesicle(vertices=x, faces=v.faces)
     if name == "fixed":
         settings = bisolver.SolverSettings(remesh=False)
     else:
-        c, scale = RESOLUTIONS[name]
+        c, scale = RESOLUTIONS["default" if name in ("perturbed", "tight") else name]
         opts = RemeshSettings(curvature_fraction=c, max_edge=scale * mean_edge_length(v.vertices, v.faces))
         settings = bisolver.SolverSettings(remesh=True, remesh_options=opts)
     c0 = time.process_time()
     try:
-        bisolver.simulate(v, bisolver.LAOE(Ca=Ca, De=1.0), t_end=cycles, tol=tol, settings=settings, output=out)
+        bisolver.simulate(v, bisolver.LAOE(Ca=Ca, De=1.0), t_end=cycles, tol=tol / 4 if name == "tight" else tol,
+                          settings=settings, output=out)
     except bisolver.SimulationError as exc:
         print(f"{name}: stopped ({exc})")
     return time.process_time() - c0
@@ -61,15 +73,21 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--ca", type=float, default=300.0)
     p.add_argument("--cycles", type=float, default=1.0)
     p.add_argument("--tol", type=float, default=1e-3)
-    p.add_argument("--only", nargs="*", default=None, help="run only these (coarse default fine fixed)")
+    p.add_argument("--only", nargs="*", default=None, help="run only these (coarse default fine fixed perturbed tight)")
+    p.add_argument("--tight", action="store_true", help="also run 'tight' (the default resolution at tol / 4)")
+    p.add_argument("--perturb", type=float, default=0.0, help="also run 'perturbed' (the default resolution, "
+                   "start displaced by this, e.g. 1e-6)")
     a = p.parse_args(argv)
+    if not (np.isfinite(a.perturb) and a.perturb >= 0):
+        p.error(f"--perturb must be >= 0, got {a.perturb}")
     a.runs.mkdir(parents=True, exist_ok=True)
-    names = ["coarse", "default", "fine", "fixed"]
+    names = (["coarse", "default", "fine", "fixed"] + (["perturbed"] if a.perturb > 0 else [])
+             + (["tight"] if a.tight else []))
     cpu = {}
     for name in names:
         out = a.runs / f"ca{a.ca:g}_{name}.h5"
         if not out.exists() and (a.only is None or name in a.only):
-            cpu[name] = run(name, out, a.ca, a.cycles, a.tol)
+            cpu[name] = run(name, out, a.ca, a.cycles, a.tol, a.perturb)
             (a.runs / f"ca{a.ca:g}_{name}.cpu").write_text(f"{cpu[name]:.1f}\n")
     trajs = {}
     for name in names:
@@ -100,6 +118,18 @@ def main(argv: list[str] | None = None) -> None:
         print(f"{name:>8} {n:>11} {tr.t[-1]:6.3f} {steps:6d} {100 * rej / max(steps + rej, 1):6.1f} {len(tr.remesh):6d} "
               f"{np.nanmin(tr.min_angle_deg):7.1f} {cpu[name]:7.0f} {dD:8.4f} {np.sqrt(np.mean(d ** 2)):7.4f} "
               f"{extremes:7.4f} {shift:8.1e} {dN1:8.3f} [{tr.D.min():+.3f}, {tr.D.max():+.3f}]")
+    if "default" in trajs:
+        base = trajs["default"]
+        print("\nlargest |D - D_default| by phase: the dwell before the first reversal, the flip, after it")
+        print(f"{'mesh':>9} {'t < 0.45':>9} {'flip':>9} {'t >= 0.6':>9} {'flip / dwell':>12}")
+        for name, tr in trajs.items():
+            if name == "default":
+                continue
+            upto = base.t <= tr.t[-1]
+            tb, d = base.t[upto], np.abs(np.interp(base.t[upto], tr.t, tr.D) - base.D[upto])
+            parts = [d[m].max() if m.any() else float("nan")
+                     for m in (tb < 0.45, (tb >= 0.45) & (tb < 0.6), tb >= 0.6)]
+            print(f"{name:>9} {parts[0]:9.4f} {parts[1]:9.4f} {parts[2]:9.4f} {parts[1] / parts[0]:12.0f}")
 
 
 if __name__ == "__main__":
