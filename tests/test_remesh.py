@@ -309,3 +309,13 @@ def test_the_size_field_is_checked_every_resolution_every_steps():
     assert not needs_remesh(base, v.faces, RemeshSettings(), 1.0, 5)            # a mesh on its size field
     with pytest.raises(ValueError, match="resolution_every"):
         RemeshSettings(resolution_every=0)
+
+
+def test_the_remeshers_cross_product_is_numpys_bit_for_bit():
+    """``_cross3`` replaced np.cross in the remesher's edits for speed; the remesh must not change."""
+    from bisolver.surface.remesh import _cross3
+    rng = np.random.default_rng(0)
+    for _ in range(2000):
+        u = rng.standard_normal(3) * 10.0 ** rng.uniform(-6, 3)
+        v = rng.standard_normal(3) * 10.0 ** rng.uniform(-6, 3)
+        assert np.array_equal(_cross3(u, v), np.cross(u, v))

@@ -180,6 +180,15 @@ class SurfaceProjector:
         return out
 
 
+def _cross3(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """u x v of two 3-vectors: the same products and differences as np.cross (bit for bit), at a
+    twentieth of its cost on single vectors (the remesher's edits call it tens of thousands of
+    times; np.cross was half of a remesh, profiled)."""
+    u0, u1, u2 = u
+    v0, v1, v2 = v
+    return np.array((u1 * v2 - u2 * v1, u2 * v0 - u0 * v2, u0 * v1 - u1 * v0))
+
+
 class _Mesh:
     """A triangle mesh under local edits: faces as lists, vertex -> incident faces as sets."""
 
@@ -213,7 +222,7 @@ class _Mesh:
 
     def normal(self, t: list[int], moved: dict[int, np.ndarray] | None = None) -> np.ndarray:
         p = [moved[x] if moved and x in moved else self.V[x] for x in t]
-        return np.cross(p[1] - p[0], p[2] - p[0])
+        return _cross3(p[1] - p[0], p[2] - p[0])
 
     def edges(self) -> list[tuple[int, int]]:
         out = set()
@@ -365,7 +374,7 @@ def _smooth(m: _Mesh, projector: SurfaceProjector, ids: list[int], amount: float
         for q in m.vf[i]:
             t = m.F[q]
             p0, p1, p2 = (m.V[x] for x in t)
-            cr = np.cross(p1 - p0, p2 - p0)
+            cr = _cross3(p1 - p0, p2 - p0)
             area = 0.5 * np.linalg.norm(cr)
             acc += area * (p0 + p1 + p2) / 3.0
             wsum += area
