@@ -72,6 +72,22 @@ def test_remeshed_drop_brackets_ca_c_near_0_1225():
     assert classify_run(0.125, 1.0, 3, settings=st).outcome == "breaking"
 
 
+@pytest.mark.slow
+def test_remeshed_drop_at_lambda_0_1_breaks_between_0_16_and_0_20_whatever_the_threshold():
+    """lam = 0.1, level-3 start remeshed at 0.15 x the radius of curvature, breaking at L/B 4
+    (docs/droplets.md, "lambda = 0.1, remeshed"; about 6 CPU min): steady at Ca = 0.16 below
+    L/B 3, breaking at 0.20, where L/B 3 comes first; the saddle-node Ca_c of 0.175 lies between."""
+    from bisolver.dynamics.droplet_run import DropletSettings
+    from bisolver.surface.remesh import RemeshSettings
+    st = DropletSettings(remesh=RemeshSettings(curvature_fraction=0.15))
+    crit = BreakupCriteria(lb_break=4.0)
+    low = classify_run(0.16, 0.1, 3, crit, st)
+    assert low.outcome == "steady" and low.lb_end < 3.0, low.reason
+    high = classify_run(0.20, 0.1, 3, crit, st)
+    assert high.outcome == "breaking" and high.D_end >= 0.6, high.reason
+    assert 0 < high.time_to(3.0) < high.time_to(4.0) < 20.0
+
+
 def test_saddle_node_fit_recovers_a_known_passage_law_and_the_apparent_critical_ca():
     from bisolver.analysis.breakup import saddle_node_fit
     ca = np.array([0.125, 0.13, 0.14, 0.16])
