@@ -11,6 +11,9 @@ per-step area or volume change before the projection (``Trajectory.step_area_cha
 * ``half``: nu 0.85, LAOE Ca 28.8, De 6.4, level 3, half a cycle, semi-implicit Euler;
 * ``ten``: the same flow over 10 cycles with sbdf2 (the no-regression run of issue 19);
 * ``ca300``: nu 0.8, LAOE Ca 300, De 1, level 3 remeshed, tol 1e-3, to t = 0.25;
+* ``ca1000``: nu 0.8, LAOE Ca 1000, De 1, three cycles, level 3 remeshed from the level-4
+  equilibrium, tol 1e-3 (issue 19's hardest case, as ``bisolver run --remesh``; 52 CPU min in
+  the ``combined`` variant);
 * ``tube4.7``, ``tube8.9``, ``tube17.7``: nu 0.64, LAOE Ca 21.3, three cycles, level 3 remeshed
   from the level-4 equilibrium (the paper's tubular runs, as ``bisolver run --remesh``).
 
@@ -31,6 +34,7 @@ CASES = {
     "half": dict(nu=0.85, flow=(28.8, 6.4), t_end=0.5 / 6.4, settings=dict(scheme="semi-implicit")),
     "ten": dict(nu=0.85, flow=(28.8, 6.4), t_end=10 / 6.4, settings=dict()),
     "ca300": dict(nu=0.8, flow=(300.0, 1.0), t_end=0.25, settings=dict(remesh=True, tol=1e-3)),
+    "ca1000": dict(nu=0.8, flow=(1000.0, 1.0), t_end=3.0, settings=dict(remesh=True, tol=1e-3), relax_level=4),
     **{f"tube{De:g}": dict(nu=0.64, flow=(21.3, De), t_end=3 / De, settings=dict(remesh=True), relax_level=4)
        for De in (4.7, 8.9, 17.7)},
 }

@@ -20,8 +20,9 @@ and the differences from the finest run: the largest and the rms difference in D
 onto the finest run's times), the difference of the D extremes, the largest shift of the times
 where D changes sign, and the largest difference in N1(t) away from the flow's reversals
 (|Ca_x| > 0.1 Ca, where it changes sign within a step). A second table splits the largest
-difference in D of each run from ``default`` into the dwell before the first reversal (t <
-0.45), the flip (0.45 <= t < 0.6) and after it: the flip amplifies whatever difference the
+difference in D of each run from ``default`` into the start (t < 0.1, where the vesicle flips
+into the first half cycle), the dwell before the first reversal (0.1 <= t < 0.45), the flip
+(0.45 <= t < 0.6) and the rest: the flip amplifies whatever difference the
 dwell carries, whether it comes from the mesh, the step tolerance or the perturbation.
 """
 from __future__ import annotations
@@ -120,16 +121,18 @@ def main(argv: list[str] | None = None) -> None:
               f"{extremes:7.4f} {shift:8.1e} {dN1:8.3f} [{tr.D.min():+.3f}, {tr.D.max():+.3f}]")
     if "default" in trajs:
         base = trajs["default"]
-        print("\nlargest |D - D_default| by phase: the dwell before the first reversal, the flip, after it")
-        print(f"{'mesh':>9} {'t < 0.45':>9} {'flip':>9} {'t >= 0.6':>9} {'flip / dwell':>12}")
+        print("\nlargest |D - D_default| by phase: the start (its own flip, t < 0.1), the dwell before the "
+              "first reversal, the flip after it, the rest")
+        print(f"{'mesh':>9} {'t < 0.1':>9} {'dwell':>9} {'flip':>9} {'t >= 0.6':>9} {'flip / dwell':>12}")
         for name, tr in trajs.items():
             if name == "default":
                 continue
             upto = base.t <= tr.t[-1]
             tb, d = base.t[upto], np.abs(np.interp(base.t[upto], tr.t, tr.D) - base.D[upto])
             parts = [d[m].max() if m.any() else float("nan")
-                     for m in (tb < 0.45, (tb >= 0.45) & (tb < 0.6), tb >= 0.6)]
-            print(f"{name:>9} {parts[0]:9.4f} {parts[1]:9.4f} {parts[2]:9.4f} {parts[1] / parts[0]:12.0f}")
+                     for m in (tb < 0.1, (tb >= 0.1) & (tb < 0.45), (tb >= 0.45) & (tb < 0.6), tb >= 0.6)]
+            print(f"{name:>9} {parts[0]:9.4f} {parts[1]:9.4f} {parts[2]:9.4f} {parts[3]:9.4f} "
+                  f"{parts[2] / parts[1]:12.0f}")
 
 
 if __name__ == "__main__":
