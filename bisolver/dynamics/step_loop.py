@@ -165,8 +165,8 @@ def take_step(s: StepperState, f: np.ndarray, grad_fn: Callable[[float], np.ndar
         try:
             moved = move_vertices(s.vertices, f, scheme.displacement(s, ev, un, dt), ev.ops.normals, grad, dt,
                                   s.area0, s.volume0, s.t, settings.relax_rate)
-            if settings.remesh:   # a step that wears the mesh below the stop is retried shorter: the
-                checked_min_angle(moved.vertices, f, s.t, dt, settings.min_angle_stop_deg)   # remesher repairs less
+            if settings.remesh:   # worn below the stop: retried shorter, the remesher repairs after the step
+                checked_min_angle(moved.vertices, f, s.t, dt, settings.min_angle_stop_deg)
             bound = settings.conservation_tol
             drift = max(abs(moved.area_change), abs(moved.volume_change))
             if not (settings.adaptive and bound is not None and drift > bound and dt > settings.dt_min
