@@ -67,6 +67,15 @@ def test_bad_input_names_parameter(kwargs, word):
         make_vesicle(relax=False, **kwargs)
 
 
+def test_a_level_1_vesicle_relaxes_where_the_preconditioners_lu_fails():
+    """At nu 0.9 the level-1 relaxation met a zero pivot in the sparse LU of its preconditioner
+    (with OpenBLAS's Zen kernels) and raised scipy's RuntimeError; the diagonal stands in."""
+    from bisolver.surface.geometry import reduced_volume
+    v = bisolver.make_vesicle(nu=0.9, level=1, shape="prolate", relax=True)
+    assert reduced_volume(v.area, v.volume) == pytest.approx(0.9, rel=1e-9)
+    assert 1.0 < v.energy() / (8 * np.pi) < 1.3
+
+
 def test_vesicle_validates_shapes():
     with pytest.raises(ValueError, match="vertices"):
         Vesicle(np.zeros((4, 2)), np.zeros((2, 3), dtype=int))
@@ -74,15 +83,16 @@ def test_vesicle_validates_shapes():
 
 def test_relaxed_on_a_finer_level_and_sampled_on_the_coarse_one():
     """make_vesicle(relax_level=...): the finer mesh's equilibrium at the coarse mesh's vertices,
-    with area 4 pi and reduced volume nu exact; at nu 0.64 level 3's own equilibrium has
-    dimpled tips (H < 0 at the poles), the sampled one does not."""
+    with area 4 pi and reduced volume nu exact, and no dimple at its tips (H > 0.5). Level 3's own
+    relaxation at nu 0.64 ends in one of two minima by the machine's rounding: dimpled (H = -7.3
+    at the poles, OpenBLAS's Skylake-X kernels) or not (H min -0.13, its Haswell and Zen ones),
+    so only its mesh is compared."""
     from bisolver.surface.curvature import fitted_curvature
     own = bisolver.make_vesicle(0.64, level=3)
     sampled = bisolver.make_vesicle(0.64, level=3, relax_level=4)
     assert len(sampled.vertices) == 642 and np.array_equal(sampled.faces, own.faces)
     assert sampled.area == pytest.approx(4 * np.pi, rel=1e-12)
     assert bisolver.surface.geometry.reduced_volume(sampled.area, sampled.volume) == pytest.approx(0.64, rel=1e-12)
-    assert fitted_curvature(own.vertices, own.faces).H.min() < -1.0
     assert fitted_curvature(sampled.vertices, sampled.faces).H.min() > 0.5
     with pytest.raises(ValueError, match="relax_level"):
         bisolver.make_vesicle(0.8, level=3, relax_level=2)

@@ -77,8 +77,9 @@ def make_vesicle(nu: float, level: int = 3, shape: str = "prolate", relax: bool 
     ``level`` (they are the first 10 4^level + 2 of every finer level), then restored to area
     4 pi and reduced volume nu: the finer mesh's equilibrium on the coarse mesh, not the
     coarse mesh's own. For remeshed runs from shapes the coarse mesh resolves badly: at level 3
-    the nu = 0.64 prolate relaxes to dimpled tips (mean curvature -7.3 at the poles), level 4
-    to H in [0.96, 2.09] (docs/solver.md, 'Tubular vesicles').
+    the nu = 0.64 prolate can relax to dimpled tips (mean curvature -7.3 at the poles; which of
+    two minima it reaches depends on the machine's BLAS rounding), level 4 to H in [0.96, 2.09]
+    (docs/solver.md, 'Tubular vesicles').
     ``ade``: the membrane's area-difference elasticity (``bisolver.ADE``), relaxed with it and
     carried into ``simulate``.
     """

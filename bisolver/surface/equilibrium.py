@@ -153,12 +153,28 @@ def smooth_on_surface(v: np.ndarray, f: np.ndarray, sweeps: int = 1, beta: float
     return x
 
 
+class _DiagonalSolve:
+    """x = b / diag(P): the preconditioner's fallback where its sparse LU fails."""
+
+    def __init__(self, diagonal: np.ndarray) -> None:
+        self.diagonal = diagonal
+
+    def solve(self, b: np.ndarray) -> np.ndarray:
+        return b / self.diagonal
+
+
 def _preconditioner(v: np.ndarray, f: np.ndarray):
-    """Sparse LU of P = M + C M^-1 C (M barycentric areas, C cotangent matrix)."""
+    """Sparse LU of P = M + C M^-1 C (M barycentric areas, C cotangent matrix); its diagonal
+    where SuperLU finds a zero pivot (seen on a level-1 mesh at nu 0.9 with OpenBLAS's Zen
+    kernels, where the Skylake-X ones pass: the descent only needs a positive preconditioner)."""
     M = vertex_area_weights(v, f)
     Cm = cotangent_weights(v, f)
     P = (Cm @ sp.diags(1.0 / M) @ Cm + sp.diags(M)).tocsc()
-    return spla.splu(P)
+    try:
+        return spla.splu(P)
+    except RuntimeError:
+        diagonal = P.diagonal()
+        return _DiagonalSolve(np.where(np.isfinite(diagonal) & (diagonal > 0), diagonal, 1.0))
 
 
 def _evaluate(cons: list[Constraint], x: np.ndarray, nrm: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
