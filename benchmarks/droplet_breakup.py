@@ -38,6 +38,8 @@ for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_
 import argparse   # noqa: E402
 from dataclasses import replace   # noqa: E402
 
+import numpy as np   # noqa: E402
+
 from bisolver.analysis.breakup import (BreakupCriteria, BreakupRun, bisect_critical_ca, classify_run,  # noqa: E402
                                       saddle_node_fit)
 from bisolver.dynamics.droplet_run import DropletSettings  # noqa: E402
@@ -59,7 +61,7 @@ def print_slowing_down(runs: list[BreakupRun], thresholds: tuple[float, ...] = (
     watches each drop for T tau (the same Ca_c from two thresholds: the fit sees the bottleneck,
     not the threshold)."""
     for lb in thresholds:
-        past = [(r.Ca, r.time_to(lb)) for r in runs if r.outcome == "breaking" and r.time_to(lb) == r.time_to(lb)]
+        past = [(r.Ca, t) for r in runs if r.outcome == "breaking" and np.isfinite(t := r.time_to(lb))]
         if len(past) < 3:
             continue
         fit = saddle_node_fit([c for c, _ in past], [t for _, t in past])

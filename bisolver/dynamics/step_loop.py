@@ -165,8 +165,9 @@ def take_step(s: StepperState, f: np.ndarray, grad_fn: Callable[[float], np.ndar
         try:
             moved = move_vertices(s.vertices, f, scheme.displacement(s, ev, un, dt), ev.ops.normals, grad, dt,
                                   s.area0, s.volume0, s.t, settings.relax_rate)
-            if settings.remesh:   # worn below the stop: retried shorter, the remesher repairs after the step
-                checked_min_angle(moved.vertices, f, s.t, dt, settings.min_angle_stop_deg)
+            # remeshed runs: worn below the stop, the step is retried shorter (the remesher repairs after it)
+            angle = (checked_min_angle(moved.vertices, f, s.t, dt, settings.min_angle_stop_deg)
+                     if settings.remesh else None)
             bound = settings.conservation_tol
             drift = max(abs(moved.area_change), abs(moved.volume_change))
             if not (settings.adaptive and bound is not None and drift > bound and dt > settings.dt_min
@@ -187,7 +188,8 @@ def take_step(s: StepperState, f: np.ndarray, grad_fn: Callable[[float], np.ndar
     if conservation_retries:   # the error estimate does not see what limited this step: do not grow past it
         new_dt = min(new_dt, dt)
     x, v_hist = moved.vertices, moved.history
-    angle = checked_min_angle(x, f, s.t, dt, settings.min_angle_stop_deg)
+    if angle is None:   # (a fixed mesh: no later remesh repairs it, so the stop is a stop)
+        angle = checked_min_angle(x, f, s.t, dt, settings.min_angle_stop_deg)
     t_new = t_stop if last else s.t + dt
     solver, hist = system.last_solver, scheme.keeps_history
     new = StepperState(t=t_new, vertices=x, dt=new_dt, area0=s.area0, volume0=s.volume0, un_prev=un, dt_prev=dt,
