@@ -49,6 +49,8 @@ def test_conservation_tol_reaches_the_solver(tmp_path, capsys):
     with h5py.File(out, "r") as h:
         assert h.attrs["solver_conservation_tol"] == pytest.approx(1e-4)
         assert np.nanmax(np.abs(h["step_area_change"][:])) <= 1e-4
+        assert h.attrs["rejected_conservation_steps"] + h.attrs["rejected_error_steps"] + \
+            h.attrs["rejected_mesh_steps"] == h.attrs["rejected_steps"]
 
 
 @pytest.mark.parametrize("args, name", [

@@ -73,6 +73,7 @@ def test_a_step_that_tangles_the_mesh_is_retried_shorter(scheme):
     st = Stepper(v, 1.0, SolverSettings(scheme=scheme, tol=10.0, dt_initial=0.01))
     dts = [st.step(bisolver.LAOE(Ca=1000.0, De=1.0).grad, 1e9).dt for _ in range(4)]
     assert st.state.rejected >= 1 and min(dts) < 0.01
+    assert st.state.rejected_by == {"error": 0, "mesh": st.state.rejected, "conservation": 0}   # tol 10: no error rejections
     assert min_angle_deg(st.state.vertices, st.faces) > 20
 
 
@@ -98,6 +99,7 @@ def test_a_step_that_wears_the_mesh_below_the_stop_is_retried_in_remeshed_runs(r
         return
     res = st.step(compression, 1e9)
     assert st.state.rejected >= 1 and res.dt <= 0.03 * 0.25
+    assert st.state.rejected_by["mesh"] == st.state.rejected
     assert min_angle_deg(st.state.vertices, st.faces) >= stop
 
 

@@ -128,6 +128,8 @@ def test_the_conservation_bound_holds_on_the_steps_right_after_a_remesh():
                              settings=bisolver.SolverSettings(remesh=True, conservation_tol=1e-4))
     assert traj.t[-1] == pytest.approx(0.3) and len(traj.remesh) >= 1
     assert max(traj.step_conservation()) <= 1e-4
+    causes = [traj.attrs[f"rejected_{c}_steps"] for c in ("error", "mesh", "conservation")]
+    assert causes[2] >= 1 and sum(causes) == traj.attrs["rejected_steps"]   # the bound acted, and is counted apart
 
 
 def test_remeshed_runs_are_recorded_and_resume_across_remeshes(tmp_path):

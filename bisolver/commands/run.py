@@ -178,6 +178,14 @@ def _run_droplet(args: argparse.Namespace, flow, t_end: float) -> int:
     return 0
 
 
+def _rejected(attrs: dict) -> str:
+    """'R rejected' and, when R > 0, its causes (``StepperView.rejected_by``)."""
+    total = attrs.get("rejected_steps", 0)
+    causes = [f"{attrs[f'rejected_{c}_steps']} {c}" for c in ("error", "mesh", "conservation")
+              if attrs.get(f"rejected_{c}_steps")]
+    return f"{total} rejected" + (f": {', '.join(causes)}" if total and causes else "")
+
+
 def run(args: argparse.Namespace) -> int:
     _check(args)
     import bisolver
@@ -217,7 +225,7 @@ def run(args: argparse.Namespace) -> int:
     dA, dV = traj.drift()
     D = traj.D
     print(f"bisolver run: nu={args.nu} Ca={args.ca} De={args.de} lam={args.lam} level={args.level} "
-          f"{args.scheme}: {traj.attrs.get('steps', len(D))} steps ({traj.attrs.get('rejected_steps', 0)} rejected) "
+          f"{args.scheme}: {traj.attrs.get('steps', len(D))} steps ({_rejected(traj.attrs)}) "
           f"in {wall:.1f} s to t={traj.t[-1]:.4g}; D in [{D.min():+.3f}, {D.max():+.3f}], area drift {dA:.1e}, "
           f"volume drift {dV:.1e}, min angle {traj.attrs.get('min_angle_deg', float('nan')):.1f} deg"
           + (f", {len(traj.remesh)} remeshes ({len(traj.final.vertices)} vertices at the end)" if args.remesh else "")

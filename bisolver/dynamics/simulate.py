@@ -353,8 +353,9 @@ def _finish(stepper: Stepper, grad_fn: Any, t_end: float, rec: _Recorder, writer
     if not (traj.rows and traj.rows[-1]["t"] >= t_end):
         rec.row(t_end, x, faces, stepper.evaluate(grad_fn, t_end))
     rec.snapshot(t_end, x, faces)
-    summary = {"min_angle_deg": float(min_angle), "steps": int(stepper.state.steps),
-               "rejected_steps": int(stepper.state.rejected)}
+    st = stepper.state
+    summary = {"min_angle_deg": float(min_angle), "steps": int(st.steps), "rejected_steps": int(st.rejected),
+               **{f"rejected_{cause}_steps": int(n) for cause, n in st.rejected_by.items()}}
     traj.attrs.update(summary)
     if writer is not None:
         writer.write_final(x, faces if rec.variable_mesh else None)

@@ -55,7 +55,10 @@ class StepperState:
     un_prev2: np.ndarray | None = None        # normal velocity of the step before (sbdf2)
     dt_prev2: float = 0.0
     steps: int = 0
-    rejected: int = 0
+    rejected: int = 0               # all retried solves: the three causes below
+    rejected_error: int = 0         # the error estimate exceeded tol
+    rejected_mesh: int = 0          # the step tangled the mesh (or, remeshed, wore it below the stop angle)
+    rejected_conservation: int = 0  # the step changed area or volume by more than conservation_tol
     factorization: Any = field(default=None, repr=False)   # transient: the last LU (``bie.factorization``)
     lagged_iterations: int = 0      # GMRES iterations of the last step's lagged solve (0: fresh LU)
     min_angle_deg: float = float("nan")   # smallest triangle angle of ``vertices`` (after a step)
@@ -70,7 +73,9 @@ class StepperState:
         fall on steps that refactorise)."""
         out: dict[str, Any] = {"t": self.t, "vertices": self.vertices, "dt": self.dt, "dt_prev": self.dt_prev,
                                "area0": self.area0, "volume0": self.volume0, "steps": self.steps,
-                               "rejected": self.rejected, "max_edge": self.max_edge, "since_remesh": self.since_remesh,
+                               "rejected": self.rejected, "rejected_error": self.rejected_error,
+                               "rejected_mesh": self.rejected_mesh, "rejected_conservation": self.rejected_conservation,
+                               "max_edge": self.max_edge, "since_remesh": self.since_remesh,
                                "remesh_wait": self.remesh_wait, "err_prev": self.err_prev}
         if self.faces is not None:
             out["faces"] = self.faces
@@ -92,7 +97,9 @@ class StepperState:
                    area0=float(ck["area0"]), volume0=float(ck["volume0"]), un_prev=opt("un_prev"),
                    dt_prev=float(ck["dt_prev"]), vertices_prev=opt("vertices_prev", float), un_prev2=opt("un_prev2"),
                    dt_prev2=float(ck["dt_prev2"]) if "dt_prev2" in ck else 0.0, steps=int(ck["steps"]),
-                   rejected=int(ck["rejected"]), faces=opt("faces", np.int64),
+                   rejected=int(ck["rejected"]), rejected_error=int(ck.get("rejected_error", 0)),
+                   rejected_mesh=int(ck.get("rejected_mesh", 0)),
+                   rejected_conservation=int(ck.get("rejected_conservation", 0)), faces=opt("faces", np.int64),
                    max_edge=float(ck.get("max_edge", float("nan"))), since_remesh=int(ck.get("since_remesh", 0)),
                    remesh_wait=int(ck.get("remesh_wait", 0)), err_prev=float(ck.get("err_prev", 0.0)))
 
@@ -133,7 +140,7 @@ def take_step(s: StepperState, f: np.ndarray, grad_fn: Callable[[float], np.ndar
     scheme = scheme_for(settings, s)
     dt, last, shortened = scheme.propose(s, t_stop - s.t)
     lagged = reusable_factorization(s.factorization, s.steps, int(settings.refactor_every), s.lagged_iterations)
-    rejected, err, judge, conservation_retries = s.rejected, 0.0, True, 0
+    err, judge, conservation_retries, error_retries, mesh_retries = 0.0, True, 0, 0, 0
     system, system_at, new_dt = None, None, s.dt
     while True:
         x_eval = scheme.shape_at(s, dt)
@@ -158,7 +165,7 @@ def take_step(s: StepperState, f: np.ndarray, grad_fn: Callable[[float], np.ndar
                 dt = max(settings.dt_min, dt * step_factor(settings.tol, estimate, scheme.order, scheme.safety,
                                                            scheme.max_growth))
                 last = shortened = False
-                rejected += 1
+                error_retries += 1
                 continue
             err = 0.0 if estimate is None else estimate
             new_dt = scheme.next_dt(s, dt, estimate, last and shortened)
@@ -179,9 +186,9 @@ def take_step(s: StepperState, f: np.ndarray, grad_fn: Callable[[float], np.ndar
             if not settings.adaptive or dt <= settings.dt_min:
                 raise
             factor = MESH_RETRY_FACTOR
+            mesh_retries += 1
         dt = max(settings.dt_min, factor * dt)
         last = shortened = False
-        rejected += 1
         judge = scheme.judges_retried_steps
         if not judge:
             new_dt = min(new_dt, dt)
@@ -194,7 +201,10 @@ def take_step(s: StepperState, f: np.ndarray, grad_fn: Callable[[float], np.ndar
     solver, hist = system.last_solver, scheme.keeps_history
     new = StepperState(t=t_new, vertices=x, dt=new_dt, area0=s.area0, volume0=s.volume0, un_prev=un, dt_prev=dt,
                        vertices_prev=v_hist if hist else None, un_prev2=s.un_prev if hist else None,
-                       dt_prev2=s.dt_prev if hist else 0.0, steps=s.steps + 1, rejected=rejected,
+                       dt_prev2=s.dt_prev if hist else 0.0, steps=s.steps + 1,
+                       rejected=s.rejected + error_retries + mesh_retries + conservation_retries,
+                       rejected_error=s.rejected_error + error_retries, rejected_mesh=s.rejected_mesh + mesh_retries,
+                       rejected_conservation=s.rejected_conservation + conservation_retries,
                        factorization=solver.factorization,
                        lagged_iterations=int(solver.lagged_iterations) if solver.lagged else 0, min_angle_deg=angle,
                        faces=s.faces, max_edge=s.max_edge, since_remesh=s.since_remesh + 1,

@@ -6,7 +6,7 @@ kappa / (mu_out a^3) (so a planar extension of capillary number Ca has grad = Ca
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import Any, Callable
 
 import numpy as np
@@ -70,7 +70,9 @@ class StepperView:
     rejected steps so far; min_angle_deg: smallest triangle angle of the mesh (nan before the
     first step); stresslet_per_volume: S~/V (3, 3) of the last velocity solve, over the current
     volume (None before the first solve; divide by the strain-rate scale to get S); area0,
-    volume0: the area and volume every step restores.
+    volume0: the area and volume every step restores; rejected_by: the rejected solves by cause
+    ("error": the error estimate, "mesh": a tangled or worn mesh, "conservation": the area or
+    volume bound), which sum to ``rejected``.
     """
 
     t: float
@@ -83,6 +85,7 @@ class StepperView:
     stresslet_per_volume: np.ndarray | None
     area0: float
     volume0: float
+    rejected_by: dict[str, int] = field(default_factory=dict)
 
 
 def _read_only(a: np.ndarray) -> np.ndarray:
@@ -131,7 +134,9 @@ class Stepper:
         st, ev = self._state, self._last_evaluation
         stresslet = None if ev is None else ev.S_tilde / enclosed_volume(st.vertices, self.faces)
         return StepperView(st.t, _read_only(st.vertices), _read_only(self.faces), st.dt, st.steps, st.rejected,
-                           st.min_angle_deg, stresslet, st.area0, st.volume0)
+                           st.min_angle_deg, stresslet, st.area0, st.volume0,
+                           {"error": st.rejected_error, "mesh": st.rejected_mesh,
+                            "conservation": st.rejected_conservation})
 
     @property
     def last_evaluation(self):
