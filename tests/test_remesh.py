@@ -236,6 +236,7 @@ def test_a_futile_remesh_is_dropped_and_the_next_check_waits_longer(monkeypatch)
         waits.append(st._state.remesh_wait)
     assert st.remesh_events == [] and st._state.un_prev is not None   # nothing recorded, the estimate kept
     assert sorted(set(waits)) == [0, 2, 4, 8]                        # 2 steps, then doubled at each futile remesh
+    assert st._state.futile_angle_deg == pytest.approx(st._state.min_angle_deg, abs=1.0)   # the angle it saw, kept
     assert next_wait(MAX_REMESH_WAIT, 10) == MAX_REMESH_WAIT
     assert futile(RemeshEvent(0, 10, 10, 20.0, 20.9, 0, 0, 0, 0, 0, 0.0))
     assert not futile(RemeshEvent(0, 10, 11, 20.0, 20.0, 0, 0, 0, 0, 0, 0.0))
@@ -245,8 +246,8 @@ def test_a_futile_remesh_is_dropped_and_the_next_check_waits_longer(monkeypatch)
 def test_an_angle_below_the_floor_remeshes_at_once_however_fresh_the_mesh():
     """The wait after a remesh (check_every steps) is for the resolution and the 20 deg trigger;
     an angle under floor_min_angle_deg remeshes at the next step, unless the last remesh was
-    futile (then it waits check_every), so that a collapsing tip cannot shear the mesh far below
-    the floor between two checks."""
+    futile (then it waits check_every, as long as the mesh has not worn further since), so that a
+    collapsing tip cannot shear the mesh far below the floor between two checks."""
     from dataclasses import replace
 
     from bisolver.dynamics.remeshing import needs_remesh
@@ -261,6 +262,11 @@ def test_an_angle_below_the_floor_remeshes_at_once_however_fresh_the_mesh():
                                        (16.0, 0, 0, False)]:    # not on the step of the remesh itself
         s = replace(base, min_angle_deg=angle, remesh_wait=wait)
         assert needs_remesh(s, v.faces, opts, 1.0, since) is expect, (angle, wait, since)
+    # the futile remesh saw 16 deg: worn by more than FUTILE_ANGLE_GAIN_DEG since, the floor acts at once again
+    # (the Ca 300 flip from level 3's own equilibrium went from 10.9 deg to 2.04 deg under the back-off)
+    for angle, expect in [(15.5, False), (14.0, True), (3.0, True)]:
+        s = replace(base, min_angle_deg=angle, remesh_wait=20, futile_angle_deg=16.0)
+        assert needs_remesh(s, v.faces, opts, 1.0, 1) is expect, angle
     with pytest.raises(ValueError, match="floor_min_angle_deg"):
         RemeshSettings(floor_min_angle_deg=25.0)
 

@@ -16,6 +16,11 @@ trigger_ratio x its target. Then:
   X^n - X^{n-1}, so that X^{n-1} of the new mesh is its X^n minus that displacement and the
   scheme stays second order through the remesh instead of restarting;
 * the LU of the old mesh is dropped (its size is that of the old mesh).
+
+A remesh that leaves the mesh as it was (``futile``) is dropped and the checks back off
+(``next_wait``); below the floor the back-off holds only while the smallest angle stays within
+FUTILE_ANGLE_GAIN_DEG of the one the futile remesh saw, so that a mesh that wears further
+(a tip through a flip) is remeshed again at the next step.
 """
 from __future__ import annotations
 
@@ -60,8 +65,11 @@ class RemeshEvent:
 def needs_remesh(s: "StepperState", faces: np.ndarray, opts: RemeshSettings, max_edge: float,
                  steps_since: int) -> bool:
     """Whether the mesh after an accepted step should be remeshed (module docstring)."""
-    if s.min_angle_deg < opts.floor_min_angle_deg and steps_since >= (1 if s.remesh_wait == 0 else opts.check_every):
-        return True    # below the floor at once, unless the last remesh did not help (then after check_every)
+    worn_since_futile = s.min_angle_deg < s.futile_angle_deg - FUTILE_ANGLE_GAIN_DEG   # (False while nan)
+    at_once = s.remesh_wait == 0 or worn_since_futile
+    if s.min_angle_deg < opts.floor_min_angle_deg and steps_since >= (1 if at_once else opts.check_every):
+        return True    # below the floor at once, unless the last remesh did not help and the mesh has
+                       # not worn further since (then after check_every)
     if steps_since >= opts.check_every + s.remesh_wait and s.min_angle_deg < opts.trigger_min_angle_deg:
         return True    # a fresh mesh gets check_every steps (more after futile remeshes) before this trigger
     every = opts.resolution_cadence

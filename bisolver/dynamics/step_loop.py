@@ -66,6 +66,7 @@ class StepperState:
     max_edge: float = float("nan")           # remeshing: the largest target edge (the starting mesh's mean edge)
     since_remesh: int = 0                    # remeshing: accepted steps since the last remesh (or the start)
     remesh_wait: int = 0                     # remeshing: extra steps before the next check (after remeshes that did not help)
+    futile_angle_deg: float = float("nan")   # remeshing: the smallest angle at the last futile remesh (nan: none since)
     err_prev: float = 0.0           # error estimate of the last accepted step (0: none; the PI step control)
 
     def checkpoint(self) -> dict[str, Any]:
@@ -76,7 +77,8 @@ class StepperState:
                                "rejected": self.rejected, "rejected_error": self.rejected_error,
                                "rejected_mesh": self.rejected_mesh, "rejected_conservation": self.rejected_conservation,
                                "max_edge": self.max_edge, "since_remesh": self.since_remesh,
-                               "remesh_wait": self.remesh_wait, "err_prev": self.err_prev}
+                               "remesh_wait": self.remesh_wait, "futile_angle_deg": self.futile_angle_deg,
+                               "err_prev": self.err_prev}
         if self.faces is not None:
             out["faces"] = self.faces
         if self.un_prev is not None:
@@ -101,7 +103,9 @@ class StepperState:
                    rejected_mesh=int(ck.get("rejected_mesh", 0)),
                    rejected_conservation=int(ck.get("rejected_conservation", 0)), faces=opt("faces", np.int64),
                    max_edge=float(ck.get("max_edge", float("nan"))), since_remesh=int(ck.get("since_remesh", 0)),
-                   remesh_wait=int(ck.get("remesh_wait", 0)), err_prev=float(ck.get("err_prev", 0.0)))
+                   remesh_wait=int(ck.get("remesh_wait", 0)),
+                   futile_angle_deg=float(ck.get("futile_angle_deg", float("nan"))),
+                   err_prev=float(ck.get("err_prev", 0.0)))
 
 
 @dataclass
@@ -208,6 +212,7 @@ def take_step(s: StepperState, f: np.ndarray, grad_fn: Callable[[float], np.ndar
                        factorization=solver.factorization,
                        lagged_iterations=int(solver.lagged_iterations) if solver.lagged else 0, min_angle_deg=angle,
                        faces=s.faces, max_edge=s.max_edge, since_remesh=s.since_remesh + 1,
-                       remesh_wait=s.remesh_wait, err_prev=err if judge else s.err_prev)
+                       remesh_wait=s.remesh_wait, futile_angle_deg=s.futile_angle_deg,
+                       err_prev=err if judge else s.err_prev)
     return new, StepResult(ev, dt, err, t_new if scheme.evaluates_at_end else s.t, moved.area_change,
                            moved.volume_change)

@@ -180,9 +180,10 @@ class Stepper:
             except np.linalg.LinAlgError as exc:
                 raise SimulationError(st.t, st.dt, f"remesh failed ({exc})") from exc
             if futile(event):   # keep the old mesh and its solver state; look again later
-                self._state = replace(st, since_remesh=0, remesh_wait=next_wait(st.remesh_wait, opts.check_every))
+                self._state = replace(st, since_remesh=0, remesh_wait=next_wait(st.remesh_wait, opts.check_every),
+                                      futile_angle_deg=st.min_angle_deg)
                 return
-            self._state = replace(new, faces=faces, since_remesh=0, remesh_wait=0)
+            self._state = replace(new, faces=faces, since_remesh=0, remesh_wait=0, futile_angle_deg=float("nan"))
             self.remesh_events.append(event)
 
     def checkpoint(self) -> dict[str, Any]:
