@@ -1,12 +1,15 @@
 """What the per-step conservation bound (``SolverSettings.conservation_tol``) costs and buys.
 
-Run: ``python benchmarks/conservation_bound.py [--cases half,ten,ca300] [--variants none,bound]``
+Run: ``python benchmarks/conservation_bound.py [--cases half,ten,ca300] [--variants none,bound] [--t-end T]``
 
-Each case runs in each variant: ``none`` (the defaults), ``bound`` (conservation_tol = 1e-4)
-and ``combined`` (the bound and, for remeshed cases, the size field checked every step,
-``RemeshSettings(resolution_every=1)``). Printed: the steps, rejected steps, the largest
+Each case runs in each variant: ``none`` (the defaults), ``bound`` (conservation_tol = 1e-4),
+``combined`` (the bound and, for remeshed cases, the size field checked every step,
+``RemeshSettings(resolution_every=1)``) and ``ceiling`` (combined, and the step ceiling
+``step_ceiling = 0.9``). Printed: the steps, rejected steps (and their causes: error estimate,
+mesh, conservation bound), the largest
 per-step area or volume change before the projection (``Trajectory.step_area_change`` /
-``step_volume_change``), how many steps exceed 1e-4, the D range and the CPU seconds. Cases:
+``step_volume_change``), how many steps exceed 1e-4, the D range, the smallest triangle angle (deg),
+the remeshes and the CPU seconds. Cases:
 
 * ``half``: nu 0.85, LAOE Ca 28.8, De 6.4, level 3, half a cycle, semi-implicit Euler;
 * ``ten``: the same flow over 10 cycles with sbdf2 (the no-regression run of issue 19);
@@ -14,6 +17,8 @@ per-step area or volume change before the projection (``Trajectory.step_area_cha
 * ``ca1000``: nu 0.8, LAOE Ca 1000, De 1, three cycles, level 3 remeshed from the level-4
   equilibrium, tol 1e-3 (issue 19's hardest case, as ``bisolver run --remesh``; 52 CPU min in
   the ``combined`` variant);
+* ``lam0.1``, ``lam10``: nu 0.8, LAOE Ca 300, De 1, three cycles, viscosity ratio 0.1 or 10, level 3
+  remeshed from the level-4 equilibrium, tol 1e-3;
 * ``tube4.7``, ``tube8.9``, ``tube17.7``: nu 0.64, LAOE Ca 21.3, three cycles, level 3 remeshed
   from the level-4 equilibrium (the paper's tubular runs, as ``bisolver run --remesh``).
 
@@ -35,28 +40,36 @@ CASES = {
     "ten": dict(nu=0.85, flow=(28.8, 6.4), t_end=10 / 6.4, settings=dict()),
     "ca300": dict(nu=0.8, flow=(300.0, 1.0), t_end=0.25, settings=dict(remesh=True, tol=1e-3)),
     "ca1000": dict(nu=0.8, flow=(1000.0, 1.0), t_end=3.0, settings=dict(remesh=True, tol=1e-3), relax_level=4),
+    **{f"lam{lam:g}": dict(nu=0.8, flow=(300.0, 1.0), t_end=3.0, settings=dict(remesh=True, tol=1e-3), relax_level=4,
+                           lam=lam) for lam in (0.1, 10.0)},
     **{f"tube{De:g}": dict(nu=0.64, flow=(21.3, De), t_end=3 / De, settings=dict(remesh=True), relax_level=4)
        for De in (4.7, 8.9, 17.7)},
 }
-VARIANTS = ("none", "bound", "combined")
+VARIANTS = ("none", "bound", "combined", "ceiling")
 
 
-def run(case: dict, variant: str) -> dict:
+def run(case: dict, variant: str, t_end: float | None = None) -> dict:
+    """One case in one variant (``t_end``: instead of the case's own end time)."""
     v = bisolver.make_vesicle(nu=case["nu"], level=3, shape="prolate", relax=True,
                               relax_level=case.get("relax_level"))
     Ca, De = case["flow"]
     extra = {}
-    if variant in ("bound", "combined"):
+    if variant != "none":
         extra["conservation_tol"] = 1e-4
-    if variant == "combined" and case["settings"].get("remesh"):
+    if variant in ("combined", "ceiling") and case["settings"].get("remesh"):
         extra["remesh_options"] = RemeshSettings(resolution_every=1)
+    if variant == "ceiling":
+        extra["step_ceiling"] = 0.9
     settings = bisolver.SolverSettings(**case["settings"], **extra)
     c0 = time.process_time()
-    tr = bisolver.simulate(v, bisolver.LAOE(Ca=Ca, De=De), t_end=case["t_end"], settings=settings)
+    tr = bisolver.simulate(v, bisolver.LAOE(Ca=Ca, De=De), lam=case.get("lam", 1.0), t_end=t_end or case["t_end"],
+                           settings=settings)
     cpu = time.process_time() - c0
     change = np.maximum(np.abs(tr.step_area_change), np.abs(tr.step_volume_change))
     change = change[np.isfinite(change)]
-    return dict(steps=tr.attrs["steps"], rejected=tr.attrs["rejected_steps"], largest=change.max(),
+    causes = "/".join(str(tr.attrs[f"rejected_{c}_steps"]) for c in ("error", "mesh", "conservation"))
+    return dict(steps=tr.attrs["steps"], rejected=tr.attrs["rejected_steps"], causes=causes, largest=change.max(),
+                min_angle=tr.attrs["min_angle_deg"], remeshes=len(tr.remesh),
                 above=int((change > 1e-4).sum()), D=(tr.D.min(), tr.D.max()), cpu=cpu)
 
 
@@ -64,7 +77,10 @@ def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--cases", default="half,ten,ca300", help="comma-separated: " + ", ".join(CASES))
     p.add_argument("--variants", default="none,bound", help="comma-separated: " + ", ".join(VARIANTS))
+    p.add_argument("--t-end", type=float, default=None, help="end every case at this time (default: its own)")
     a = p.parse_args(argv)
+    if a.t_end is not None and not a.t_end > 0:
+        p.error(f"--t-end must be > 0, got {a.t_end}")
     names = [c for c in a.cases.split(",") if c]
     variants = [c for c in a.variants.split(",") if c]
     for c in names:
@@ -73,13 +89,16 @@ def main(argv: list[str] | None = None) -> None:
     for c in variants:
         if c not in VARIANTS:
             p.error(f"--variants: unknown variant {c!r}; choose from {', '.join(VARIANTS)}")
-    print("| case | variant | steps | rejected | largest change | steps above 1e-4 | D range | CPU s |")
-    print("| --- | --- | --- | --- | --- | --- | --- | --- |")
+    print("| case | variant | steps | rejected (error/mesh/conservation) | largest change | steps above 1e-4 | "
+          "D range | min angle | remeshes | CPU s |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     for name in names:
         for variant in variants:
-            r = run(CASES[name], variant)
-            print(f"| {name} | {variant} | {r['steps']} | {r['rejected']} | {r['largest']:.2e} | {r['above']} | "
-                  f"[{r['D'][0]:+.4f}, {r['D'][1]:+.4f}] | {r['cpu']:.0f} |", flush=True)
+            r = run(CASES[name], variant, a.t_end)
+            print(f"| {name} | {variant} | {r['steps']} | {r['rejected']} ({r['causes']}) | {r['largest']:.2e} | "
+                  f"{r['above']} | "
+                  f"[{r['D'][0]:+.4f}, {r['D'][1]:+.4f}] | {r['min_angle']:.1f} | {r['remeshes']} | {r['cpu']:.0f} |",
+                  flush=True)
 
 
 if __name__ == "__main__":

@@ -1,5 +1,7 @@
 """``bisolver run``: a short run writes the contract's HDF5 layout and a one-line summary;
 --resume continues; bad parameters exit 2 with a message naming the parameter."""
+import json
+
 import h5py
 import numpy as np
 import pytest
@@ -44,10 +46,11 @@ def test_fit_ridge_reaches_the_solver(tmp_path, capsys):
 def test_conservation_tol_reaches_the_solver(tmp_path, capsys):
     out = tmp_path / "bound.h5"
     rc = main(["run", "--nu", "0.9", "--ca", "2", "--cycles", "0.005", "--level", "2",
-               "--conservation-tol", "1e-4", "--out", str(out), "--no-progress"])
+               "--conservation-tol", "1e-4", "--step-ceiling", "0.9", "--out", str(out), "--no-progress"])
     assert rc == 0
     with h5py.File(out, "r") as h:
         assert h.attrs["solver_conservation_tol"] == pytest.approx(1e-4)
+        assert h.attrs["solver_step_ceiling"] == pytest.approx(0.9)
         assert np.nanmax(np.abs(h["step_area_change"][:])) <= 1e-4
         assert h.attrs["rejected_conservation_steps"] + h.attrs["rejected_error_steps"] + \
             h.attrs["rejected_mesh_steps"] == h.attrs["rejected_steps"]
@@ -57,7 +60,9 @@ def test_conservation_tol_reaches_the_solver(tmp_path, capsys):
     (["--nu", "1.2"], "--nu"), (["--ca", "-1"], "--ca"), (["--de", "0"], "--de"),
     (["--lam", "-2"], "--lam"), (["--level", "7"], "--level"), (["--cycles", "0"], "--cycles"),
     (["--dt=-1e-3"], "--dt"), (["--tol", "0"], "--tol"), (["--fit-ridge", "2"], "--fit-ridge"),
-    (["--conservation-tol", "0"], "--conservation-tol")])
+    (["--conservation-tol", "0"], "--conservation-tol"), (["--step-ceiling", "1.5"], "--step-ceiling"),
+    (["--step-ceiling", "0"], "--step-ceiling"), (["--remesh", "--resolution-every", "0"], "--resolution-every"),
+    (["--resolution-every", "1"], "--resolution-every")])
 def test_bad_parameters_exit_2(tmp_path, capsys, args, name):
     rc = main(["run", "--out", str(tmp_path / "x.h5"), "--no-progress"] + args)
     assert rc == 2
@@ -80,3 +85,12 @@ def test_run_that_cannot_continue_exits_3(tmp_path, capsys, monkeypatch):
     rc = main(["run", "--nu", "0.95", "--level", "2", "--out", str(tmp_path / "x.h5"), "--no-progress"])
     err = capsys.readouterr().err
     assert rc == 3 and "t = 0.25" in err and "dt_min" in err
+
+
+def test_resolution_every_reaches_the_remesher(tmp_path):
+    out = tmp_path / "r.h5"
+    rc = main(["run", "--nu", "0.9", "--ca", "2", "--cycles", "0.002", "--level", "2", "--remesh",
+               "--resolution-every", "1", "--out", str(out), "--no-progress"])
+    assert rc == 0
+    with h5py.File(out, "r") as h:
+        assert json.loads(h.attrs["solver_remesh_options"])["resolution_every"] == 1

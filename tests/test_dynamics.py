@@ -113,6 +113,23 @@ def test_resume_continues_to_the_same_result(tmp_path, scheme):
     assert back.attrs["solver_checkpoint_every"] == 3
 
 
+def test_resume_carries_the_step_ceiling(tmp_path):
+    """A run whose steps the ceiling holds (a first step too long for tol, so that the second is
+    rejected) resumes to the uninterrupted result: the ceiling is in the checkpoint."""
+    v = bisolver.make_vesicle(0.95, level=2, relax=False)
+    flow = bisolver.PlanarExtension(2.0)
+    s = SolverSettings(checkpoint_every=3, refactor_every=3, step_ceiling=0.9, dt_initial=0.004)
+    full = simulate(v, flow, t_end=0.02, tol=2e-6, settings=s, output=tmp_path / "full.h5")
+    assert full.attrs["rejected_error_steps"] >= 1
+    path = tmp_path / "killed.h5"
+    simulate(v, flow, t_end=0.02, tol=2e-6, settings=s, output=path, max_steps=7)  # "killed"
+    with __import__("h5py").File(path, "r") as h:
+        assert np.isfinite(h["checkpoint"].attrs["dt_ceiling"])   # the ceiling acts where the run resumes
+    resumed = simulate(v, flow, t_end=0.02, tol=2e-6, settings=s, output=path, resume=True)
+    np.testing.assert_array_equal(resumed.t, full.t)
+    np.testing.assert_array_equal(resumed.D, full.D)
+
+
 @pytest.mark.parametrize("scheme", ["semi-implicit", "sbdf2"])
 def test_stepper_chunks_match_one_call(scheme):
     """A control loop advancing in short chunks follows the same path as one long call."""

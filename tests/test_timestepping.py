@@ -123,3 +123,34 @@ def test_conservation_tol_is_validated():
         with pytest.raises(ValueError, match="conservation_tol"):
             SolverSettings(conservation_tol=bad)
     assert SolverSettings().conservation_tol is None   # off unless asked for (docs/solver.md)
+
+
+def test_the_step_ceiling_holds_steps_below_the_last_rejected_one_and_rises_slowly():
+    """A step rejected by its error estimate sets dt_ceiling = step_ceiling x its dt; later
+    proposals stay below it, and it rises by STEP_CEILING_RISE per accepted step. Here tol is
+    tiny until the first rejection, then loosened, so that the controller alone grows dt (up to
+    2x per step) past the ceiling; without the ceiling it does."""
+    from dataclasses import replace
+
+    from bisolver.dynamics.step_loop import STEP_CEILING_RISE
+    v = bisolver.make_vesicle(nu=0.9, level=2, relax=True)
+    grad = bisolver.LAOE(Ca=10.0, De=1.0).grad
+    proposals = {}
+    for ceiling in (0.9, None):
+        st = Stepper(v, 1.0, SolverSettings(scheme="semi-implicit", tol=1e-7, dt_initial=1e-3, step_ceiling=ceiling))
+        while st.state.rejected_by["error"] == 0:
+            dt_tried = st.state.dt_next            # the proposal the next step tries first
+            st.step(grad, 1.0)
+        st.settings = replace(st.settings, tol=1.0)
+        if ceiling is not None:
+            assert st._state.dt_ceiling == pytest.approx(0.9 * dt_tried)
+        seen = []
+        for _ in range(5):
+            st.step(grad, 1.0)
+            seen.append((st.state.dt_next, st._state.dt_ceiling))
+        proposals[ceiling] = seen
+    for k, (dt_next, top) in enumerate(proposals[0.9]):
+        assert top == pytest.approx(0.9 * dt_tried * STEP_CEILING_RISE ** (k + 1)) and dt_next <= top
+    assert proposals[None][-1][0] > 1.5 * proposals[0.9][-1][1] and proposals[None][-1][1] == float("inf")
+    with pytest.raises(ValueError, match="step_ceiling"):
+        SolverSettings(step_ceiling=1.5)

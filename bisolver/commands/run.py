@@ -11,8 +11,12 @@ import argparse
 import math
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from ..ranges import LEVEL_RANGE, NU_RANGE, check_level, check_nu
+
+if TYPE_CHECKING:   # (the CLI imports the solver only when it runs)
+    from ..dynamics.settings import SolverSettings
 
 SNAPSHOTS_PER_CYCLE = 16
 """Default shape snapshots per flow period T (LAOE) or per run (planar), each taken at the
@@ -48,6 +52,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--conservation-tol", type=float, default=None,
                    help="retry an adaptive step shorter when it changes area or volume by more than this before "
                         "the projection (default: no bound; 1e-4 holds remeshed runs to it, docs/solver.md)")
+    p.add_argument("--step-ceiling", type=float, default=None,
+                   help="hold adaptive steps below this fraction (0, 1] of the last step the error estimate "
+                        "rejected, a bound that rises 1 %% per step (default: none; 0.9 stops the rejection "
+                        "cycles at a stability limit, docs/solver.md)")
     p.add_argument("--snapshot-every", type=float, default=None,
                    help=f"time between shape snapshots (default: T/{SNAPSHOTS_PER_CYCLE} = 1/({SNAPSHOTS_PER_CYCLE} De) "
                         f"for LAOE, the run's duration/{SNAPSHOTS_PER_CYCLE} for planar)")
@@ -55,6 +63,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="the mesh follows the shape: split, collapse, flip, smooth when quality or resolution "
                         "asks (docs/solver.md, 'Remeshing'); the start is the next level's equilibrium sampled on "
                         "this level's mesh; default: the starting connectivity throughout")
+    p.add_argument("--resolution-every", type=int, default=None,
+                   help="with --remesh: steps between the checks of the edges against the size field (default: "
+                        "10; 1 with --conservation-tol 1e-4 carries the Ca 300-1000 flips, docs/solver.md)")
     p.add_argument("--ade-alpha", type=float, default=None,
                    help="area-difference elasticity alpha_bar >= 0 beside Helfrich bending (docs/ade.md; default: none)")
     p.add_argument("--ade-delta-a0", type=float, default=None,
@@ -97,6 +108,13 @@ def _check(args: argparse.Namespace) -> None:
         bad("fit-ridge", "in [0, 1]", args.fit_ridge)
     if args.conservation_tol is not None and not (math.isfinite(args.conservation_tol) and args.conservation_tol > 0):
         bad("conservation-tol", "> 0", args.conservation_tol)
+    if args.step_ceiling is not None and not (math.isfinite(args.step_ceiling) and 0 < args.step_ceiling <= 1):
+        bad("step-ceiling", "in (0, 1]", args.step_ceiling)
+    if args.resolution_every is not None:
+        if args.resolution_every < 1:
+            bad("resolution-every", ">= 1", args.resolution_every)
+        if not args.remesh:
+            raise ValueError("--resolution-every needs --remesh (it sets when the remesher checks the mesh)")
     if args.snapshot_every is not None and not (math.isfinite(args.snapshot_every) and args.snapshot_every > 0):
         bad("snapshot-every", "> 0", args.snapshot_every)
     if args.ade_alpha is not None and not (math.isfinite(args.ade_alpha) and 0 <= args.ade_alpha <= 1e6):
@@ -178,6 +196,16 @@ def _run_droplet(args: argparse.Namespace, flow, t_end: float) -> int:
     return 0
 
 
+def _settings(args: argparse.Namespace) -> SolverSettings:
+    """The solver settings the command line sets (the rest at their defaults)."""
+    from ..dynamics.settings import SolverSettings
+    from ..surface.remesh import RemeshSettings
+    remesh = {} if args.resolution_every is None else {
+        "remesh_options": RemeshSettings(resolution_every=args.resolution_every)}
+    return SolverSettings(fit_ridge=args.fit_ridge, conservation_tol=args.conservation_tol,
+                          step_ceiling=args.step_ceiling, **remesh)
+
+
 def _rejected(attrs: dict) -> str:
     """'R rejected' and, when R > 0, its causes (``StepperView.rejected_by``)."""
     total = attrs.get("rejected_steps", 0)
@@ -189,7 +217,6 @@ def _rejected(attrs: dict) -> str:
 def run(args: argparse.Namespace) -> int:
     _check(args)
     import bisolver
-    from ..dynamics.settings import SolverSettings
 
     flow = bisolver.LAOE(Ca=args.ca, De=args.de) if args.flow == "laoe" else bisolver.PlanarExtension(Ca=args.ca)
     t_end = args.cycles / args.de
@@ -213,9 +240,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         traj = bisolver.simulate(v, flow, lam=args.lam, t_end=t_end, dt=args.dt, scheme=args.scheme, tol=args.tol,
                                  output=args.out, snapshot_every=snapshot_every(args), progress=not args.no_progress,
-                                 resume=args.resume, settings=SolverSettings(fit_ridge=args.fit_ridge,
-                                                                              conservation_tol=args.conservation_tol),
-                                 remesh=args.remesh)
+                                 resume=args.resume, settings=_settings(args), remesh=args.remesh)
     except bisolver.SimulationError as exc:
         import sys
         print(f"bisolver run: {exc}; {args.out} keeps the run up to its last checkpoint "

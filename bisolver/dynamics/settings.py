@@ -29,6 +29,10 @@ class SolverSettings:
     conservation_tol: an adaptive step whose relative area or volume change before the projection exceeds
         this is retried shorter (the linearised constraints leave a second-order change, largest right after
         a remesh); None (default): no bound (docs/solver.md, "Conservation bound").
+    step_ceiling: after a step rejected by its error estimate, later steps are held below this fraction of
+        the rejected dt, a bound that rises by STEP_CEILING_RISE per accepted step (``step_loop``); None
+        (default): no bound. At a stability limit the error estimate sees the unstable mode only once it
+        has grown, so the step controller overshoots and rejects in cycles (docs/solver.md, "Step ceiling").
     dt_initial: first step (None: FIRST_DT_SCALE / (1 + Ca)); with adaptive=False, every step.
     dt_min, dt_max: bounds of the step.
     min_angle_stop_deg: stop with SimulationError when a triangle angle falls below this (0: never).
@@ -51,6 +55,7 @@ class SolverSettings:
     fit_ridge: float = 0.0
     tol: float = 2e-4
     conservation_tol: float | None = None
+    step_ceiling: float | None = None
     dt_initial: float | None = None
     dt_min: float = 1e-9
     dt_max: float = 0.05
@@ -79,6 +84,8 @@ class SolverSettings:
             raise ValueError(f"tol must be a positive number, got {self.tol}")
         if self.conservation_tol is not None and not (np.isfinite(self.conservation_tol) and self.conservation_tol > 0):
             raise ValueError(f"conservation_tol must be a positive number or None, got {self.conservation_tol}")
+        if self.step_ceiling is not None and not (np.isfinite(self.step_ceiling) and 0 < self.step_ceiling <= 1):
+            raise ValueError(f"step_ceiling must be in (0, 1] or None, got {self.step_ceiling}")
         if self.dt_initial is not None and not (np.isfinite(self.dt_initial) and self.dt_initial > 0):
             raise ValueError(f"dt must be a positive number, got {self.dt_initial}")
         if not 0 < self.dt_min <= self.dt_max:

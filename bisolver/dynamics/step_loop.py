@@ -30,6 +30,7 @@ from .settings import SolverSettings
 MESH_RETRY_FACTOR = 0.25   # a step that tangles the mesh is retried with this fraction of dt
 CONSERVATION_SAFETY = 0.8  # a step that changed area or volume by more than conservation_tol is retried
                            # with 0.8 (tol / change)^(1/2) dt: the change is second order in the displacement
+STEP_CEILING_RISE = 1.01   # the step ceiling (SolverSettings.step_ceiling) rises by this per accepted step
 MAX_CONSERVATION_RETRIES = 3   # then the step is taken (its change is in the trajectory): a change that does
                                # not shrink with dt must not stall the run at dt_min
 
@@ -68,6 +69,7 @@ class StepperState:
     remesh_wait: int = 0                     # remeshing: extra steps before the next check (after remeshes that did not help)
     futile_angle_deg: float = float("nan")   # remeshing: the smallest angle at the last futile remesh (nan: none since)
     err_prev: float = 0.0           # error estimate of the last accepted step (0: none; the PI step control)
+    dt_ceiling: float = float("inf")   # the step ceiling (SolverSettings.step_ceiling; inf: none)
 
     def checkpoint(self) -> dict[str, Any]:
         """What a resumed run needs to repeat this one exactly (the LU is rebuilt: checkpoints
@@ -78,7 +80,7 @@ class StepperState:
                                "rejected_mesh": self.rejected_mesh, "rejected_conservation": self.rejected_conservation,
                                "max_edge": self.max_edge, "since_remesh": self.since_remesh,
                                "remesh_wait": self.remesh_wait, "futile_angle_deg": self.futile_angle_deg,
-                               "err_prev": self.err_prev}
+                               "err_prev": self.err_prev, "dt_ceiling": self.dt_ceiling}
         if self.faces is not None:
             out["faces"] = self.faces
         if self.un_prev is not None:
@@ -105,7 +107,7 @@ class StepperState:
                    max_edge=float(ck.get("max_edge", float("nan"))), since_remesh=int(ck.get("since_remesh", 0)),
                    remesh_wait=int(ck.get("remesh_wait", 0)),
                    futile_angle_deg=float(ck.get("futile_angle_deg", float("nan"))),
-                   err_prev=float(ck.get("err_prev", 0.0)))
+                   err_prev=float(ck.get("err_prev", 0.0)), dt_ceiling=float(ck.get("dt_ceiling", float("inf"))))
 
 
 @dataclass
@@ -145,6 +147,7 @@ def take_step(s: StepperState, f: np.ndarray, grad_fn: Callable[[float], np.ndar
     dt, last, shortened = scheme.propose(s, t_stop - s.t)
     lagged = reusable_factorization(s.factorization, s.steps, int(settings.refactor_every), s.lagged_iterations)
     err, judge, conservation_retries, error_retries, mesh_retries = 0.0, True, 0, 0, 0
+    ceiling = s.dt_ceiling
     system, system_at, new_dt = None, None, s.dt
     while True:
         x_eval = scheme.shape_at(s, dt)
@@ -166,6 +169,8 @@ def take_step(s: StepperState, f: np.ndarray, grad_fn: Callable[[float], np.ndar
             if estimate is not None and estimate > settings.tol:   # reject: retry shorter
                 if dt <= settings.dt_min:
                     raise _unresolved(s, dt, estimate, un, f, settings.tol)
+                if settings.step_ceiling is not None and not error_retries:   # the first rejected dt sets it
+                    ceiling = min(ceiling, settings.step_ceiling * dt)
                 dt = max(settings.dt_min, dt * step_factor(settings.tol, estimate, scheme.order, scheme.safety,
                                                            scheme.max_growth))
                 last = shortened = False
@@ -198,6 +203,9 @@ def take_step(s: StepperState, f: np.ndarray, grad_fn: Callable[[float], np.ndar
             new_dt = min(new_dt, dt)
     if conservation_retries:   # the error estimate does not see what limited this step: do not grow past it
         new_dt = min(new_dt, dt)
+    if settings.step_ceiling is not None:
+        ceiling = ceiling if error_retries else ceiling * STEP_CEILING_RISE
+        new_dt = min(new_dt, ceiling)
     x, v_hist = moved.vertices, moved.history
     if angle is None:   # (a fixed mesh: no later remesh repairs it, so the stop is a stop)
         angle = checked_min_angle(x, f, s.t, dt, settings.min_angle_stop_deg)
@@ -213,6 +221,6 @@ def take_step(s: StepperState, f: np.ndarray, grad_fn: Callable[[float], np.ndar
                        lagged_iterations=int(solver.lagged_iterations) if solver.lagged else 0, min_angle_deg=angle,
                        faces=s.faces, max_edge=s.max_edge, since_remesh=s.since_remesh + 1,
                        remesh_wait=s.remesh_wait, futile_angle_deg=s.futile_angle_deg,
-                       err_prev=err if judge else s.err_prev)
+                       err_prev=err if judge else s.err_prev, dt_ceiling=ceiling)
     return new, StepResult(ev, dt, err, t_new if scheme.evaluates_at_end else s.t, moved.area_change,
                            moved.volume_change)
