@@ -4,12 +4,13 @@ Run: ``python benchmarks/conservation_bound.py [--cases half,ten,ca300] [--varia
 
 Each case runs in each variant: ``none`` (the defaults), ``bound`` (conservation_tol = 1e-4),
 ``combined`` (the bound and, for remeshed cases, the size field checked every step,
-``RemeshSettings(resolution_every=1)``) and ``ceiling`` (combined, and the step ceiling
-``step_ceiling = 0.9``). Printed: the steps, rejected steps (and their causes: error estimate,
-mesh, conservation bound), the largest
-per-step area or volume change before the projection (``Trajectory.step_area_change`` /
-``step_volume_change``), how many steps exceed 1e-4, the D range, the smallest triangle angle (deg),
-the remeshes and the CPU seconds. Cases:
+``RemeshSettings(resolution_every=1)``), ``ceiling`` (combined, and the step ceiling
+``step_ceiling = 0.9``) and ``guard`` (ceiling, and for remeshed cases the angle guard
+``RemeshSettings(step_angle_guard_deg=15)``). Printed: the steps, rejected steps (and their
+causes: error estimate, mesh, conservation bound), the largest per-step area or volume change
+before the projection (``Trajectory.step_area_change`` / ``step_volume_change``), how many steps
+exceed 1e-4, the D range, the smallest triangle angle (deg), the remeshes and the CPU seconds.
+Cases:
 
 * ``half``: nu 0.85, LAOE Ca 28.8, De 6.4, level 3, half a cycle, semi-implicit Euler;
 * ``ten``: the same flow over 10 cycles with sbdf2 (the no-regression run of issue 19);
@@ -45,7 +46,7 @@ CASES = {
     **{f"tube{De:g}": dict(nu=0.64, flow=(21.3, De), t_end=3 / De, settings=dict(remesh=True), relax_level=4)
        for De in (4.7, 8.9, 17.7)},
 }
-VARIANTS = ("none", "bound", "combined", "ceiling")
+VARIANTS = ("none", "bound", "combined", "ceiling", "guard")
 
 
 def run(case: dict, variant: str, t_end: float | None = None) -> dict:
@@ -56,9 +57,10 @@ def run(case: dict, variant: str, t_end: float | None = None) -> dict:
     extra = {}
     if variant != "none":
         extra["conservation_tol"] = 1e-4
-    if variant in ("combined", "ceiling") and case["settings"].get("remesh"):
-        extra["remesh_options"] = RemeshSettings(resolution_every=1)
-    if variant == "ceiling":
+    if variant in ("combined", "ceiling", "guard") and case["settings"].get("remesh"):
+        guard = {"step_angle_guard_deg": 15.0} if variant == "guard" else {}
+        extra["remesh_options"] = RemeshSettings(resolution_every=1, **guard)
+    if variant in ("ceiling", "guard"):
         extra["step_ceiling"] = 0.9
     settings = bisolver.SolverSettings(**case["settings"], **extra)
     c0 = time.process_time()

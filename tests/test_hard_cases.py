@@ -10,10 +10,13 @@ exception instead of returning such garbage.
 The default suite holds a fast subset (short runs at level 2, seconds each); the full suite
 is marked slow.
 """
+import dataclasses
+
 import numpy as np
 import pytest
 
 import bisolver
+from bisolver.surface.remesh import RemeshSettings
 
 MIN_ANGLE_DEG = 10.0
 DRIFT = 1e-4
@@ -101,6 +104,34 @@ def test_a_step_that_wears_the_mesh_below_the_stop_is_retried_in_remeshed_runs(r
     assert st.state.rejected >= 1 and res.dt <= 0.03 * 0.25
     assert st.state.rejected_by["mesh"] == st.state.rejected
     assert min_angle_deg(st.state.vertices, st.faces) >= stop
+
+
+def test_the_angle_guard_retries_a_step_that_wears_the_mesh_below_it():
+    """RemeshSettings.step_angle_guard_deg: a remeshed run's step that takes the smallest angle
+    from above the guard to below it is retried shorter (the Ca 300 flips lost 6 deg in one step,
+    docs/solver.md); off (0), the same step is taken. The setting of the test above: a blind error
+    control, no tangential relaxation, a compression that costs 1.2 deg in dt = 0.03."""
+    from bisolver import SolverSettings, Stepper
+    from bisolver.surface.geometry import min_angle_deg
+    v = bisolver.make_vesicle(0.9, level=2, relax=True)
+    start = min_angle_deg(v.vertices, v.faces)
+    guard = start - 0.5
+    def compression(t):
+        return -10.0 * np.diag([1.0, -1.0, 0.0])
+    for on in (True, False):
+        opts = RemeshSettings(step_angle_guard_deg=guard if on else 0.0)
+        st = Stepper(v, 1.0, SolverSettings(tol=10.0, dt_initial=0.03, relax_rate=0.0, remesh=True,
+                                            remesh_options=opts))
+        st._state = dataclasses.replace(st._state, min_angle_deg=start)   # (the start's angle is known)
+        res = st.step(compression, 1e9)
+        if on:
+            assert st.state.rejected_by["mesh"] >= 1 and res.dt <= 0.03 * 0.25
+            assert min_angle_deg(st._state.vertices, st.faces) >= guard
+        else:
+            assert st.state.rejected == 0 and res.dt == pytest.approx(0.03)
+            assert min_angle_deg(st._state.vertices, st.faces) < guard
+    with pytest.raises(ValueError, match="step_angle_guard_deg"):
+        RemeshSettings(step_angle_guard_deg=60.0)
 
 
 def test_an_unresolved_shape_stops_with_a_clear_error():

@@ -7,7 +7,10 @@ estimate exceeds tol; the mesh moved (``mesh_motion``), and the step retried wit
 MESH_RETRY_FACTOR dt when that tangles the mesh (or, in remeshed runs, leaves a triangle angle
 below ``min_angle_stop_deg``: the remesher repairs a mesh after the step, not one that has
 degenerated), or shorter when it changed the area or volume
-by more than ``SolverSettings.conservation_tol`` before the projection (if set); the new state
+by more than ``SolverSettings.conservation_tol`` before the projection (if set); in remeshed runs, a step that takes the smallest angle below
+``RemeshSettings.step_angle_guard_deg`` (if set) is retried with MESH_RETRY_FACTOR dt; with
+``SolverSettings.step_ceiling``, an error rejection also caps the later steps (STEP_CEILING_RISE);
+every retried solve is counted by its cause (error, mesh, conservation); the new state
 returned, the input state left as it was. Factorisations of the reduced system are reused
 across steps by the policy of ``bie.factorization``. Failures raise ``SimulationError``.
 """
@@ -31,6 +34,7 @@ MESH_RETRY_FACTOR = 0.25   # a step that tangles the mesh is retried with this f
 CONSERVATION_SAFETY = 0.8  # a step that changed area or volume by more than conservation_tol is retried
                            # with 0.8 (tol / change)^(1/2) dt: the change is second order in the displacement
 STEP_CEILING_RISE = 1.01   # the step ceiling (SolverSettings.step_ceiling) rises by this per accepted step
+MAX_ANGLE_GUARD_RETRIES = 3   # steps that wear the mesh below RemeshSettings.step_angle_guard_deg: then taken
 MAX_CONSERVATION_RETRIES = 3   # then the step is taken (its change is in the trajectory): a change that does
                                # not shrink with dt must not stall the run at dt_min
 
@@ -148,6 +152,7 @@ def take_step(s: StepperState, f: np.ndarray, grad_fn: Callable[[float], np.ndar
     lagged = reusable_factorization(s.factorization, s.steps, int(settings.refactor_every), s.lagged_iterations)
     err, judge, conservation_retries, error_retries, mesh_retries = 0.0, True, 0, 0, 0
     ceiling = s.dt_ceiling
+    guard = settings.remesh_options.step_angle_guard_deg if settings.remesh else 0.0
     system, system_at, new_dt = None, None, s.dt
     while True:
         x_eval = scheme.shape_at(s, dt)
@@ -184,13 +189,20 @@ def take_step(s: StepperState, f: np.ndarray, grad_fn: Callable[[float], np.ndar
             # remeshed runs: worn below the stop, the step is retried shorter (the remesher repairs after it)
             angle = (checked_min_angle(moved.vertices, f, s.t, dt, settings.min_angle_stop_deg)
                      if settings.remesh else None)
+            retry = settings.adaptive and dt > settings.dt_min
+            worn = (retry and angle is not None and angle < guard <= s.min_angle_deg
+                    and mesh_retries < MAX_ANGLE_GUARD_RETRIES)
             bound = settings.conservation_tol
             drift = max(abs(moved.area_change), abs(moved.volume_change))
-            if not (settings.adaptive and bound is not None and drift > bound and dt > settings.dt_min
-                    and conservation_retries < MAX_CONSERVATION_RETRIES):
+            if not (worn or (retry and bound is not None and drift > bound
+                             and conservation_retries < MAX_CONSERVATION_RETRIES)):
                 break
-            factor = conservation_factor(bound, drift)   # the constraints' linearisation failed
-            conservation_retries += 1
+            if worn:   # too long a step for the remesher to follow the mesh: a shorter one
+                factor = MESH_RETRY_FACTOR
+                mesh_retries += 1
+            else:
+                factor = conservation_factor(bound, drift)   # the constraints' linearisation failed
+                conservation_retries += 1
         except SimulationError:   # the step tangles the mesh: not accepted, retried shorter (adaptive runs)
             if not settings.adaptive or dt <= settings.dt_min:
                 raise

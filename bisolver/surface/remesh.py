@@ -51,6 +51,9 @@ class RemeshSettings:
     trigger_min_angle_deg: the stepper remeshes when a triangle angle falls below this.
     floor_min_angle_deg: ... and below this at once, without the wait after a remesh.
     trigger_ratio: ... or when an edge is longer than this x (or shorter than 1/this x) its target.
+    step_angle_guard_deg: a step that takes the smallest angle from at least this to below it is retried
+        shorter, at most three times (``dynamics.step_loop``), so that the remesher repairs the mesh before
+        it wears below it (a flip sharpens a tip by several degrees in one step); 0 (default): off.
     check_every: steps a fresh mesh gets before the angle trigger judges it (the floor acts at once);
         the base of the back-off after remeshes that did not help.
     resolution_every: steps between the stepper's checks of the edges against the size field, from the
@@ -68,6 +71,7 @@ class RemeshSettings:
     trigger_min_angle_deg: float = 20.0
     floor_min_angle_deg: float = 17.0
     trigger_ratio: float = 1.7
+    step_angle_guard_deg: float = 0.0
     check_every: int = 10
     resolution_every: int | None = None
 
@@ -90,6 +94,8 @@ class RemeshSettings:
             bad("trigger_min_angle_deg", "in [0, 60)", self.trigger_min_angle_deg)
         if not (0 <= self.floor_min_angle_deg <= self.trigger_min_angle_deg):
             bad("floor_min_angle_deg", "in [0, trigger_min_angle_deg]", self.floor_min_angle_deg)
+        if not (0 <= self.step_angle_guard_deg < 60):
+            bad("step_angle_guard_deg", "in [0, 60)", self.step_angle_guard_deg)
         if not self.trigger_ratio > 1:
             bad("trigger_ratio", "> 1", self.trigger_ratio)
         if int(self.check_every) < 1:
