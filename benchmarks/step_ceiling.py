@@ -10,7 +10,10 @@ Ca 1000 over three cycles, docs/solver.md); each ``--ceilings`` entry adds
 (``StepperView.rejected_by``). Printed per phase (start t < 0.02, the dwell in the first half
 cycle, the flip 0.45 <= t < 0.6 through the reversal at t = 0.5, later): accepted steps, rejected
 solves by cause, their share of all solves, remeshes and the smallest angle; then the run's
-solves and CPU seconds.
+solves, the smallest angle and how many steps ended below 15 deg, the largest per-step area or
+volume change before the projection and how many exceeded 1e-4, the D range of each flow cycle
+(period 1) and the CPU seconds. ``--t-end 3 --ceilings 0.9``: issue 19's three Ca 1000 cycles
+(53 CPU min).
 """
 from __future__ import annotations
 
@@ -20,6 +23,7 @@ import time
 import numpy as np
 
 import bisolver
+from bisolver.surface.extents import surface_lengths
 from bisolver.surface.remesh import RemeshSettings
 
 PHASES = (("start", 0.0, 0.02), ("dwell", 0.02, 0.45), ("flip", 0.45, 0.6), ("later", 0.6, np.inf))
@@ -27,7 +31,8 @@ CAUSES = ("error", "mesh", "conservation")
 
 
 def run(Ca: float, t_end: float, ceiling: float | None) -> tuple[np.ndarray, float]:
-    """Per accepted step: t, dt, rejected solves by cause (3), remeshes, smallest angle; and the CPU s."""
+    """Per accepted step: t, dt, rejected solves by cause (3), remeshes, smallest angle, D and the
+    step's area or volume change before the projection; and the CPU s."""
     v = bisolver.make_vesicle(nu=0.8, level=3, shape="prolate", relax=True, relax_level=4)
     settings = bisolver.SolverSettings(remesh=True, tol=1e-3, conservation_tol=1e-4, step_ceiling=ceiling,
                                        remesh_options=RemeshSettings(resolution_every=1))
@@ -38,8 +43,10 @@ def run(Ca: float, t_end: float, ceiling: float | None) -> tuple[np.ndarray, flo
     while st.state.t < t_end - 1e-12:
         res = st.step(flow.grad, t_end)
         now = st.state.rejected_by
+        lx, ly, _ = surface_lengths(st.state.vertices, st.faces)
         rows.append((st.state.t, res.dt, *(now[c] - before[c] for c in CAUSES),
-                     len(st.remesh_events) - remeshes, st.state.min_angle_deg))
+                     len(st.remesh_events) - remeshes, st.state.min_angle_deg, (lx - ly) / (lx + ly),
+                     max(abs(res.area_change), abs(res.volume_change))))
         before, remeshes = dict(now), len(st.remesh_events)
     return np.array(rows), time.process_time() - c0
 
@@ -77,12 +84,17 @@ def main(argv: list[str] | None = None) -> None:
             share = rej.sum() / (k.sum() + rej.sum())
             print(f"| {c or 'none'} | {name} | {k.sum()} | {rej[0]}/{rej[1]}/{rej[2]} | {share:.3f} | "
                   f"{int(rows[k, 5].sum())} | {rows[k, 6].min():.1f} |", flush=True)
-        totals.append((c, len(rows), int(rows[:, 2:5].sum()), cpu))
+        cycles = ", ".join(f"[{rows[k, 7].min():+.3f}, {rows[k, 7].max():+.3f}]" for k in
+                           ((t > n) & (t <= n + 1) for n in range(int(np.ceil(a.t_end - 1e-9)))) if k.any())
+        totals.append((c, len(rows), int(rows[:, 2:5].sum()), rows[:, 6].min(), int((rows[:, 6] < 15).sum()),
+                       rows[:, 8].max(), int((rows[:, 8] > 1e-4).sum()), cycles, cpu))
     print()
-    print("| step_ceiling | accepted | rejected | solves | CPU s |")
-    print("| --- | --- | --- | --- | --- |")
-    for c, n, r, cpu in totals:
-        print(f"| {c or 'none'} | {n} | {r} | {n + r} | {cpu:.0f} |")
+    print("| step_ceiling | accepted | rejected | solves | min angle | steps below 15 deg | largest change | "
+          "steps above 1e-4 | D range per cycle | CPU s |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    for c, n, r, angle, below, change, above, cycles, cpu in totals:
+        print(f"| {c or 'none'} | {n} | {r} | {n + r} | {angle:.1f} | {below} | {change:.3g} | {above} | {cycles} | "
+              f"{cpu:.0f} |")
 
 
 if __name__ == "__main__":

@@ -62,7 +62,8 @@ def test_conservation_tol_reaches_the_solver(tmp_path, capsys):
     (["--dt=-1e-3"], "--dt"), (["--tol", "0"], "--tol"), (["--fit-ridge", "2"], "--fit-ridge"),
     (["--conservation-tol", "0"], "--conservation-tol"), (["--step-ceiling", "1.5"], "--step-ceiling"),
     (["--step-ceiling", "0"], "--step-ceiling"), (["--remesh", "--resolution-every", "0"], "--resolution-every"),
-    (["--resolution-every", "1"], "--resolution-every")])
+    (["--resolution-every", "1"], "--resolution-every"), (["--remesh", "--angle-guard", "70"], "--angle-guard"),
+    (["--angle-guard", "15"], "--angle-guard")])
 def test_bad_parameters_exit_2(tmp_path, capsys, args, name):
     rc = main(["run", "--out", str(tmp_path / "x.h5"), "--no-progress"] + args)
     assert rc == 2
@@ -87,10 +88,11 @@ def test_run_that_cannot_continue_exits_3(tmp_path, capsys, monkeypatch):
     assert rc == 3 and "t = 0.25" in err and "dt_min" in err
 
 
-def test_resolution_every_reaches_the_remesher(tmp_path):
+def test_resolution_every_and_angle_guard_reach_the_remesher(tmp_path):
     out = tmp_path / "r.h5"
     rc = main(["run", "--nu", "0.9", "--ca", "2", "--cycles", "0.002", "--level", "2", "--remesh",
-               "--resolution-every", "1", "--out", str(out), "--no-progress"])
+               "--resolution-every", "1", "--angle-guard", "15", "--out", str(out), "--no-progress"])
     assert rc == 0
     with h5py.File(out, "r") as h:
-        assert json.loads(h.attrs["solver_remesh_options"])["resolution_every"] == 1
+        options = json.loads(h.attrs["solver_remesh_options"])
+        assert options["resolution_every"] == 1 and options["step_angle_guard_deg"] == 15.0

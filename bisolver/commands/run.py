@@ -66,6 +66,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--resolution-every", type=int, default=None,
                    help="with --remesh: steps between the checks of the edges against the size field (default: "
                         "10; 1 with --conservation-tol 1e-4 carries the Ca 300-1000 flips, docs/solver.md)")
+    p.add_argument("--angle-guard", type=float, default=None,
+                   help="with --remesh: retry a step shorter when it takes the smallest triangle angle below this "
+                        "many degrees (default: off; 15 holds the Ca 300 flips to it, docs/solver.md)")
     p.add_argument("--ade-alpha", type=float, default=None,
                    help="area-difference elasticity alpha_bar >= 0 beside Helfrich bending (docs/ade.md; default: none)")
     p.add_argument("--ade-delta-a0", type=float, default=None,
@@ -115,6 +118,11 @@ def _check(args: argparse.Namespace) -> None:
             bad("resolution-every", ">= 1", args.resolution_every)
         if not args.remesh:
             raise ValueError("--resolution-every needs --remesh (it sets when the remesher checks the mesh)")
+    if args.angle_guard is not None:
+        if not (math.isfinite(args.angle_guard) and 0 <= args.angle_guard < 60):
+            bad("angle-guard", "in [0, 60) degrees", args.angle_guard)
+        if not args.remesh:
+            raise ValueError("--angle-guard needs --remesh (without it no remesh repairs the mesh after a step)")
     if args.snapshot_every is not None and not (math.isfinite(args.snapshot_every) and args.snapshot_every > 0):
         bad("snapshot-every", "> 0", args.snapshot_every)
     if args.ade_alpha is not None and not (math.isfinite(args.ade_alpha) and 0 <= args.ade_alpha <= 1e6):
@@ -200,8 +208,9 @@ def _settings(args: argparse.Namespace) -> SolverSettings:
     """The solver settings the command line sets (the rest at their defaults)."""
     from ..dynamics.settings import SolverSettings
     from ..surface.remesh import RemeshSettings
-    remesh = {} if args.resolution_every is None else {
-        "remesh_options": RemeshSettings(resolution_every=args.resolution_every)}
+    given = {"resolution_every": args.resolution_every, "step_angle_guard_deg": args.angle_guard}
+    given = {k: v for k, v in given.items() if v is not None}
+    remesh = {"remesh_options": RemeshSettings(**given)} if given else {}
     return SolverSettings(fit_ridge=args.fit_ridge, conservation_tol=args.conservation_tol,
                           step_ceiling=args.step_ceiling, **remesh)
 
