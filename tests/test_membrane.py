@@ -191,6 +191,54 @@ def test_bordered_solve_equals_raw_solve_plus_flux_response(ellipsoid3, dt):
         np.testing.assert_allclose(sol.sigma, direct.sigma, atol=LAGGED_RTOL * np.abs(direct.sigma).max())
 
 
+@pytest.mark.parametrize("lam", [0.1, 10.0])
+def test_a_lagged_lu_preconditions_the_contrast_solve_to_the_same_solution(ellipsoid3, lam, monkeypatch):
+    """For lam != 1 an earlier shape's LU stands in for P^-1 without inner iterations and the
+    outer GMRES applies P itself: the solution must be the fresh solve's to gmres_rtol, with
+    no factorisation; a lagged LU that cannot converge is replaced by a fresh one."""
+    from bisolver.surface.helfrich import bending_force_density
+    from bisolver.bie import viscosity_contrast
+    dt = 1e-3
+    v, f, S, K, ops = ellipsoid3
+    v2 = v + 0.01 * np.sin(3.0 * v[:, [1, 2, 0]])
+    S2, K2 = assemble_layers(v2, f, True)
+    ops2, fb2 = membrane_operators(v2, f), bending_force_density(v2, f)
+    fresh = membrane_solver(S2, K2, lam, ops2, v2, dt)
+    direct = fresh.solve(v2 @ E.T, fb2)
+    assert fresh.factorization.fresh_iterations > 0   # the outer GMRES iterates with a fresh LU too
+    old = membrane_solver(S, K, lam, ops, v, dt)
+    old.solve(v @ E.T, bending_force_density(v, f))
+    lag = membrane_solver(S2, K2, lam, ops2, v2, dt, lagged=old.factorization)
+    sol = lag.solve(v2 @ E.T, fb2)
+    assert lag.lagged and lag.factorization is old.factorization
+    assert lag.lagged_iterations >= fresh.factorization.fresh_iterations
+    # both stop at a true relative residual 1e-9 (measured: 1e-9 apart in u, 1.5e-9 in sigma; 1e-5
+    # in sigma if the solution were M applied to GMRES's y: the float32 factors are linear only to rounding)
+    assert np.abs(sol.u - direct.u).max() < 1e-8 * np.abs(direct.u).max()
+    np.testing.assert_allclose(sol.sigma, direct.sigma, atol=1e-8 * np.abs(direct.sigma).max())
+    assert abs(np.dot(ops2.flux, sol.u.reshape(-1))) < 1e-9 * np.sum(np.abs(ops2.flux)) * np.abs(sol.u).max()
+    # one outer iteration cannot reach 1e-9 with a lagged LU: it must refactorise, not fail
+    monkeypatch.setattr(viscosity_contrast, "LAGGED_CONTRAST_MAXITER", 1)
+    refactored = membrane_solver(S2, K2, lam, ops2, v2, dt, lagged=old.factorization)
+    again = refactored.solve(v2 @ E.T, fb2)
+    assert not refactored.lagged and refactored.factorization is not old.factorization
+    assert np.abs(again.u - direct.u).max() < 1e-8 * np.abs(direct.u).max()
+
+
+def test_the_refactorisation_threshold_counts_iterations_beyond_the_fresh_solves():
+    """A lagged LU is dropped when the last step's lagged solves took more than
+    REFACTOR_ITERATIONS iterations beyond what the solves at its own shape took (0 for lam = 1)."""
+    from bisolver.bie.factorization import Factorization, REFACTOR_ITERATIONS, reusable_factorization
+    direct = Factorization(lu=(None, None), dt=1e-3, mu=1.0, N=1)
+    iterated = Factorization(lu=(None, None), dt=1e-3, mu=5.5, N=1, fresh_iterations=16)
+    assert reusable_factorization(direct, 3, 25, REFACTOR_ITERATIONS) is direct
+    assert reusable_factorization(direct, 3, 25, REFACTOR_ITERATIONS + 1) is None
+    assert reusable_factorization(iterated, 3, 25, REFACTOR_ITERATIONS + 16) is iterated
+    assert reusable_factorization(iterated, 3, 25, REFACTOR_ITERATIONS + 17) is None
+    assert reusable_factorization(iterated, 25, 25, 0) is None   # the periodic fresh LU
+    assert reusable_factorization(iterated, 3, 1, 0) is None
+
+
 def test_bad_parameters(sphere3):
     v, f, S, K, ops = sphere3
     with pytest.raises(ValueError, match="lam"):

@@ -37,6 +37,7 @@ class Factorization:
     lu_single: tuple | None = None
     border_row: tuple | None = None   # (Nm^T S^T q, T^T S^T q) at the LU's shape: the volume row's
                                       # d(q . S y)/dw (per unit dt) and d/dsigma, for the preconditioner
+    fresh_iterations: int = 0   # GMRES iterations of the solves at the LU's own shape (lam != 1; 0: direct)
 
     def precondition(self, x: np.ndarray) -> np.ndarray:
         """Approximate Q^-1 x by the single-precision factors (the double ones if absent)."""
@@ -78,14 +79,18 @@ class Factorization:
         return z2 + (t - s2) / (s2 - s1) * (z2 - z1)
 
 
-REFACTOR_ITERATIONS = 12  # lagged GMRES iterations above which the next step refactorises
+REFACTOR_ITERATIONS = 12  # lagged GMRES iterations (beyond the fresh LU's) above which the next step refactorises
 
 
 def reusable_factorization(previous: Any, steps: int, every: int, lagged_iterations: int) -> Any:
     """The last LU (``previous``), to precondition this step's solve, unless a fresh one is due:
     every ``every`` steps (at step counts divisible by it, so checkpoints coincide with fresh LUs
-    and a resumed run repeats the original), or when the last lagged solve needed more than
-    REFACTOR_ITERATIONS GMRES iterations (the shape has moved too far from the LU's)."""
-    if every <= 1 or steps % every == 0 or lagged_iterations > REFACTOR_ITERATIONS:
+    and a resumed run repeats the original), or when the last step's lagged solves needed more
+    than REFACTOR_ITERATIONS GMRES iterations beyond those of the solves at the LU's own shape
+    (``Factorization.fresh_iterations``: 0 for lam = 1, whose fresh LU solves directly; the
+    outer GMRES of lam != 1 iterates with a fresh LU too): the shape has moved too far from the LU's."""
+    if every <= 1 or steps % every == 0:
+        return None
+    if previous is not None and lagged_iterations > REFACTOR_ITERATIONS + previous.fresh_iterations:
         return None
     return previous

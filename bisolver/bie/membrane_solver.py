@@ -308,8 +308,10 @@ def membrane_solver(S: np.ndarray, K: np.ndarray | None, lam: float, ops: Membra
                     gmres_maxiter: int = 100, volume_border: bool = True,
                     lagged: Factorization | None = None) -> MembraneSolver:
     """The membrane solver for lam: ``MembraneSolver`` (lam = 1) or ``ContrastMembraneSolver``
-    (lam != 1, GMRES on the deflated second-kind equation; ``lagged`` is not used there)."""
+    (lam != 1, GMRES on the deflated second-kind equation); ``lagged``: an earlier shape's LU to
+    precondition with, where compatible."""
     if lam == 1.0:
         return MembraneSolver(S, K, lam, ops, v, dt_implicit, deflate, gmres_rtol, gmres_maxiter, volume_border, lagged)
     from .viscosity_contrast import ContrastMembraneSolver
-    return ContrastMembraneSolver(S, K, lam, ops, v, dt_implicit, deflate, gmres_rtol, gmres_maxiter, volume_border)
+    return ContrastMembraneSolver(S, K, lam, ops, v, dt_implicit, deflate, gmres_rtol, gmres_maxiter, volume_border,
+                                  lagged)

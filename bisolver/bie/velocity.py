@@ -82,7 +82,7 @@ class ShapeSystem:
                  t_eval: float | None = None) -> Evaluation:
         """Velocity, tension and traction for u_inf = grad . (x - c), c the area centroid
         (``lagged``: a factorisation of an earlier shape to precondition with instead of
-        refactorising, lam = 1 only; ``fb_extra`` (N, 3): a known traction added to the
+        refactorising; ``fb_extra`` (N, 3): a known traction added to the
         bending traction; ``t_eval``: the time of the solve, for the lagged solve's first guess)."""
         grad = np.asarray(grad, dtype=float)
         fb = self.fb if fb_extra is None else self.fb + fb_extra

@@ -7,6 +7,11 @@ Deflation``: rigid modes, eigenvalue 1 -> mu, and the normal mode, lam -> mu, mu
 so that the iterations do not grow with lam (measured in tests/test_membrane.py). The volume
 border is the response to a uniform normal velocity, a second solve, added so that the
 discrete volume rate vanishes.
+
+With a lagged LU (a ``Factorization`` of an earlier shape) P^-1 is applied approximately, by
+the LU without inner iterations, and the outer GMRES applies P itself (one more pass over S
+per iteration): it still solves the current equation to ``gmres_rtol``, and a step pays
+no O(N^3) factorisation (docs/solver.md, "lam != 1").
 """
 from __future__ import annotations
 
@@ -14,9 +19,12 @@ import numpy as np
 
 from . import krylov
 from .dense import dense_matvec
+from .factorization import Factorization
 from .layer_potentials import Deflation
 from .membrane_operators import MembraneOperators
 from .membrane_solver import MembraneSolver
+
+LAGGED_CONTRAST_MAXITER = 40   # outer iterations a lagged LU may take before a fresh one replaces it
 
 
 class ContrastMembraneSolver(MembraneSolver):
@@ -24,10 +32,10 @@ class ContrastMembraneSolver(MembraneSolver):
 
     def __init__(self, S: np.ndarray, K: np.ndarray | None, lam: float, ops: MembraneOperators,
                  v: np.ndarray, dt_implicit: float = 0.0, deflate: bool = True, gmres_rtol: float = 1e-9,
-                 gmres_maxiter: int = 100, volume_border: bool = True) -> None:
+                 gmres_maxiter: int = 100, volume_border: bool = True, lagged: Factorization | None = None) -> None:
         if K is None:
             raise ValueError("the double layer K is needed for lam != 1")
-        super().__init__(S, K, lam, ops, v, dt_implicit, deflate, gmres_rtol, gmres_maxiter, volume_border)
+        super().__init__(S, K, lam, ops, v, dt_implicit, deflate, gmres_rtol, gmres_maxiter, volume_border, lagged)
         self.deflation = Deflation.at(v, ops.weights, ops.normals, self.lam)
         self._flux_cache: tuple[np.ndarray, np.ndarray] | None = None
 
@@ -38,21 +46,50 @@ class ContrastMembraneSolver(MembraneSolver):
             self.deflation.add_to(out, u)
         return out
 
+    def _solve_reduced(self, rhs: np.ndarray, border: "tuple | None" = None) -> np.ndarray:
+        """Q^-1 rhs by the LU in use alone: exact for a fresh LU, approximate for a lagged one
+        (the outer GMRES then applies P itself, ``_apply_P``)."""
+        return self._lu(rhs)
+
+    def _apply_P(self, u: np.ndarray, sigma: np.ndarray) -> np.ndarray:
+        """P (u, sigma) = (mu u + S (T sigma + dt Nm V u), div u) at the current shape."""
+        ops = self.ops
+        z = np.concatenate([ops.V @ u, sigma]) if self.dt > 0 else sigma
+        return np.concatenate([self.mu * u + self._S_times_R(z), ops.div @ u])
+
     def _solve_raw(self, r1: np.ndarray, r2: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
-        """(u, sigma, GMRES iterations) for right-hand sides (r1, r2), without the volume border."""
+        """(u, sigma, GMRES iterations) for right-hand sides (r1, r2), without the volume border.
+        A lagged LU whose GMRES does not converge is replaced by a fresh one and the solve redone."""
         n3 = 3 * self.N
+        lagged = self.lagged
+        applied = []   # M y of every y the operator is applied to (lagged: the solution is their combination)
 
         def matvec(y):
             u_, s_, w_ = self._solve_P(y[:n3], y[n3:])
-            out = y.copy()
+            if lagged:
+                applied.append(np.concatenate([u_, s_]))
+            out = self._apply_P(u_, s_) if lagged else y.copy()   # (a fresh LU: P u_ = y)
             out[:n3] += self._extra(u_)
             return out
 
-        res = krylov.gmres(matvec, np.concatenate([r1, r2]), rtol=self.gmres_rtol, maxiter=self.gmres_maxiter)
+        maxiter = min(self.gmres_maxiter, LAGGED_CONTRAST_MAXITER) if lagged else self.gmres_maxiter
+        res = krylov.gmres(matvec, np.concatenate([r1, r2]), rtol=self.gmres_rtol, maxiter=maxiter)
+        if lagged:
+            self.lagged_iterations += res.iterations
+            if not res.converged:   # the old factorisation is too far from this shape: refactorise
+                self.lagged = False
+                self.factorization = self._factorise()
+                return self._solve_raw(r1, r2)
+        else:
+            self.factorization.fresh_iterations += res.iterations
         if not res.converged:
             raise RuntimeError(f"GMRES did not converge in {self.gmres_maxiter} iterations (lam = {self.lam})")
-        y = res.x
-        u, sigma, w = self._solve_P(y[:n3], y[n3:])
+        if lagged:   # the float32 factors make M linear only to rounding: combine, do not reapply
+            x = res.weights @ np.array(applied)
+            u, sigma = x[:n3], x[n3:]
+        else:
+            y = res.x
+            u, sigma, w = self._solve_P(y[:n3], y[n3:])
         if self.deflate:
             u = self.deflation.recover(u)
         return u, sigma, res.iterations
