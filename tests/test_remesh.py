@@ -353,3 +353,33 @@ def test_the_remeshers_cross_product_is_numpys_bit_for_bit():
         u = rng.standard_normal(3) * 10.0 ** rng.uniform(-6, 3)
         v = rng.standard_normal(3) * 10.0 ** rng.uniform(-6, 3)
         assert np.array_equal(_cross3(u, v), np.cross(u, v))
+
+
+def test_a_mesh_the_vertex_cap_holds_short_is_judged_from_where_the_remesh_left_it():
+    """A remesh that max_vertices stops short of the size field says so (``capped``), and the
+    resolution trigger then measures from the mesh it left (``size_field_slack``): otherwise that
+    mesh is off its size field at once, and a lambda 10 compression at the cap was remeshed every
+    second step (docs/solver.md, "Remeshing"). The trigger turns True again once the size field
+    asks trigger_ratio more than the cap allowed, and the too-fine side is not eased."""
+    from bisolver.dynamics.remeshing import off_size_field, size_field_slack
+    ves = bisolver.make_vesicle(nu=0.85, level=3)
+    v, f = ves.vertices * np.array([1.6, 0.8, 0.8]), ves.faces
+    A0, V0 = total_area(v, f), enclosed_volume(v, f)
+    L0 = mean_edge_length(v, f)
+    fine = RemeshSettings(curvature_fraction=0.2, max_vertices=900)
+    assert not remesh(v, f, RemeshSettings(curvature_fraction=0.2)).capped   # (1815 vertices: the cap 8000 not reached)
+    s = StepperState(t=0.5, vertices=v, dt=1e-3, area0=A0, volume0=V0, faces=f)
+    new, f2, _ = remesh_state(s, f, fine, L0)
+    assert len(new.vertices) <= 900 and new.resolution_slack > 1.0
+    x = new.vertices
+    assert new.resolution_slack == size_field_slack(x, f2, fine, L0)
+    assert off_size_field(x, f2, fine, L0)                                  # short of the field: always off
+    assert not off_size_field(x, f2, fine, L0, new.resolution_slack)        # judged from where it was left
+    finer = RemeshSettings(curvature_fraction=0.2 / 1.8, min_edge=0.002, max_vertices=900)
+    assert off_size_field(x, f2, finer, L0, new.resolution_slack)          # the field moved 1.8x further
+    coarse = RemeshSettings(curvature_fraction=0.35 * 4, max_vertices=900)
+    assert off_size_field(x, f2, coarse, 4 * L0, new.resolution_slack)     # far too fine: not eased
+    # an uncapped remesh sets no slack, and the slack is checkpointed
+    met, _, _ = remesh_state(s, f, RemeshSettings(curvature_fraction=0.25), L0)
+    assert met.resolution_slack == 1.0
+    assert StepperState.from_checkpoint(new.checkpoint()).resolution_slack == new.resolution_slack

@@ -5,7 +5,10 @@ angle falls below ``RemeshSettings.floor_min_angle_deg`` (at once, however fresh
 or below ``trigger_min_angle_deg`` (once the mesh is check_every steps old), or, checked every
 ``resolution_every`` steps (default: check_every), when the edges stray from the size field by more than
 ``trigger_ratio`` (98th percentile) or one edge is longer than LONG_EDGE_TRIGGER x
-trigger_ratio x its target. Then:
+trigger_ratio x its target (after a remesh that ``max_vertices`` held short of the size field,
+both measured from where that remesh left the mesh, ``size_field_slack``: without it, a mesh
+at the cap in a compression's wrinkles was remeshed every second step, each remesh restarting
+the error estimate and the LU). Then:
 
 * area and volume are restored exactly (``geometry.project_area_volume``; the relative
   corrections it makes are recorded: they measure how much the new mesh's flat triangles
@@ -32,7 +35,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from ..surface.geometry import enclosed_volume, min_angle_deg, project_area_volume, total_area
-from ..surface.remesh import (FALLBACK_BELOW_DEG, RemeshSettings, edge_target_ratios, remesh, resolution_ratio,
+from ..surface.remesh import (FALLBACK_BELOW_DEG, RESOLUTION_QUANTILE, RemeshSettings, edge_target_ratios, remesh,
                               target_edge_lengths)
 
 if TYPE_CHECKING:
@@ -76,16 +79,28 @@ def needs_remesh(s: "StepperState", faces: np.ndarray, opts: RemeshSettings, max
     every = opts.resolution_cadence
     if steps_since < max(2, every) + s.remesh_wait or s.steps % every:
         return False
-    return off_size_field(s.vertices, faces, opts, max_edge)
+    return off_size_field(s.vertices, faces, opts, max_edge, s.resolution_slack)
 
 
-def off_size_field(v: np.ndarray, f: np.ndarray, opts: RemeshSettings, max_edge: float) -> bool:
-    """Whether the edges stray from the size field: the 98th percentile of their ratio to it above
-    ``trigger_ratio``, or one edge longer than LONG_EDGE_TRIGGER x trigger_ratio x its target."""
+def off_size_field(v: np.ndarray, f: np.ndarray, opts: RemeshSettings, max_edge: float, slack: float = 1.0) -> bool:
+    """Whether the edges stray from the size field: the 98th percentile of max(|edge| / (slack x
+    target), target / |edge|) above ``trigger_ratio``, or one edge longer than slack x
+    LONG_EDGE_TRIGGER x trigger_ratio x its target (``slack``: ``size_field_slack`` of the last
+    remesh, 1 where it met the field; it eases only the too-coarse side)."""
     L = target_edge_lengths(v, f, opts, max_edge)
     r = edge_target_ratios(v, f, L)
-    return (resolution_ratio(v, f, L, ratios=r) > opts.trigger_ratio
-            or float(r.max()) > LONG_EDGE_TRIGGER * opts.trigger_ratio)
+    coarse = r / slack   # (slack 1: exactly surface.remesh.resolution_ratio's spread)
+    spread = float(np.quantile(np.maximum(coarse, 1.0 / r), RESOLUTION_QUANTILE))
+    return spread > opts.trigger_ratio or float(coarse.max()) > LONG_EDGE_TRIGGER * opts.trigger_ratio
+
+
+def size_field_slack(v: np.ndarray, f: np.ndarray, opts: RemeshSettings, max_edge: float) -> float:
+    """How much coarser than its size field a mesh is that ``max_vertices`` held short of it: the
+    largest of 1, the 98th percentile of |edge| / target and its maximum / LONG_EDGE_TRIGGER. With
+    it ``off_size_field`` judges the mesh from where that remesh left it, and turns True when the
+    shape has moved ``trigger_ratio`` further from what the cap allows (or the mesh is too fine)."""
+    r = edge_target_ratios(v, f, target_edge_lengths(v, f, opts, max_edge))
+    return max(1.0, float(np.quantile(r, RESOLUTION_QUANTILE)), float(r.max()) / LONG_EDGE_TRIGGER)
 
 
 def futile(event: "RemeshEvent") -> bool:
@@ -177,8 +192,9 @@ def remesh_state(s: "StepperState", faces: np.ndarray, opts: RemeshSettings, max
     # the error estimates start again from the new mesh's own velocities (un_prev None): an
     # interpolated one differs from them by the two meshes' discretisation error, which the
     # step control would take for time error and answer with rejections
+    slack = size_field_slack(x, f_new, opts, max_edge) if res.capped else 1.0
     new = replace(s, vertices=x, vertices_prev=vertices_prev, un_prev=None, un_prev2=None, factorization=None,
-                  lagged_iterations=0, min_angle_deg=angle)
+                  lagged_iterations=0, min_angle_deg=angle, resolution_slack=slack)
     event = RemeshEvent(s.t, len(s.vertices), len(x), res.min_angle_before_deg, angle, float(dA), float(dV),
                         res.splits, res.collapses, res.flips, perf_counter() - t0)
     return new, f_new, event

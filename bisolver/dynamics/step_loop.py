@@ -90,6 +90,8 @@ class StepperState:
     remesh_wait: int = 0                     # remeshing: extra steps before the next check (after remeshes that did not help)
     futile_angle_deg: float = float("nan")   # remeshing: the smallest angle at the last futile remesh (nan: none since)
     futile_remeshes: int = 0                 # remeshing: remeshes dropped as futile (``remeshing.futile``)
+    resolution_slack: float = 1.0            # remeshing: how far the last remesh, held by max_vertices, left the
+                                             # mesh off its size field (``remeshing.size_field_slack``; 1: met)
     err_prev: float = 0.0           # error estimate of the last accepted step (0: none; the PI step control)
     dt_ceiling: float = float("inf")   # the step ceiling (SolverSettings.step_ceiling; inf: none)
 
@@ -102,7 +104,7 @@ class StepperState:
                                "rejected_mesh": self.rejected_mesh, "rejected_conservation": self.rejected_conservation,
                                "max_edge": self.max_edge, "since_remesh": self.since_remesh,
                                "remesh_wait": self.remesh_wait, "futile_angle_deg": self.futile_angle_deg,
-                               "futile_remeshes": self.futile_remeshes,
+                               "futile_remeshes": self.futile_remeshes, "resolution_slack": self.resolution_slack,
                                "err_prev": self.err_prev, "dt_ceiling": self.dt_ceiling}
         if self.faces is not None:
             out["faces"] = self.faces
@@ -131,6 +133,7 @@ class StepperState:
                    remesh_wait=int(ck.get("remesh_wait", 0)),
                    futile_angle_deg=float(ck.get("futile_angle_deg", float("nan"))),
                    futile_remeshes=int(ck.get("futile_remeshes", 0)),
+                   resolution_slack=float(ck.get("resolution_slack", 1.0)),
                    err_prev=float(ck.get("err_prev", 0.0)), dt_ceiling=float(ck.get("dt_ceiling", float("inf"))))
 
 
@@ -261,7 +264,7 @@ def take_step(s: StepperState, f: np.ndarray, grad_fn: Callable[[float], np.ndar
                        lagged_iterations=int(solver.lagged_iterations) if solver.lagged else 0, min_angle_deg=angle,
                        faces=s.faces, max_edge=s.max_edge, since_remesh=s.since_remesh + 1,
                        remesh_wait=s.remesh_wait, futile_angle_deg=s.futile_angle_deg,
-                       futile_remeshes=s.futile_remeshes,
+                       futile_remeshes=s.futile_remeshes, resolution_slack=s.resolution_slack,
                        err_prev=0.0 if dropped else err if judge else s.err_prev, dt_ceiling=ceiling)
     return new, StepResult(ev, dt, err, t_new if scheme.evaluates_at_end else s.t, moved.area_change,
                            moved.volume_change)

@@ -372,6 +372,7 @@ class RemeshResult:
     flips: int
     min_angle_before_deg: float
     min_angle_after_deg: float
+    capped: bool = False   # a split was left undone because the mesh had max_vertices: the size field is not met
 
 
 def _smooth(m: _Mesh, projector: SurfaceProjector, ids: list[int], amount: float = 0.5) -> None:
@@ -485,6 +486,7 @@ def remesh(v: np.ndarray, f: np.ndarray, settings: RemeshSettings | None = None,
 
     m = _Mesh(v, f)
     splits = collapses = flips = 0
+    capped = False
     touched: set[int] = set()   # vertices of edited triangles: only they are smoothed (the rest stays put)
     angle_before = min_angle_deg(v, f)
     for _ in range(int(s.passes)):
@@ -501,6 +503,7 @@ def remesh(v: np.ndarray, f: np.ndarray, settings: RemeshSettings | None = None,
             n_alive = sum(m.alive)
             for (a, b), p in zip(long_ones, points):
                 if n_alive >= s.max_vertices:
+                    capped = True
                     break
                 if len(m.edge_faces(a, b)) == 2 and m.split(a, b, p):
                     splits += 1
@@ -549,6 +552,7 @@ def remesh(v: np.ndarray, f: np.ndarray, settings: RemeshSettings | None = None,
         if again.min_angle_after_deg > angle_after:
             v2, f2, angle_after = again.vertices, again.faces, again.min_angle_after_deg
             splits, collapses, flips = splits + again.splits, collapses + again.collapses, flips + again.flips
+            capped = capped or again.capped
     if angle_after < FALLBACK_BELOW_DEG:
         # the size field asked for more than the mesh can give somewhere (a crease the fits do
         # not resolve): keep the connectivity where it was and only repair the worst triangles,
@@ -571,5 +575,5 @@ def remesh(v: np.ndarray, f: np.ndarray, settings: RemeshSettings | None = None,
                 if fewer.min_angle_after_deg > angle_before:
                     return fewer
             # keep the input; the stepper takes the unchanged mesh for a futile remesh and waits
-            return RemeshResult(v.copy(), f.copy(), 0, 0, 0, angle_before, angle_before)
-    return RemeshResult(v2, f2, splits, collapses, flips, angle_before, angle_after)
+            return RemeshResult(v.copy(), f.copy(), 0, 0, 0, angle_before, angle_before, capped)
+    return RemeshResult(v2, f2, splits, collapses, flips, angle_before, angle_after, capped)
