@@ -68,7 +68,8 @@ def test_remesh_state_restores_area_and_volume_and_carries_the_fields():
     A0, V0 = total_area(v, f), enclosed_volume(v, f)
     field = v @ np.array([0.3, -0.2, 0.1])
     s = StepperState(t=0.5, vertices=v, dt=1e-3, area0=A0, volume0=V0, un_prev=field, dt_prev=1e-3,
-                     vertices_prev=v - 1e-3 * v[:, [1, 2, 0]], un_prev2=2 * field, dt_prev2=1e-3, faces=f)
+                     vertices_prev=v - 1e-3 * v[:, [1, 2, 0]], un_prev2=2 * field, dt_prev2=1e-3, faces=f,
+                     dt_ceiling=1e-7)
     new, f2, ev = remesh_state(s, f, RemeshSettings(curvature_fraction=0.25), mean_edge_length(v, f))
     _valid(new.vertices, f2)
     assert abs(total_area(new.vertices, f2) / A0 - 1) < 1e-12 and abs(enclosed_volume(new.vertices, f2) / V0 - 1) < 1e-12
@@ -77,6 +78,7 @@ def test_remesh_state_restores_area_and_volume_and_carries_the_fields():
     assert new.un_prev is None and new.un_prev2 is None     # the error estimate restarts on the new mesh
     np.testing.assert_allclose(x - new.vertices_prev, 1e-3 * x[:, [1, 2, 0]], atol=1e-5)   # sbdf2's history carried
     assert new.factorization is None and new.t == s.t and new.steps == s.steps
+    assert new.dt_ceiling == float("inf")   # the old mesh's stability limit does not bind the new one
 
 
 def test_interpolation_is_exact_for_linear_fields_on_the_mesh():

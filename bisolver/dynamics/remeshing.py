@@ -18,7 +18,8 @@ the error estimate and the LU). Then:
   two steps (the error estimates) and, for sbdf2, the last step's displacement
   X^n - X^{n-1}, so that X^{n-1} of the new mesh is its X^n minus that displacement and the
   scheme stays second order through the remesh instead of restarting;
-* the LU of the old mesh is dropped (its size is that of the old mesh).
+* the LU of the old mesh is dropped (its size is that of the old mesh), and so is the step
+  ceiling (``SolverSettings.step_ceiling``: the stability limit it remembers was the old mesh's).
 
 A remesh that leaves the mesh as it was, or worse than 15 deg after the projection (``futile``),
 is dropped and the checks back off (``next_wait``); below the floor the back-off holds only
@@ -193,8 +194,11 @@ def remesh_state(s: "StepperState", faces: np.ndarray, opts: RemeshSettings, max
     # interpolated one differs from them by the two meshes' discretisation error, which the
     # step control would take for time error and answer with rejections
     slack = size_field_slack(x, f_new, opts, max_edge) if res.capped else 1.0
+    # the step ceiling goes too: the stability limit it remembers was the old mesh's (a lambda 10
+    # compression: a ceiling set at 1.7e-7 amid a burst of remeshes held the step there, rising 1 %
+    # per step, for some 700 steps after the mesh was mended; docs/solver.md, "Step ceiling")
     new = replace(s, vertices=x, vertices_prev=vertices_prev, un_prev=None, un_prev2=None, factorization=None,
-                  lagged_iterations=0, min_angle_deg=angle, resolution_slack=slack)
+                  lagged_iterations=0, min_angle_deg=angle, resolution_slack=slack, dt_ceiling=float("inf"))
     event = RemeshEvent(s.t, len(s.vertices), len(x), res.min_angle_before_deg, angle, float(dA), float(dV),
                         res.splits, res.collapses, res.flips, perf_counter() - t0)
     return new, f_new, event

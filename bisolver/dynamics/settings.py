@@ -30,9 +30,10 @@ class SolverSettings:
         this is retried shorter (the linearised constraints leave a change of second order in dt, largest
         and of lower order right after a remesh); None (default): no bound (docs/solver.md, "Conservation bound").
     step_ceiling: after a step rejected by its error estimate, later steps are held below this fraction of
-        the rejected dt, a bound that rises by STEP_CEILING_RISE per accepted step (``step_loop``); None
-        (default): no bound. At a stability limit the error estimate sees the unstable mode only once it
-        has grown, so the step controller overshoots and rejects in cycles (docs/solver.md, "Step ceiling").
+        the rejected dt, a bound that rises by STEP_CEILING_RISE per accepted step (``step_loop``) and that a
+        remesh lifts; None (default): no bound. At a stability limit the error estimate sees the unstable
+        mode only once it has grown, so the step controller overshoots and rejects in cycles
+        (docs/solver.md, "Step ceiling").
     order_drop_after: sbdf2: after this many error rejections of one step, the step is retried as
         semi-implicit Euler, and the error estimate starts again after it (as after a remesh); None
         (default): never. A stiff mode that a long step damps and a short one does not makes sbdf2's
