@@ -1,14 +1,15 @@
 """What the per-step conservation bound (``SolverSettings.conservation_tol``) costs and buys.
 
 Run: ``python benchmarks/conservation_bound.py [--cases half,ten,ca300] [--variants none,bound] [--t-end T]
-[--max-vertices N]``
+[--max-vertices N] [--min-edge L]``
 
 Each case runs in each variant: ``none`` (the defaults), ``bound`` (conservation_tol = 1e-4),
 ``combined`` (the bound and, for remeshed cases, the size field checked every step,
 ``RemeshSettings(resolution_every=1)``), ``ceiling`` (combined, and the step ceiling
 ``step_ceiling = 0.9``), ``guard`` (ceiling, and for remeshed cases the angle guard
 ``RemeshSettings(step_angle_guard_deg=15)``) and ``drop`` (guard, and the order drop
-``order_drop_after = 2``). ``--max-vertices`` caps the remesher (default: ``RemeshSettings``'s).
+``order_drop_after = 2``). ``--max-vertices`` caps the remesher and ``--min-edge`` sets its smallest
+target edge (defaults: ``RemeshSettings``').
 Printed: the steps, rejected steps (and their
 causes: error estimate, mesh, conservation bound), the largest per-step area or volume change
 before the projection (``Trajectory.step_area_change`` / ``step_volume_change``), how many steps
@@ -54,9 +55,10 @@ CASES = {
 VARIANTS = ("none", "bound", "combined", "ceiling", "guard", "drop")
 
 
-def run(case: dict, variant: str, t_end: float | None = None, max_vertices: int | None = None) -> dict:
+def run(case: dict, variant: str, t_end: float | None = None, max_vertices: int | None = None,
+        min_edge: float | None = None) -> dict:
     """One case in one variant (``t_end``: instead of the case's own end time; ``max_vertices``: the
-    remesher's cap)."""
+    remesher's cap; ``min_edge``: its smallest target edge)."""
     v = bisolver.make_vesicle(nu=case["nu"], level=3, shape="prolate", relax=True,
                               relax_level=case.get("relax_level"))
     Ca, De = case["flow"]
@@ -65,6 +67,8 @@ def run(case: dict, variant: str, t_end: float | None = None, max_vertices: int 
         extra["conservation_tol"] = 1e-4
     if case["settings"].get("remesh"):
         remesh = {"max_vertices": max_vertices} if max_vertices else {}
+        if min_edge:
+            remesh["min_edge"] = min_edge
         if variant in ("combined", "ceiling", "guard", "drop"):
             remesh["resolution_every"] = 1
         if variant in ("guard", "drop"):
@@ -94,11 +98,15 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--variants", default="none,bound", help="comma-separated: " + ", ".join(VARIANTS))
     p.add_argument("--t-end", type=float, default=None, help="end every case at this time (default: its own)")
     p.add_argument("--max-vertices", type=int, default=None, help="the remesher's vertex cap (default: RemeshSettings')")
+    p.add_argument("--min-edge", type=float, default=None,
+                   help="the remesher's smallest target edge (default: RemeshSettings')")
     a = p.parse_args(argv)
     if a.t_end is not None and not a.t_end > 0:
         p.error(f"--t-end must be > 0, got {a.t_end}")
     if a.max_vertices is not None and a.max_vertices < 12:
         p.error(f"--max-vertices must be >= 12, got {a.max_vertices}")
+    if a.min_edge is not None and not a.min_edge > 0:
+        p.error(f"--min-edge must be > 0, got {a.min_edge}")
     names = [c for c in a.cases.split(",") if c]
     variants = [c for c in a.variants.split(",") if c]
     for c in names:
@@ -112,7 +120,7 @@ def main(argv: list[str] | None = None) -> None:
     print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     for name in names:
         for variant in variants:
-            r = run(CASES[name], variant, a.t_end, a.max_vertices)
+            r = run(CASES[name], variant, a.t_end, a.max_vertices, a.min_edge)
             print(f"| {name} | {variant} | {r['steps']} | {r['rejected']} ({r['causes']}) | {r['largest']:.2e} | "
                   f"{r['above']} | "
                   f"[{r['D'][0]:+.4f}, {r['D'][1]:+.4f}] | {r['min_angle']:.1f} | "

@@ -231,6 +231,27 @@ def test_Ca_1000_three_cycles_with_the_strong_flow_recipe():
 
 
 @pytest.mark.slow
+def test_lambda_10_Ca_300_three_cycles_with_the_recipe_a_vertex_cap_and_a_smallest_edge():
+    """nu = 0.8, LAOE Ca = 300, De = 1, lambda = 10, three cycles from level 3 remeshed: the recipe
+    with the order drop, max_vertices 1500 and min_edge 0.04 (with min_edge 0.02 the compression's
+    creases at the smallest edge hold dt near 1e-6 from t = 1.556; docs/solver.md, Known limits;
+    about 30 minutes). Measured: 3334 steps, 288 rejected (8.0 % of the solves), 109 remeshes,
+    min angle 17.44 deg, D in [-0.4994, +0.4926], largest per-step change 9.94e-5, 1728 CPU s."""
+    from bisolver.surface.remesh import RemeshSettings
+    v = bisolver.make_vesicle(nu=0.8, level=3, shape="prolate", relax=True, relax_level=4)
+    settings = bisolver.SolverSettings(remesh=True, tol=TOL, conservation_tol=1e-4, step_ceiling=0.9, order_drop_after=2,
+                                       remesh_options=RemeshSettings(resolution_every=1, step_angle_guard_deg=15.0,
+                                                                     max_vertices=1500, min_edge=0.04))
+    traj = bisolver.simulate(v, bisolver.LAOE(Ca=300.0, De=1.0), lam=10.0, t_end=3.0, settings=settings)
+    assert_healthy(traj, "lambda 10, Ca=300, level 3 remeshed, the recipe, three cycles", 15.0)
+    assert max(traj.step_conservation()) <= 1e-4
+    assert traj.attrs["rejected_steps"] < 0.2 * (traj.attrs["steps"] + traj.attrs["rejected_steps"])
+    for c in range(3):
+        D = traj.D[(traj.t >= c) & (traj.t <= c + 1)]
+        assert 0.47 < D.max() < 0.51 and -0.51 < D.min() < -0.47, (c, D.min(), D.max())
+
+
+@pytest.mark.slow
 def test_tubular_vesicle_full_cycle_with_remeshing():
     """nu = 0.64, LAOE Ca = 10, De = 1, a full cycle from level 3 with remeshing, started from
     the level-4 equilibrium sampled on level 3 (as ``bisolver run --remesh``): the fixed level-3
