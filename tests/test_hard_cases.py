@@ -41,6 +41,17 @@ def assert_healthy(traj, label: str, min_angle_deg: float = MIN_ANGLE_DEG) -> No
     assert traj.t[-1] == pytest.approx(traj.attrs["t_end"]), f"{label}: stopped at t = {traj.t[-1]}"
 
 
+def assert_three_strong_cycles(traj, rejected_fraction: float) -> None:
+    """Issue 19's targets for a strong three-cycle run besides ``assert_healthy``: no step changes
+    area or volume by more than 1e-4 before the projection, fewer than ``rejected_fraction`` of
+    the solves are rejected, and D reaches about +-0.49 in every cycle."""
+    assert max(traj.step_conservation()) <= 1e-4
+    assert traj.attrs["rejected_steps"] < rejected_fraction * (traj.attrs["steps"] + traj.attrs["rejected_steps"])
+    for c in range(3):
+        D = traj.D[(traj.t >= c) & (traj.t <= c + 1)]
+        assert 0.47 < D.max() < 0.51 and -0.51 < D.min() < -0.47, (c, D.min(), D.max())
+
+
 # ---- fast subset (default suite) -----------------------------------------------------------
 
 @pytest.mark.parametrize("Ca,t_end", [(100.0, 0.1), (300.0, 0.03)])
@@ -203,11 +214,7 @@ def test_large_Ca_three_cycles_remeshed_with_the_conservation_bound():
                                        remesh_options=RemeshSettings(resolution_every=1))
     traj = bisolver.simulate(v, bisolver.LAOE(Ca=300.0, De=1.0), t_end=3.0, settings=settings)
     assert_healthy(traj, "Ca=300, level 3 remeshed, bound, three cycles", REMESHED_MIN_ANGLE_DEG)
-    assert max(traj.step_conservation()) <= 1e-4
-    assert traj.attrs["rejected_steps"] < 0.2 * (traj.attrs["steps"] + traj.attrs["rejected_steps"])
-    for c in range(3):
-        D = traj.D[(traj.t >= c) & (traj.t <= c + 1)]
-        assert 0.47 < D.max() < 0.51 and -0.51 < D.min() < -0.47, (c, D.min(), D.max())
+    assert_three_strong_cycles(traj, 0.2)
 
 
 @pytest.mark.slow
@@ -223,11 +230,7 @@ def test_Ca_1000_three_cycles_with_the_strong_flow_recipe():
                                        remesh_options=RemeshSettings(resolution_every=1, step_angle_guard_deg=15.0))
     traj = bisolver.simulate(v, bisolver.LAOE(Ca=1000.0, De=1.0), t_end=3.0, settings=settings)
     assert_healthy(traj, "Ca=1000, level 3 remeshed, the recipe, three cycles", 15.0)
-    assert max(traj.step_conservation()) <= 1e-4
-    assert traj.attrs["rejected_steps"] < 0.05 * (traj.attrs["steps"] + traj.attrs["rejected_steps"])
-    for c in range(3):
-        D = traj.D[(traj.t >= c) & (traj.t <= c + 1)]
-        assert 0.47 < D.max() < 0.51 and -0.51 < D.min() < -0.47, (c, D.min(), D.max())
+    assert_three_strong_cycles(traj, 0.05)
 
 
 @pytest.mark.slow
@@ -244,11 +247,7 @@ def test_lambda_10_Ca_300_three_cycles_with_the_recipe_a_vertex_cap_and_a_smalle
                                                                      max_vertices=1500, min_edge=0.04))
     traj = bisolver.simulate(v, bisolver.LAOE(Ca=300.0, De=1.0), lam=10.0, t_end=3.0, settings=settings)
     assert_healthy(traj, "lambda 10, Ca=300, level 3 remeshed, the recipe, three cycles", 15.0)
-    assert max(traj.step_conservation()) <= 1e-4
-    assert traj.attrs["rejected_steps"] < 0.2 * (traj.attrs["steps"] + traj.attrs["rejected_steps"])
-    for c in range(3):
-        D = traj.D[(traj.t >= c) & (traj.t <= c + 1)]
-        assert 0.47 < D.max() < 0.51 and -0.51 < D.min() < -0.47, (c, D.min(), D.max())
+    assert_three_strong_cycles(traj, 0.2)
 
 
 @pytest.mark.slow
@@ -285,6 +284,7 @@ def test_paper_tube_at_De_17_7_recovers_its_shape_every_cycle():
 
 
 REMESHED_MIN_ANGLE_DEG = 15.0   # issue 19's bound for remeshed runs
+
 TUBE_MIN_ANGLE_DEG = 5.0   # the compressed tube buckles (paper: wrinkling/buckling of tubular vesicles)
 
 
