@@ -195,8 +195,8 @@ def remesh_state(s: "StepperState", faces: np.ndarray, opts: RemeshSettings, max
     # step control would take for time error and answer with rejections
     slack = size_field_slack(x, f_new, opts, max_edge) if res.capped else 1.0
     # the step ceiling goes too: the stability limit it remembers was the old mesh's (a lambda 10
-    # compression: a ceiling set at 1.7e-7 amid a burst of remeshes held the step there, rising 1 %
-    # per step, for some 700 steps after the mesh was mended; docs/solver.md, "Step ceiling")
+    # compression: a ceiling set at 1.7e-7 amid a burst of remeshes, rising 1 % per step, still held
+    # the step at 3e-6 some 250 steps after the mesh was mended; docs/solver.md, "Step ceiling")
     new = replace(s, vertices=x, vertices_prev=vertices_prev, un_prev=None, un_prev2=None, factorization=None,
                   lagged_iterations=0, min_angle_deg=angle, resolution_slack=slack, dt_ceiling=float("inf"))
     event = RemeshEvent(s.t, len(s.vertices), len(x), res.min_angle_before_deg, angle, float(dA), float(dV),
