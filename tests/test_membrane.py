@@ -225,6 +225,34 @@ def test_a_lagged_lu_preconditions_the_contrast_solve_to_the_same_solution(ellip
     assert np.abs(again.u - direct.u).max() < 1e-8 * np.abs(direct.u).max()
 
 
+@pytest.mark.parametrize("lam,dt", [(0.1, 0.0), (0.1, 1e-3), (10.0, 1e-3)])
+def test_the_bordered_contrast_solve_equals_raw_solve_plus_flux_response(ellipsoid3, lam, dt):
+    """For lam != 1 the volume border is one more row of the outer GMRES; it must give the
+    two-solve construction u = u_raw + c u_1 (u_1: the response to mu n, a second GMRES solve)
+    to the GMRES tolerance, with zero flux to rounding, fresh and with a lagged LU."""
+    from bisolver.surface.helfrich import bending_force_density
+    v, f, S, K, ops = ellipsoid3
+    fb = bending_force_density(v, f)
+    v2 = v + 0.01 * np.sin(3.0 * v[:, [1, 2, 0]])
+    S2, K2 = assemble_layers(v2, f, True)
+    ops2, fb2 = membrane_operators(v2, f), bending_force_density(v2, f)
+    raw_solver = membrane_solver(S2, K2, lam, ops2, v2, dt, volume_border=False)
+    raw = raw_solver.solve(v2 @ E.T, fb2)
+    u1, s1, _ = raw_solver._solve_raw(raw_solver.mu * ops2.normals.reshape(-1), np.zeros(len(v2)))
+    c = -np.dot(ops2.flux, raw.u.reshape(-1)) / np.dot(ops2.flux, u1)
+    u_two, s_two = raw.u.reshape(-1) + c * u1, raw.sigma + c * s1
+    old = membrane_solver(S, K, lam, ops, v, dt)
+    old.solve(v @ E.T, fb)
+    for lagged in (None, old.factorization):
+        solver = membrane_solver(S2, K2, lam, ops2, v2, dt, lagged=lagged)
+        one = solver.solve(v2 @ E.T, fb2)
+        assert solver.lagged == (lagged is not None)
+        assert np.abs(one.u.reshape(-1) - u_two).max() < 1e-8 * np.abs(u_two).max()
+        np.testing.assert_allclose(one.sigma, s_two, atol=1e-8 * np.abs(s_two).max())
+        assert abs(np.dot(ops2.flux, one.u.reshape(-1))) < 1e-13 * np.sum(np.abs(ops2.flux)) * np.abs(one.u).max()
+        assert np.abs(ops2.div @ one.u.reshape(-1)).max() < 1e-6 * np.abs(one.u).max()
+
+
 def test_the_refactorisation_threshold_counts_iterations_beyond_the_fresh_solves():
     """A lagged LU is dropped when the last step's lagged solves took more than
     REFACTOR_ITERATIONS iterations beyond what the solves at its own shape took (0 for lam = 1)."""

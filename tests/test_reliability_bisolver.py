@@ -130,6 +130,31 @@ def test_a_file_from_before_a_new_setting_resumes_at_its_default(tmp_path):
     np.testing.assert_array_equal(resumed.D, ref.D)
 
 
+def test_a_file_from_before_float32_K_resumes_with_the_double_layer_it_had(tmp_path):
+    """The double layer K became float32 by default after runs had been written with it in
+    float64: such a file (no solver_double_layer_dtype) is refused with the default, naming
+    what it ran with, and continues with float64 to the uninterrupted run's result; the CLI,
+    which has no flag for it, resumes with the file's storage."""
+    v = bisolver.make_vesicle(nu=0.9, level=2)
+    flow, old = bisolver.LAOE(Ca=5.0, De=2.0), bisolver.SolverSettings(double_layer_dtype="float64")
+    whole, part = tmp_path / "whole.h5", tmp_path / "part.h5"
+    ref = bisolver.simulate(v, flow, lam=2.0, t_end=0.3, settings=old, output=whole)
+    bisolver.simulate(v, flow, lam=2.0, t_end=0.3, settings=old, output=part, max_steps=30)
+    with h5py.File(part, "a") as h:
+        del h.attrs["solver_double_layer_dtype"]
+    with pytest.raises(ValueError, match="solver_double_layer_dtype = 'float32' differs.*predates it.*'float64'"):
+        bisolver.simulate(v, flow, lam=2.0, t_end=0.3, output=part, resume=True)
+    resumed = bisolver.simulate(v, flow, lam=2.0, t_end=0.3, settings=old, output=part, resume=True)
+    assert len(resumed.t) == len(ref.t) > 30
+    np.testing.assert_array_equal(resumed.D, ref.D)
+    cli = tmp_path / "cli.h5"
+    assert main(RUN + ["--lam", "2", "--cycles", "0.04", "--out", str(cli)]) == 0
+    with h5py.File(cli, "a") as h:
+        assert h.attrs["solver_double_layer_dtype"] == "float32"
+        del h.attrs["solver_double_layer_dtype"]
+    assert main(RUN + ["--lam", "2", "--cycles", "0.08", "--out", str(cli), "--resume"]) == 0
+
+
 def test_resume_extends_a_run_and_keeps_t_end_true(tmp_path):
     path = tmp_path / "run.h5"
     _short_run(path, cycles=0.04)

@@ -346,14 +346,16 @@ def _triangle_data(v: np.ndarray, f: np.ndarray):
 
 def assemble_layers(v: np.ndarray, f: np.ndarray, double_layer: bool = True,
                     quad: QuadratureConfig | None = None,
-                    single_layer_dtype: type = np.float64) -> tuple[np.ndarray, np.ndarray | None]:
-    """Single-layer matrix S (3N, 3N) and, if asked, double-layer matrix K (3N, 3N, float64).
+                    single_layer_dtype: type = np.float64,
+                    double_layer_dtype: type = np.float64) -> tuple[np.ndarray, np.ndarray | None]:
+    """Single-layer matrix S (3N, 3N) and, if asked, double-layer matrix K (3N, 3N).
 
-    single_layer_dtype: np.float64 or np.float32 (S stored in single precision: entries
-    rounded to 6e-8 relative, every entry computed in double; halves the memory traffic of
-    each product with S, which is what a product costs)."""
-    if single_layer_dtype not in (np.float64, np.float32):
-        raise ValueError(f"single_layer_dtype must be numpy.float64 or numpy.float32, got {single_layer_dtype!r}")
+    single_layer_dtype, double_layer_dtype: np.float64 or np.float32 (stored in single
+    precision: entries rounded to 6e-8 relative, every entry computed in double; halves the
+    memory traffic of each product, which is what a product costs)."""
+    for name, dtype in (("single_layer_dtype", single_layer_dtype), ("double_layer_dtype", double_layer_dtype)):
+        if dtype not in (np.float64, np.float32):
+            raise ValueError(f"{name} must be numpy.float64 or numpy.float32, got {dtype!r}")
     quad = quad or QuadratureConfig()
     v = np.ascontiguousarray(v, dtype=np.float64)
     f = np.ascontiguousarray(f, dtype=np.int64)
@@ -365,7 +367,7 @@ def assemble_layers(v: np.ndarray, f: np.ndarray, double_layer: bool = True,
     (rd, wd), (rn, wn), (rm, wm) = quad.rules()
     n3 = 3 * len(v)
     S = np.empty((n3, n3), dtype=single_layer_dtype)   # every entry is written by _vertex_rule
-    K = np.empty((n3, n3)) if double_layer else np.zeros((3, 3))
+    K = np.empty((n3, n3), dtype=double_layer_dtype) if double_layer else np.zeros((3, 3), dtype=double_layer_dtype)
     _vertex_rule(v, vn, varea, bool(double_layer), S, K)
     # Duffy points as (3, Q) rows: barycentric coordinates and w_q phi_k(y_q)
     rdT, wbd = np.ascontiguousarray(rd.T), np.ascontiguousarray((wd[:, None] * rd).T)
@@ -437,6 +439,10 @@ class Deflation:
         """The solution of the undeflated equation from the deflated one's: u' + (mu - 1) Psi <Psi, u'>
         (the normal-mode shift leaves it unchanged)."""
         return u_prime + (self.mu - 1.0) * (self.Psi @ (self.Psi.T @ (self.w3 * u_prime)))
+
+    def recover_transpose(self, q: np.ndarray) -> np.ndarray:
+        """g with g . u' = q . recover(u') for every u': q + (mu - 1) w Psi (Psi^T q)."""
+        return q + (self.mu - 1.0) * self.w3 * (self.Psi @ (self.Psi.T @ q))
 
 
 class DeflatedDoubleLayer:

@@ -40,14 +40,15 @@ class ShapeSystem:
     """The boundary-integral system of one shape (v, f) at viscosity ratio lam: S, K (lam != 1),
     the membrane operators and the bending traction (``bending_method`` "fit" or
     "variational"; ``fit_ridge`` stabilises the curvature fits; S stored as
-    ``single_layer_dtype``; ``mesh_motion``, how the vertices will move, sets the volume row;
+    ``single_layer_dtype`` and K as ``double_layer_dtype``; ``mesh_motion``, how the vertices will move, sets the volume row;
     ``ade``: the area-difference traction is added to the bending traction, by the same method)."""
 
     def __init__(self, v: np.ndarray, f: np.ndarray, lam: float, quad: QuadratureConfig,
                  bending_method: str = "fit", fit_ridge: float = 0.0, single_layer_dtype: str = "float32",
-                 mesh_motion: str = "material", ade: ADE | None = None) -> None:
+                 mesh_motion: str = "material", ade: ADE | None = None, double_layer_dtype: str = "float32") -> None:
         self.v, self.f, self.lam = v, f, float(lam)
-        self.S, self.K = assemble_layers(v, f, self.lam != 1.0, quad, np.dtype(single_layer_dtype).type)
+        self.S, self.K = assemble_layers(v, f, self.lam != 1.0, quad, np.dtype(single_layer_dtype).type,
+                                         np.dtype(double_layer_dtype).type)
         self.ops = membrane_operators(v, f, fit_ridge=fit_ridge, volume_flux=mesh_motion)
         if bending_method == "fit":
             self.fb = bending_force_from_fit(self.ops.fit)   # the fit the membrane operators made

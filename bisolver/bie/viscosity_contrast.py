@@ -5,8 +5,10 @@ GMRES on the right-preconditioned system A P^-1, P the lam = 1-type direct solve
 place of L (``membrane_solver``), and the double layer Wielandt-deflated (``layer_potentials.
 Deflation``: rigid modes, eigenvalue 1 -> mu, and the normal mode, lam -> mu, mu = (1+lam)/2),
 so that the iterations do not grow with lam (measured in tests/test_membrane.py). The volume
-border is the response to a uniform normal velocity, a second solve, added so that the
-discrete volume rate vanishes.
+border (a uniform normal velocity c n, c fixed by q . u = 0, q the discrete volume flux) is one
+more unknown and one more row of the same GMRES: the preconditioner borders P^-1 with its own
+response to mu n, so that the row is the identity in the preconditioned unknowns, and one solve
+does what the raw solve and a second solve for the flux response did (docs/solver.md, "lam != 1").
 
 With a lagged LU (a ``Factorization`` of an earlier shape) P^-1 is applied approximately, by
 the LU without inner iterations, and the outer GMRES applies P itself (one more pass over S
@@ -37,11 +39,10 @@ class ContrastMembraneSolver(MembraneSolver):
             raise ValueError("the double layer K is needed for lam != 1")
         super().__init__(S, K, lam, ops, v, dt_implicit, deflate, gmres_rtol, gmres_maxiter, volume_border, lagged)
         self.deflation = Deflation.at(v, ops.weights, ops.normals, self.lam)
-        self._flux_cache: tuple[np.ndarray, np.ndarray] | None = None
 
     def _extra(self, u: np.ndarray) -> np.ndarray:
         """(A - P) u: the double layer and the deflation terms."""
-        out = -(1.0 - self.lam) * (self.K @ u)
+        out = -(1.0 - self.lam) * dense_matvec(self.K, u)
         if self.deflate:
             self.deflation.add_to(out, u)
         return out
@@ -94,21 +95,58 @@ class ContrastMembraneSolver(MembraneSolver):
             u = self.deflation.recover(u)
         return u, sigma, res.iterations
 
-    def _flux_response(self) -> tuple[np.ndarray, np.ndarray]:
-        """(u1, sigma1) solving the system with right-hand side mu n (no traction), cached."""
-        if self._flux_cache is None:
-            u1, s1, _ = self._solve_raw(self.mu * self.ops.normals.reshape(-1), np.zeros(self.N))
-            self._flux_cache = (u1, s1)
-        return self._flux_cache
+    def _solve_bordered(self, r1: np.ndarray, r2: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
+        """(u, sigma, GMRES iterations) of the system with the volume border,
+
+            A' (u', sigma) = (r1 + c mu n, r2),   q . u = 0,   u = recover(u'),
+
+        by one GMRES on the bordered operator, right-preconditioned by P^-1 bordered with
+        z_n = P^-1 (mu n, 0): M (y, y_c) = M y + c z_n with c = (y_c - g . M y) / (g . z_n),
+        g = recover^T q, so that the border row of the preconditioned operator is y_c itself.
+        A lagged LU that does not converge is replaced by a fresh one and the solve redone."""
+        ops, n3, lagged = self.ops, 3 * self.N, self.lagged
+        b_c = self.mu * ops.normals.reshape(-1)
+        g = self.deflation.recover_transpose(ops.flux) if self.deflate else ops.flux
+        zn_u, zn_s, _ = self._solve_P(b_c, np.zeros(self.N))
+        g_zn = g @ zn_u
+        applied = []   # the preconditioned vectors (u', sigma, c): the solution is their combination
+
+        def matvec(y):
+            u_, s_, _ = self._solve_P(y[:n3], y[n3:-1])
+            c = (y[-1] - g @ u_) / g_zn
+            u_ += c * zn_u
+            s_ = s_ + c * zn_s
+            applied.append(np.concatenate([u_, s_, [c]]))
+            if lagged:
+                out = self._apply_P(u_, s_)
+                out[:n3] -= c * b_c
+            else:
+                out = y[:-1].copy()   # (a fresh LU: P z_n = (mu n, 0), so P u_ - c mu n = y)
+            out[:n3] += self._extra(u_)
+            return np.concatenate([out, y[-1:]])
+
+        maxiter = min(self.gmres_maxiter, LAGGED_CONTRAST_MAXITER) if lagged else self.gmres_maxiter
+        res = krylov.gmres(matvec, np.concatenate([r1, r2, [0.0]]), rtol=self.gmres_rtol, maxiter=maxiter)
+        if lagged:
+            self.lagged_iterations += res.iterations
+            if not res.converged:   # the old factorisation is too far from this shape: refactorise
+                self.lagged = False
+                self.factorization = self._factorise()
+                return self._solve_bordered(r1, r2)
+        else:
+            self.factorization.fresh_iterations += res.iterations
+        if not res.converged:
+            raise RuntimeError(f"GMRES did not converge in {self.gmres_maxiter} iterations (lam = {self.lam})")
+        x = res.weights @ np.array(applied)
+        u, sigma = x[:n3], x[n3:-1]
+        if self.deflate:
+            u, zn_u = self.deflation.recover(u), self.deflation.recover(zn_u)
+        # GMRES leaves q . u at rtol; z_n's share makes it zero to rounding, as the border promises
+        share = -np.dot(ops.flux, u) / np.dot(ops.flux, zn_u)
+        return u + share * zn_u, sigma + share * zn_s, res.iterations
 
     def _velocity_and_tension(self, u_inf: np.ndarray, fb: np.ndarray, r2: np.ndarray):
         r1 = np.asarray(u_inf, dtype=float).reshape(-1) - dense_matvec(self.S, fb)
-        u, sigma, its = self._solve_raw(r1, r2)
         if self.volume_border:
-            # exact discrete volume constraint: add c times the response to a uniform normal
-            # velocity (the flux mode that S n = 0 leaves to discretisation error)
-            u1, s1 = self._flux_response()
-            q = self.ops.flux
-            c = -np.dot(q, u) / np.dot(q, u1)
-            u, sigma = u + c * u1, sigma + c * s1
-        return u, sigma, its
+            return self._solve_bordered(r1, r2)
+        return self._solve_raw(r1, r2)

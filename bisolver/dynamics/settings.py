@@ -51,6 +51,7 @@ class SolverSettings:
     checkpoint_every: steps between HDF5 checkpoints (resume points).
     refactor_every: most steps between LU factorisations (``bie.factorization``); must divide checkpoint_every.
     single_layer_dtype: storage of the dense single layer S, "float32" or "float64" (products sum in double).
+    double_layer_dtype: storage of the dense double layer K (lam != 1), "float32" or "float64" (the same).
     remesh: the mesh follows the shape (``dynamics.remeshing``); False keeps the starting connectivity.
     remesh_options: when and how to remesh (``surface.remesh.RemeshSettings``).
     """
@@ -79,6 +80,7 @@ class SolverSettings:
     checkpoint_every: int = 25
     refactor_every: int = 25
     single_layer_dtype: str = "float32"
+    double_layer_dtype: str = "float32"
     remesh: bool = False
     remesh_options: RemeshSettings = field(default_factory=RemeshSettings)
 
@@ -118,8 +120,9 @@ class SolverSettings:
         if int(self.refactor_every) < 1 or int(self.checkpoint_every) % int(self.refactor_every):
             raise ValueError(f"refactor_every must be >= 1 and divide checkpoint_every ({self.checkpoint_every}), "
                              f"got {self.refactor_every}")
-        if self.single_layer_dtype not in ("float32", "float64"):
-            raise ValueError(f"single_layer_dtype must be 'float32' or 'float64', got {self.single_layer_dtype!r}")
+        for name in ("single_layer_dtype", "double_layer_dtype"):
+            if getattr(self, name) not in ("float32", "float64"):
+                raise ValueError(f"{name} must be 'float32' or 'float64', got {getattr(self, name)!r}")
         self.quadrature()  # validates the quadrature fields
 
     def alpha(self) -> float:

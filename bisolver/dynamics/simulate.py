@@ -134,6 +134,8 @@ class _Progress:
 
 
 RESUME_MUST_MATCH = ("flow", "Ca", "De", "lam", "level", "nu")   # and every solver_* and ade_* attribute
+# what a run written before a setting existed did, where the setting's default does otherwise
+BEFORE_THE_SETTING = {"solver_double_layer_dtype": "float64"}
 
 
 def _plain(a: Any) -> Any:
@@ -163,15 +165,25 @@ def _json_dict(a: Any) -> dict | None:
 
 
 def _default_of(key: str) -> Any:
-    """The default of a ``solver_<field>`` attribute (None for any other key)."""
+    """What a run whose file lacks the ``solver_<field>`` attribute ran with: the field's default,
+    or ``BEFORE_THE_SETTING`` where the default has changed since (None for any other key)."""
+    if key in BEFORE_THE_SETTING:
+        return BEFORE_THE_SETTING[key]
     return SolverSettings().as_attrs().get(key) if key.startswith("solver_") else None
+
+
+def run_setting(attrs: dict, name: str) -> Any:
+    """The value of the SolverSettings field ``name`` that the run with HDF5 attributes ``attrs``
+    used (absent: what runs before the setting existed used)."""
+    key = f"solver_{name}"
+    return _plain(attrs[key]) if key in attrs else _default_of(key)
 
 
 def _same_setting(key: str, old: dict, new: Any) -> bool:
     """Whether the file's ``key`` (absent: written before that setting existed) matches ``new``.
-    A setting the file predates must be at its default, which keeps the behaviour before it
-    (every setting added to SolverSettings or RemeshSettings defaults so); in a nested settings
-    dict the same holds per field."""
+    A setting the file predates must be at the behaviour before it: its default (a setting
+    added to SolverSettings or RemeshSettings defaults so) or ``BEFORE_THE_SETTING``; in a
+    nested settings dict the same holds per field."""
     default = _default_of(key)
     if key not in old:
         return default is not None and _same_value(default, new)

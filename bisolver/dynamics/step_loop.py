@@ -153,9 +153,9 @@ class StepResult:
 def shape_system(v: np.ndarray, f: np.ndarray, lam: float, settings: SolverSettings,
                  ade: ADE | None = None) -> ShapeSystem:
     """The boundary-integral system at (v, f) with the settings' quadrature, bending force,
-    fit ridge, storage of S and mesh motion (the volume row); ``ade``: the membrane's ADE term."""
+    fit ridge, storage of S and K and mesh motion (the volume row); ``ade``: the membrane's ADE term."""
     return ShapeSystem(v, f, lam, settings.quadrature(), settings.bending_force, settings.fit_ridge,
-                       settings.single_layer_dtype, settings.mesh_motion, ade)
+                       settings.single_layer_dtype, settings.mesh_motion, ade, settings.double_layer_dtype)
 
 
 def _unresolved(s: StepperState, dt: float, err: float, un: np.ndarray, f: np.ndarray, tol: float) -> SimulationError:
