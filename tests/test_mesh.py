@@ -40,3 +40,15 @@ def test_returns_copies_and_rejects_bad_level():
         icosphere(-1)
     with pytest.raises(TypeError, match="level"):
         icosphere(1.5)
+
+
+def test_edges_of_lists_each_edge_once_in_lexicographic_order():
+    """edges_of keys each edge by one integer; it must give what np.unique(..., axis=0) gives,
+    also for a numbering that is not the icosphere's and for int32 faces."""
+    v, f = icosphere(3)
+    perm = np.random.default_rng(4).permutation(len(v))
+    for faces in (f, perm[f].astype(np.int32)):
+        e = np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), axis=1)
+        got = edges_of(faces)
+        assert got.dtype == faces.dtype
+        np.testing.assert_array_equal(got, np.unique(e, axis=0))
