@@ -58,6 +58,25 @@ class ContrastMembraneSolver(MembraneSolver):
         z = np.concatenate([ops.V @ u, sigma]) if self.dt > 0 else sigma
         return np.concatenate([self.mu * u + self._S_times_R(z), ops.div @ u])
 
+    def _outer_gmres(self, matvec, rhs: np.ndarray) -> "krylov.GmresResult | None":
+        """GMRES on the preconditioned operator ``matvec`` (iterations counted against the LU in
+        use); None when a lagged LU did not converge within LAGGED_CONTRAST_MAXITER: the shape has
+        moved too far from it, so a fresh LU replaces it and the caller solves again."""
+        lagged = self.lagged
+        maxiter = min(self.gmres_maxiter, LAGGED_CONTRAST_MAXITER) if lagged else self.gmres_maxiter
+        res = krylov.gmres(matvec, rhs, rtol=self.gmres_rtol, maxiter=maxiter)
+        if lagged:
+            self.lagged_iterations += res.iterations
+            if not res.converged:
+                self.lagged = False
+                self.factorization = self._factorise()
+                return None
+        else:
+            self.factorization.fresh_iterations += res.iterations
+        if not res.converged:
+            raise RuntimeError(f"GMRES did not converge in {self.gmres_maxiter} iterations (lam = {self.lam})")
+        return res
+
     def _solve_raw(self, r1: np.ndarray, r2: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
         """(u, sigma, GMRES iterations) for right-hand sides (r1, r2), without the volume border.
         A lagged LU whose GMRES does not converge is replaced by a fresh one and the solve redone."""
@@ -73,18 +92,9 @@ class ContrastMembraneSolver(MembraneSolver):
             out[:n3] += self._extra(u_)
             return out
 
-        maxiter = min(self.gmres_maxiter, LAGGED_CONTRAST_MAXITER) if lagged else self.gmres_maxiter
-        res = krylov.gmres(matvec, np.concatenate([r1, r2]), rtol=self.gmres_rtol, maxiter=maxiter)
-        if lagged:
-            self.lagged_iterations += res.iterations
-            if not res.converged:   # the old factorisation is too far from this shape: refactorise
-                self.lagged = False
-                self.factorization = self._factorise()
-                return self._solve_raw(r1, r2)
-        else:
-            self.factorization.fresh_iterations += res.iterations
-        if not res.converged:
-            raise RuntimeError(f"GMRES did not converge in {self.gmres_maxiter} iterations (lam = {self.lam})")
+        res = self._outer_gmres(matvec, np.concatenate([r1, r2]))
+        if res is None:
+            return self._solve_raw(r1, r2)
         if lagged:   # the float32 factors make M linear only to rounding: combine, do not reapply
             x = res.weights @ np.array(applied)
             u, sigma = x[:n3], x[n3:]
@@ -125,18 +135,9 @@ class ContrastMembraneSolver(MembraneSolver):
             out[:n3] += self._extra(u_)
             return np.concatenate([out, y[-1:]])
 
-        maxiter = min(self.gmres_maxiter, LAGGED_CONTRAST_MAXITER) if lagged else self.gmres_maxiter
-        res = krylov.gmres(matvec, np.concatenate([r1, r2, [0.0]]), rtol=self.gmres_rtol, maxiter=maxiter)
-        if lagged:
-            self.lagged_iterations += res.iterations
-            if not res.converged:   # the old factorisation is too far from this shape: refactorise
-                self.lagged = False
-                self.factorization = self._factorise()
-                return self._solve_bordered(r1, r2)
-        else:
-            self.factorization.fresh_iterations += res.iterations
-        if not res.converged:
-            raise RuntimeError(f"GMRES did not converge in {self.gmres_maxiter} iterations (lam = {self.lam})")
+        res = self._outer_gmres(matvec, np.concatenate([r1, r2, [0.0]]))
+        if res is None:
+            return self._solve_bordered(r1, r2)
         x = res.weights @ np.array(applied)
         u, sigma = x[:n3], x[n3:-1]
         if self.deflate:
