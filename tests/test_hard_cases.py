@@ -221,9 +221,9 @@ def test_large_Ca_three_cycles_remeshed_with_the_conservation_bound():
 def test_Ca_1000_three_cycles_with_the_strong_flow_recipe():
     """nu = 0.8, LAOE Ca = 1000, De = 1, three cycles from level 3 remeshed, with the bound, the
     per-step size check, the step ceiling and the angle guard (docs/solver.md, "Angle guard";
-    about 45 minutes). Measured (stepped as simulate steps, continued from a run's own checkpoint
-    at t = 0.4): 52170 steps, 525 rejected (1.0 %), 126 remeshes, min angle 17.86 deg, D in
-    [-0.4892, +0.5028], the largest per-step area or volume change before the projection 9.84e-5."""
+    about 45 minutes). Measured (``conservation_bound.py --cases ca1000 --variants guard``, from
+    t = 0): 54242 steps, 623 rejected (1.1 %), 202 remeshes, min angle 17.0 deg, D in [-0.4933,
+    +0.4929], the largest per-step area or volume change before the projection 9.67e-5, 2564 CPU s."""
     from bisolver.surface.remesh import RemeshSettings
     v = bisolver.make_vesicle(nu=0.8, level=3, shape="prolate", relax=True, relax_level=4)
     settings = bisolver.SolverSettings(remesh=True, tol=TOL, conservation_tol=1e-4, step_ceiling=0.9,
@@ -248,6 +248,22 @@ def test_lambda_10_Ca_300_three_cycles_with_the_recipe_a_vertex_cap_and_a_smalle
     traj = bisolver.simulate(v, bisolver.LAOE(Ca=300.0, De=1.0), lam=10.0, t_end=3.0, settings=settings)
     assert_healthy(traj, "lambda 10, Ca=300, level 3 remeshed, the recipe, three cycles", 15.0)
     assert_three_strong_cycles(traj, 0.2)
+
+
+@pytest.mark.slow
+def test_lambda_0_1_Ca_300_three_cycles_with_the_bound_the_size_check_and_the_ceiling():
+    """nu = 0.8, LAOE Ca = 300, De = 1, lambda = 0.1, three cycles from level 3 remeshed, with the
+    bound, the per-step size check and the step ceiling (docs/solver.md, hard cases; about 30
+    minutes). Measured (``conservation_bound.py --cases lam0.1 --variants ceiling``): 24111 steps,
+    211 rejected (0.9 %), 75 remeshes, min angle 15.5 deg, D in [-0.4895, +0.4886], largest
+    per-step change 9.88e-5, 1803 CPU s beside one other job."""
+    from bisolver.surface.remesh import RemeshSettings
+    v = bisolver.make_vesicle(nu=0.8, level=3, shape="prolate", relax=True, relax_level=4)
+    settings = bisolver.SolverSettings(remesh=True, tol=TOL, conservation_tol=1e-4, step_ceiling=0.9,
+                                       remesh_options=RemeshSettings(resolution_every=1))
+    traj = bisolver.simulate(v, bisolver.LAOE(Ca=300.0, De=1.0), lam=0.1, t_end=3.0, settings=settings)
+    assert_healthy(traj, "lambda 0.1, Ca=300, level 3 remeshed, three cycles", REMESHED_MIN_ANGLE_DEG)
+    assert_three_strong_cycles(traj, 0.05)
 
 
 @pytest.mark.slow
@@ -359,3 +375,34 @@ def test_an_asymmetric_dumbbell_forms_in_laoe_at_Ca_52_5_and_not_at_Ca_20():
         assert_healthy(traj, f"nu 0.69 LAOE Ca {Ca}", REMESHED_MIN_ANGLE_DEG)
         peak[Ca] = float(np.abs(traj.asymmetry).max())
     assert peak[52.5] > 0.5 and peak[20.0] < 0.1, peak
+
+
+@pytest.mark.slow
+def test_in_steady_extension_a_dumbbell_forms_at_the_experiments_Ca_5_3_and_not_at_Ca_4():
+    """nu = 0.69 in steady planar extension, lambda 1, level 3 remeshed, one end lengthened by
+    x -> x + 0.02 x^2 / (lx/2): the end asymmetry passes 0.3 (an asymmetric dumbbell) within t =
+    10 at Ca = 5.3, the experiments' critical Ca (Kumar et al. 2020), and not at Ca = 4. Measured
+    (``benchmarks/dumbbell_critical_ca.py --scan 3,4,5.3,10 --t-max 10``, docs/solver.md): Ca 5.3
+    at t = 6.75 after a plateau near 0.1; Ca 4 at most 0.08 (t = 1.5), -0.065 at t = 10; 19 and
+    14 CPU s. Within t = 10 the bisection puts the threshold in [4.975, 5.137]."""
+    from bisolver.surface.asymmetry import end_asymmetry
+    v = bisolver.make_vesicle(nu=0.69, level=3)
+    x = v.vertices.copy()
+    x[:, 0] += 0.02 * x[:, 0] ** 2 / (0.5 * np.ptp(x[:, 0]))
+    seeded = bisolver.Vesicle(vertices=x, faces=v.faces)
+
+    def largest_asymmetry(Ca: float) -> tuple[float, float]:
+        """(t, largest |asymmetry|) when it passed 0.3, or at t = 10."""
+        st = bisolver.Stepper(seeded, 1.0, bisolver.SolverSettings(remesh=True, tol=TOL), Ca=Ca)
+        flow, t, peak = bisolver.PlanarExtension(Ca), 0.0, 0.0
+        while t < 10.0 - 1e-12 and peak <= 0.3:
+            out = st.advance(flow, t, min(10.0, t + 0.25))
+            t = out.t
+            peak = max(peak, abs(end_asymmetry(out.vesicle.vertices, out.vesicle.faces)))
+        assert st.state.min_angle_deg > REMESHED_MIN_ANGLE_DEG
+        return t, peak
+
+    t_dumbbell, peak = largest_asymmetry(5.3)
+    assert peak > 0.3 and t_dumbbell < 10.0, (t_dumbbell, peak)
+    t_end, peak = largest_asymmetry(4.0)
+    assert peak < 0.15 and t_end == pytest.approx(10.0), (t_end, peak)
