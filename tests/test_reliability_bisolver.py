@@ -134,7 +134,8 @@ def test_a_file_from_before_float32_K_resumes_with_the_double_layer_it_had(tmp_p
     """The double layer K became float32 by default after runs had been written with it in
     float64: such a file (no solver_double_layer_dtype) is refused with the default, naming
     what it ran with, and continues with float64 to the uninterrupted run's result; the CLI,
-    which has no flag for it, resumes with the file's storage."""
+    which has no flag for it (nor for gmres_rtol, whose default has changed too), resumes with
+    the file's values."""
     v = bisolver.make_vesicle(nu=0.9, level=2)
     flow, old = bisolver.LAOE(Ca=5.0, De=2.0), bisolver.SolverSettings(double_layer_dtype="float64")
     whole, part = tmp_path / "whole.h5", tmp_path / "part.h5"
@@ -149,9 +150,10 @@ def test_a_file_from_before_float32_K_resumes_with_the_double_layer_it_had(tmp_p
     np.testing.assert_array_equal(resumed.D, ref.D)
     cli = tmp_path / "cli.h5"
     assert main(RUN + ["--lam", "2", "--cycles", "0.04", "--out", str(cli)]) == 0
-    with h5py.File(cli, "a") as h:
+    with h5py.File(cli, "a") as h:   # as written before float32 K and gmres_rtol 1e-7
         assert h.attrs["solver_double_layer_dtype"] == "float32"
         del h.attrs["solver_double_layer_dtype"]
+        h.attrs["solver_gmres_rtol"] = 1e-9
     assert main(RUN + ["--lam", "2", "--cycles", "0.08", "--out", str(cli), "--resume"]) == 0
 
 

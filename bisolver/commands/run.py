@@ -209,26 +209,26 @@ def _run_droplet(args: argparse.Namespace, flow, t_end: float) -> int:
     return 0
 
 
-STORAGE_SETTINGS = ("single_layer_dtype", "double_layer_dtype")   # no flags: a resumed run keeps the file's
+UNFLAGGED_SETTINGS = ("single_layer_dtype", "double_layer_dtype", "gmres_rtol")   # a resumed run keeps the file's
 
 
 def _settings(args: argparse.Namespace) -> SolverSettings:
     """The solver settings the command line sets (the rest at their defaults; resumed, the
-    storage of S and K as the run in --out had them)."""
+    settings it has no flag for, UNFLAGGED_SETTINGS, as the run in --out had them)."""
     from ..dynamics.settings import SolverSettings
     from ..surface.remesh import RemeshSettings
     given = {"resolution_every": args.resolution_every, "step_angle_guard_deg": args.angle_guard}
     given = {k: v for k, v in given.items() if v is not None}
     remesh = {"remesh_options": RemeshSettings(**given)} if given else {}
-    storage = {}
+    unflagged = {}
     if args.resume:
         import h5py
 
         from ..dynamics.simulate import run_setting
         with h5py.File(args.out, "r") as h:
-            storage = {name: run_setting(dict(h.attrs), name) for name in STORAGE_SETTINGS}
+            unflagged = {name: run_setting(dict(h.attrs), name) for name in UNFLAGGED_SETTINGS}
     return SolverSettings(fit_ridge=args.fit_ridge, conservation_tol=args.conservation_tol,
-                          step_ceiling=args.step_ceiling, order_drop_after=args.order_drop_after, **storage, **remesh)
+                          step_ceiling=args.step_ceiling, order_drop_after=args.order_drop_after, **unflagged, **remesh)
 
 
 def _rejected(attrs: dict) -> str:

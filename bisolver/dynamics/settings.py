@@ -46,7 +46,8 @@ class SolverSettings:
     mesh_motion: vertices move with the membrane velocity u ("material") or with (u . n) n only ("normal").
     relax_rate: tangential mesh relaxation, a fraction relax_rate dt (1 + |E|) per step (at most 1/2).
     deflate: Wielandt deflation of the double layer (lam != 1).
-    gmres_rtol: GMRES tolerance of the lam != 1 solve.
+    gmres_rtol: GMRES tolerance of the lam != 1 solve (1e-7: D within 2e-8 of 1e-9's, 14 % less per step;
+        docs/solver.md, "lam != 1").
     n_duffy, near_levels, near_factor, mid_factor: quadrature zones (``bie.layer_potentials.QuadratureConfig``).
     checkpoint_every: steps between HDF5 checkpoints (resume points).
     refactor_every: most steps between LU factorisations (``bie.factorization``); must divide checkpoint_every.
@@ -72,7 +73,7 @@ class SolverSettings:
     mesh_motion: str = "material"
     relax_rate: float = 2.0
     deflate: bool = True
-    gmres_rtol: float = 1e-9
+    gmres_rtol: float = 1e-7
     n_duffy: int = 6
     near_levels: int = 0
     near_factor: float = 1.5
