@@ -251,18 +251,18 @@ def test_lambda_10_Ca_300_three_cycles_with_the_recipe_a_vertex_cap_and_a_smalle
 
 
 @pytest.mark.slow
-def test_lambda_0_1_Ca_300_three_cycles_with_the_bound_the_size_check_and_the_ceiling():
+def test_lambda_0_1_Ca_300_three_cycles_with_the_strong_flow_recipe():
     """nu = 0.8, LAOE Ca = 300, De = 1, lambda = 0.1, three cycles from level 3 remeshed, with the
-    bound, the per-step size check and the step ceiling (docs/solver.md, hard cases; about 30
-    minutes). Measured (``conservation_bound.py --cases lam0.1 --variants ceiling``): 24111 steps,
-    211 rejected (0.9 %), 75 remeshes, min angle 15.5 deg, D in [-0.4895, +0.4886], largest
-    per-step change 9.88e-5, 1803 CPU s beside one other job."""
+    bound, the per-step size check, the step ceiling and the angle guard (docs/solver.md, hard
+    cases; about 30 minutes). Measured (``conservation_bound.py --cases lam0.1 --variants guard``):
+    23908 steps, 152 rejected (0.6 %), 73 remeshes, min angle 18.9 deg, D in [-0.4901, +0.4891],
+    largest per-step change 9.91e-5, 1728 CPU s beside one other job."""
     from bisolver.surface.remesh import RemeshSettings
     v = bisolver.make_vesicle(nu=0.8, level=3, shape="prolate", relax=True, relax_level=4)
     settings = bisolver.SolverSettings(remesh=True, tol=TOL, conservation_tol=1e-4, step_ceiling=0.9,
-                                       remesh_options=RemeshSettings(resolution_every=1))
+                                       remesh_options=RemeshSettings(resolution_every=1, step_angle_guard_deg=15.0))
     traj = bisolver.simulate(v, bisolver.LAOE(Ca=300.0, De=1.0), lam=0.1, t_end=3.0, settings=settings)
-    assert_healthy(traj, "lambda 0.1, Ca=300, level 3 remeshed, three cycles", REMESHED_MIN_ANGLE_DEG)
+    assert_healthy(traj, "lambda 0.1, Ca=300, level 3 remeshed, the recipe, three cycles", REMESHED_MIN_ANGLE_DEG)
     assert_three_strong_cycles(traj, 0.05)
 
 
