@@ -358,6 +358,13 @@ def test_level4_tip_through_the_flow_reversal():
     assert abs(bisolver.Vesicle(x, f).volume / volume0 - 1) < DRIFT
 
 
+def one_end_lengthened(v: bisolver.Vesicle) -> bisolver.Vesicle:
+    """The dumbbell seed of benchmarks/dumbbell_*.py: x -> x + 0.02 x^2 / (lx / 2)."""
+    x = v.vertices.copy()
+    x[:, 0] += 0.02 * x[:, 0] ** 2 / (0.5 * np.ptp(x[:, 0]))
+    return bisolver.Vesicle(vertices=x, faces=v.faces)
+
+
 @pytest.mark.slow
 def test_an_asymmetric_dumbbell_forms_in_laoe_at_Ca_52_5_and_not_at_Ca_20():
     """nu = 0.69 in LAOE at De = 1.2, one cycle (the experiments: an asymmetric dumbbell forms
@@ -365,10 +372,7 @@ def test_an_asymmetric_dumbbell_forms_in_laoe_at_Ca_52_5_and_not_at_Ca_20():
     end lengthened by x -> x + 0.02 x^2 / (lx/2) (asymmetry 0.005), remeshed. Measured
     (benchmarks/dumbbell_laoe.py, docs/solver.md): largest |end asymmetry| 0.79 at Ca 52.5 (a
     big bulb, a thread and a small bulb along y), 0.03 at Ca 20; 130 s and 53 s."""
-    v = bisolver.make_vesicle(nu=0.69, level=3, shape="prolate", relax=True, relax_level=4)
-    x = v.vertices.copy()
-    x[:, 0] += 0.02 * x[:, 0] ** 2 / (0.5 * np.ptp(x[:, 0]))
-    seeded = bisolver.Vesicle(vertices=x, faces=v.faces)
+    seeded = one_end_lengthened(bisolver.make_vesicle(nu=0.69, level=3, shape="prolate", relax=True, relax_level=4))
     peak = {}
     for Ca in (20.0, 52.5):
         traj = bisolver.simulate(seeded, bisolver.LAOE(Ca=Ca, De=1.2), t_end=1 / 1.2, tol=TOL, remesh=True)
@@ -386,10 +390,7 @@ def test_in_steady_extension_a_dumbbell_forms_at_the_experiments_Ca_5_3_and_not_
     at t = 6.75 after a plateau near 0.1; Ca 4 at most 0.08 (t = 1.5), -0.065 at t = 10; 19 and
     14 CPU s. Within t = 10 the bisection puts the threshold in [4.975, 5.137]."""
     from bisolver.surface.asymmetry import end_asymmetry
-    v = bisolver.make_vesicle(nu=0.69, level=3)
-    x = v.vertices.copy()
-    x[:, 0] += 0.02 * x[:, 0] ** 2 / (0.5 * np.ptp(x[:, 0]))
-    seeded = bisolver.Vesicle(vertices=x, faces=v.faces)
+    seeded = one_end_lengthened(bisolver.make_vesicle(nu=0.69, level=3))
 
     def largest_asymmetry(Ca: float) -> tuple[float, float]:
         """(t, largest |asymmetry|) when it passed 0.3, or at t = 10."""
