@@ -130,6 +130,20 @@ def test_a_file_from_before_a_new_setting_resumes_at_its_default(tmp_path):
     np.testing.assert_array_equal(resumed.D, ref.D)
 
 
+def test_resuming_a_finished_remeshed_run_returns_its_final_shape(tmp_path):
+    """Resuming a finished run adds no row; the returned trajectory must still carry the final
+    shape (``bisolver run --remesh --resume`` of a finished file printed its vertex count from it,
+    and failed with "empty trajectory has no final shape")."""
+    v = bisolver.make_vesicle(nu=0.9, level=2)
+    flow, settings = bisolver.LAOE(Ca=5.0, De=2.0), bisolver.SolverSettings(remesh=True)
+    out = tmp_path / "done.h5"
+    ref = bisolver.simulate(v, flow, t_end=0.01, settings=settings, output=out)
+    again = bisolver.simulate(v, flow, t_end=0.01, settings=settings, output=out, resume=True)
+    assert len(again.t) == len(ref.t)
+    np.testing.assert_array_equal(again.final.vertices, ref.final.vertices)
+    np.testing.assert_array_equal(again.final.faces, ref.final.faces)
+
+
 def test_a_file_from_before_float32_K_resumes_with_the_double_layer_it_had(tmp_path):
     """The double layer K became float32 by default after runs had been written with it in
     float64: such a file (no solver_double_layer_dtype) is refused with the default, naming

@@ -365,6 +365,8 @@ def _finish(stepper: Stepper, grad_fn: Any, t_end: float, rec: _Recorder, writer
     if not (traj.rows and traj.rows[-1]["t"] >= t_end):
         rec.row(t_end, x, faces, stepper.evaluate(grad_fn, t_end))
     rec.snapshot(t_end, x, faces)
+    if traj.final_vertices is None:   # a finished run resumed: no row was added, the final shape is the checkpoint's
+        traj.final_vertices, traj.final_faces = np.array(x, dtype=float), np.asarray(faces)
     st = stepper.state
     summary = {"min_angle_deg": float(min_angle), "steps": int(st.steps), "rejected_steps": int(st.rejected),
                **{f"rejected_{cause}_steps": int(n) for cause, n in st.rejected_by.items()}}
