@@ -66,7 +66,9 @@ def test_conservation_tol_reaches_the_solver(tmp_path, capsys):
     (["--step-ceiling", "0"], "--step-ceiling"), (["--order-drop-after", "0"], "--order-drop-after"),
     (["--remesh", "--resolution-every", "0"], "--resolution-every"),
     (["--resolution-every", "1"], "--resolution-every"), (["--remesh", "--angle-guard", "70"], "--angle-guard"),
-    (["--angle-guard", "15"], "--angle-guard")])
+    (["--angle-guard", "15"], "--angle-guard"), (["--min-edge", "0.04"], "--min-edge"),
+    (["--remesh", "--min-edge", "0"], "--min-edge"), (["--remesh", "--max-vertices", "3"], "--max-vertices"),
+    (["--strong-flow", "--droplet"], "--strong-flow"), (["--strong-flow", "--min-edge", "2"], "--min-edge")])
 def test_bad_parameters_exit_2(tmp_path, capsys, args, name):
     rc = main(["run", "--out", str(tmp_path / "x.h5"), "--no-progress"] + args)
     assert rc == 2
@@ -100,3 +102,28 @@ def test_resolution_every_and_angle_guard_reach_the_remesher(tmp_path, capsys):
     with h5py.File(out, "r") as h:
         options = json.loads(h.attrs["solver_remesh_options"])
         assert options["resolution_every"] == 1 and options["step_angle_guard_deg"] == 15.0
+
+
+def test_strong_flow_sets_the_recipe_and_each_flag_given_replaces_its_part(tmp_path, capsys):
+    """--strong-flow is SolverSettings.strong_flow() (remeshed, tol 1e-3 and the safeguards); a flag
+    given beside it wins, and the file records what ran."""
+    from bisolver import SolverSettings
+    recipe = SolverSettings.strong_flow()
+    out = tmp_path / "strong.h5"
+    rc = main(["run", "--nu", "0.9", "--ca", "2", "--cycles", "0.002", "--level", "2", "--strong-flow",
+               "--max-vertices", "900", "--step-ceiling", "0.8", "--out", str(out), "--no-progress"])
+    assert rc == 0 and "remeshes" in capsys.readouterr().out
+    with h5py.File(out, "r") as h:
+        a = h.attrs
+        assert a["solver_remesh"] and a["solver_tol"] == pytest.approx(recipe.tol) == pytest.approx(1e-3)
+        assert a["solver_conservation_tol"] == pytest.approx(recipe.conservation_tol)
+        assert a["solver_order_drop_after"] == recipe.order_drop_after
+        assert a["solver_step_ceiling"] == pytest.approx(0.8)
+        options = json.loads(a["solver_remesh_options"])
+        assert options["max_vertices"] == 900
+        for name in ("resolution_every", "step_angle_guard_deg", "min_edge"):
+            assert options[name] == getattr(recipe.remesh_options, name), name
+    # the same command resumes (the run is finished: it stays as it is)
+    rc = main(["run", "--nu", "0.9", "--ca", "2", "--cycles", "0.002", "--level", "2", "--strong-flow",
+               "--max-vertices", "900", "--step-ceiling", "0.8", "--out", str(out), "--no-progress", "--resume"])
+    assert rc == 0

@@ -72,6 +72,17 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--angle-guard", type=float, default=None,
                    help="with --remesh: retry a step shorter when it takes the smallest triangle angle below this "
                         "many degrees (default: off; 15 holds the Ca 300 flips to it, docs/solver.md)")
+    p.add_argument("--min-edge", type=float, default=None,
+                   help="with --remesh: the remesher's smallest target edge, in units of a (default 0.02; 0.04 "
+                        "with --strong-flow)")
+    p.add_argument("--max-vertices", type=int, default=None,
+                   help="with --remesh: the remesher stops refining at this many vertices (default 8000; 1500 "
+                        "with --strong-flow)")
+    p.add_argument("--strong-flow", action="store_true",
+                   help="the strong-flow recipe: --remesh, --tol 1e-3, --conservation-tol 1e-4, --step-ceiling 0.9, "
+                        "--order-drop-after 2, --resolution-every 1, --angle-guard 15, --min-edge 0.04, "
+                        "--max-vertices 1500 (each flag given replaces its part); measured at Ca 300-1000, lambda "
+                        "0.1-10 (docs/solver.md, 'Strong-flow recipe')")
     p.add_argument("--ade-alpha", type=float, default=None,
                    help="area-difference elasticity alpha_bar >= 0 beside Helfrich bending (docs/ade.md; default: none)")
     p.add_argument("--ade-delta-a0", type=float, default=None,
@@ -96,6 +107,10 @@ def _check(args: argparse.Namespace) -> None:
     def bad(name: str, rng: str, val) -> None:
         raise ValueError(f"--{name} must be {rng}, got {val}")
 
+    if args.strong_flow:
+        if args.droplet:
+            raise ValueError("--strong-flow: not available with --droplet (the recipe is the vesicle solver's)")
+        args.remesh = True   # the recipe's remesher settings need the remesher
     check_nu(args.nu, "--nu")
     if not (math.isfinite(args.ca) and args.ca > 0):
         bad("ca", "> 0", args.ca)
@@ -123,6 +138,13 @@ def _check(args: argparse.Namespace) -> None:
             bad("resolution-every", ">= 1", args.resolution_every)
         if not args.remesh:
             raise ValueError("--resolution-every needs --remesh (it sets when the remesher checks the mesh)")
+    for name in ("min_edge", "max_vertices"):
+        if getattr(args, name) is not None and not args.remesh:
+            raise ValueError(f"--{name.replace('_', '-')} needs --remesh (it sets the remesher's size field)")
+    if args.min_edge is not None and not (math.isfinite(args.min_edge) and 0 < args.min_edge <= 1):
+        bad("min-edge", "in (0, 1] (units of a)", args.min_edge)
+    if args.max_vertices is not None and args.max_vertices < 12:
+        bad("max-vertices", ">= 12", args.max_vertices)
     if args.angle_guard is not None:
         if not (math.isfinite(args.angle_guard) and 0 <= args.angle_guard < 60):
             bad("angle-guard", "in [0, 60) degrees", args.angle_guard)
@@ -215,11 +237,18 @@ UNFLAGGED_SETTINGS = ("single_layer_dtype", "double_layer_dtype", "gmres_rtol") 
 def _settings(args: argparse.Namespace) -> SolverSettings:
     """The solver settings the command line sets (the rest at their defaults; resumed, the
     settings it has no flag for, UNFLAGGED_SETTINGS, as the run in --out had them)."""
-    from ..dynamics.settings import SolverSettings
+    from ..dynamics.settings import STRONG_FLOW, STRONG_FLOW_REMESH, SolverSettings
     from ..surface.remesh import RemeshSettings
-    given = {"resolution_every": args.resolution_every, "step_angle_guard_deg": args.angle_guard}
+    given = {"resolution_every": args.resolution_every, "step_angle_guard_deg": args.angle_guard,
+             "min_edge": args.min_edge, "max_vertices": args.max_vertices}
     given = {k: v for k, v in given.items() if v is not None}
+    if args.strong_flow:
+        given = {**STRONG_FLOW_REMESH, **given}
     remesh = {"remesh_options": RemeshSettings(**given)} if given else {}
+    flagged = {"conservation_tol": args.conservation_tol, "step_ceiling": args.step_ceiling,
+               "order_drop_after": args.order_drop_after}
+    if args.strong_flow:   # the recipe, each flag given replacing its part (--tol and --remesh reach simulate)
+        flagged = {**STRONG_FLOW, **{k: v for k, v in flagged.items() if v is not None}}
     unflagged = {}
     if args.resume:
         import h5py
@@ -227,8 +256,7 @@ def _settings(args: argparse.Namespace) -> SolverSettings:
         from ..dynamics.simulate import run_setting
         with h5py.File(args.out, "r") as h:
             unflagged = {name: run_setting(dict(h.attrs), name) for name in UNFLAGGED_SETTINGS}
-    return SolverSettings(fit_ridge=args.fit_ridge, conservation_tol=args.conservation_tol,
-                          step_ceiling=args.step_ceiling, order_drop_after=args.order_drop_after, **unflagged, **remesh)
+    return SolverSettings(fit_ridge=args.fit_ridge, **flagged, **unflagged, **remesh)
 
 
 def _rejected(attrs: dict) -> str:

@@ -16,6 +16,15 @@ from ..surface.remesh import RemeshSettings
 SCHEMES = ("semi-implicit", "explicit", "sbdf2")
 FIRST_DT_SCALE = 1e-4   # default first step: FIRST_DT_SCALE / (1 + Ca), before the error control takes over
 
+# The strong-flow recipe (SolverSettings.strong_flow, bisolver run --strong-flow): each entry is one of the
+# safeguards of docs/solver.md ("Conservation bound", "Step ceiling", "Angle guard", "Order drop"); together
+# they carry Ca 300 and 1000 at lambda 1 and Ca 300 at lambda 0.1 and 10 over three cycles ("Strong-flow recipe").
+STRONG_FLOW: dict[str, Any] = dict(remesh=True, tol=1e-3, conservation_tol=1e-4, step_ceiling=0.9, order_drop_after=2)
+# the remesher's part: the size field checked every step, the angle guard, and a coarser smallest edge and a
+# vertex cap (lambda 10's creases otherwise drive dt to 1e-6 at edges of 0.02)
+STRONG_FLOW_REMESH: dict[str, Any] = dict(resolution_every=1, step_angle_guard_deg=15.0, min_edge=0.04,
+                                          max_vertices=1500)
+
 
 @dataclass
 class SolverSettings:
@@ -125,6 +134,14 @@ class SolverSettings:
             if getattr(self, name) not in ("float32", "float64"):
                 raise ValueError(f"{name} must be 'float32' or 'float64', got {getattr(self, name)!r}")
         self.quadrature()  # validates the quadrature fields
+
+    @classmethod
+    def strong_flow(cls, **changes: Any) -> SolverSettings:
+        """The strong-flow recipe: the settings that carry a vesicle through LAOE at Ca 300-1000 and
+        lambda 0.1-10 (STRONG_FLOW and STRONG_FLOW_REMESH; measured in docs/solver.md, "Strong-flow
+        recipe"). ``changes`` replace fields (``remesh_options`` whole)."""
+        fields = {**STRONG_FLOW, "remesh_options": RemeshSettings(**STRONG_FLOW_REMESH), **changes}
+        return cls(**fields)
 
     def alpha(self) -> float:
         """The implicit factor in use (``implicit_factor`` or the scheme's default)."""
