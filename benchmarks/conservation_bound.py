@@ -8,7 +8,8 @@ Each case runs in each variant: ``none`` (the defaults), ``bound`` (conservation
 ``RemeshSettings(resolution_every=1)``), ``ceiling`` (combined, and the step ceiling
 ``step_ceiling = 0.9``), ``guard`` (ceiling, and for remeshed cases the angle guard
 ``RemeshSettings(step_angle_guard_deg=15)``) and ``drop`` (guard, and the order drop
-``order_drop_after = 2``). ``--max-vertices`` caps the remesher and ``--min-edge`` sets its smallest
+``order_drop_after = 2``); ``recipe`` is ``SolverSettings.strong_flow()`` (the drop variant with
+``min_edge`` 0.04 and ``max_vertices`` 1500; ``bisolver run --strong-flow``). ``--max-vertices`` caps the remesher and ``--min-edge`` sets its smallest
 target edge (defaults: ``RemeshSettings``').
 Printed: the steps, rejected steps (and their
 causes: error estimate, mesh, conservation bound), the largest per-step area or volume change
@@ -20,6 +21,7 @@ Cases:
 * ``half``: nu 0.85, LAOE Ca 28.8, De 6.4, level 3, half a cycle, semi-implicit Euler;
 * ``ten``: the same flow over 10 cycles with sbdf2 (the no-regression run of issue 19);
 * ``ca300``: nu 0.8, LAOE Ca 300, De 1, level 3 remeshed, tol 1e-3, to t = 0.25;
+* ``ca300x3``: the same over three cycles, from the level-4 equilibrium;
 * ``ca1000``: nu 0.8, LAOE Ca 1000, De 1, three cycles, level 3 remeshed from the level-4
   equilibrium, tol 1e-3 (issue 19's hardest case, as ``bisolver run --remesh``; 52 CPU min in
   the ``combined`` variant);
@@ -34,6 +36,7 @@ The default cases and variants take about 5 minutes single-threaded; the three t
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import time
 
 import numpy as np
@@ -46,13 +49,14 @@ CASES = {
     "half": dict(nu=0.85, flow=(28.8, 6.4), t_end=0.5 / 6.4, settings=dict(scheme="semi-implicit")),
     "ten": dict(nu=0.85, flow=(28.8, 6.4), t_end=10 / 6.4, settings=dict()),
     "ca300": dict(nu=0.8, flow=(300.0, 1.0), t_end=0.25, settings=dict(remesh=True, tol=1e-3)),
+    "ca300x3": dict(nu=0.8, flow=(300.0, 1.0), t_end=3.0, settings=dict(remesh=True, tol=1e-3), relax_level=4),
     "ca1000": dict(nu=0.8, flow=(1000.0, 1.0), t_end=3.0, settings=dict(remesh=True, tol=1e-3), relax_level=4),
     **{f"lam{lam:g}": dict(nu=0.8, flow=(300.0, 1.0), t_end=3.0, settings=dict(remesh=True, tol=1e-3), relax_level=4,
                            lam=lam) for lam in (0.1, 10.0)},
     **{f"tube{De:g}": dict(nu=0.64, flow=(21.3, De), t_end=3 / De, settings=dict(remesh=True), relax_level=4)
        for De in (4.7, 8.9, 17.7)},
 }
-VARIANTS = ("none", "bound", "combined", "ceiling", "guard", "drop")
+VARIANTS = ("none", "bound", "combined", "ceiling", "guard", "drop", "recipe")
 
 
 def run(case: dict, variant: str, t_end: float | None = None, max_vertices: int | None = None,
@@ -62,6 +66,12 @@ def run(case: dict, variant: str, t_end: float | None = None, max_vertices: int 
     v = bisolver.make_vesicle(nu=case["nu"], level=3, shape="prolate", relax=True,
                               relax_level=case.get("relax_level"))
     Ca, De = case["flow"]
+    if variant == "recipe":
+        recipe = bisolver.SolverSettings.strong_flow()
+        remesh = {k: val for k, val in (("max_vertices", max_vertices), ("min_edge", min_edge)) if val}
+        settings = bisolver.SolverSettings.strong_flow(
+            remesh_options=dataclasses.replace(recipe.remesh_options, **remesh)) if remesh else recipe
+        return _measured(v, case, Ca, De, t_end, settings)
     extra = {}
     if variant != "none":
         extra["conservation_tol"] = 1e-4
@@ -80,6 +90,11 @@ def run(case: dict, variant: str, t_end: float | None = None, max_vertices: int 
     if variant == "drop":
         extra["order_drop_after"] = 2
     settings = bisolver.SolverSettings(**case["settings"], **extra)
+    return _measured(v, case, Ca, De, t_end, settings)
+
+
+def _measured(v, case: dict, Ca: float, De: float, t_end: float | None, settings) -> dict:
+    """Run ``v`` in the case's flow with ``settings``; what the table prints."""
     c0 = time.process_time()
     tr = bisolver.simulate(v, bisolver.LAOE(Ca=Ca, De=De), lam=case.get("lam", 1.0), t_end=t_end or case["t_end"],
                            settings=settings)

@@ -145,6 +145,22 @@ def test_the_angle_guard_retries_a_step_that_wears_the_mesh_below_it():
         RemeshSettings(step_angle_guard_deg=60.0)
 
 
+def test_the_strong_flow_recipe_is_the_safeguards_together_and_takes_changes():
+    """SolverSettings.strong_flow(): remeshed at tol 1e-3 with every safeguard of the hard cases on;
+    a change replaces its field (remesh_options whole), and bad values are refused as ever."""
+    s = bisolver.SolverSettings.strong_flow()
+    assert s.remesh and s.tol == 1e-3 and s.conservation_tol == 1e-4 and s.step_ceiling == 0.9
+    assert s.order_drop_after == 2 and s.scheme == "sbdf2"
+    r = s.remesh_options
+    assert (r.resolution_every, r.step_angle_guard_deg, r.min_edge, r.max_vertices) == (1, 15.0, 0.04, 1500)
+    assert r.curvature_fraction == RemeshSettings().curvature_fraction   # the size field is the default one
+    changed = bisolver.SolverSettings.strong_flow(tol=5e-4, remesh_options=RemeshSettings(max_vertices=900))
+    assert changed.tol == 5e-4 and changed.conservation_tol == 1e-4
+    assert changed.remesh_options == RemeshSettings(max_vertices=900)
+    with pytest.raises(ValueError, match="step_ceiling"):
+        bisolver.SolverSettings.strong_flow(step_ceiling=2.0)
+
+
 def test_an_unresolved_shape_stops_with_a_clear_error():
     """Ca = 1000 at level 2: the tips outgrow the mesh within a tenth of a cycle. The run must
     end with SimulationError naming the degenerated mesh (min angle below the stop bound),
@@ -217,53 +233,29 @@ def test_large_Ca_three_cycles_remeshed_with_the_conservation_bound():
     assert_three_strong_cycles(traj, 0.2)
 
 
-@pytest.mark.slow
-def test_Ca_1000_three_cycles_with_the_strong_flow_recipe():
-    """nu = 0.8, LAOE Ca = 1000, De = 1, three cycles from level 3 remeshed, with the bound, the
-    per-step size check, the step ceiling and the angle guard (docs/solver.md, "Angle guard";
-    about 45 minutes). Measured (``conservation_bound.py --cases ca1000 --variants guard``, from
-    t = 0): 54242 steps, 623 rejected (1.1 %), 202 remeshes, min angle 17.0 deg, D in [-0.4933,
-    +0.4929], the largest per-step area or volume change before the projection 9.67e-5, 2564 CPU s."""
-    from bisolver.surface.remesh import RemeshSettings
-    v = bisolver.make_vesicle(nu=0.8, level=3, shape="prolate", relax=True, relax_level=4)
-    settings = bisolver.SolverSettings(remesh=True, tol=TOL, conservation_tol=1e-4, step_ceiling=0.9,
-                                       remesh_options=RemeshSettings(resolution_every=1, step_angle_guard_deg=15.0))
-    traj = bisolver.simulate(v, bisolver.LAOE(Ca=1000.0, De=1.0), t_end=3.0, settings=settings)
-    assert_healthy(traj, "Ca=1000, level 3 remeshed, the recipe, three cycles", 15.0)
-    assert_three_strong_cycles(traj, 0.05)
+# The strong-flow recipe over issue 19's hard cases, measured (``python benchmarks/conservation_bound.py
+# --cases ca300x3,ca1000,lam0.1,lam10 --variants recipe``, single-threaded beside one other job; docs/solver.md,
+# "Strong-flow recipe"): steps, rejected share of the solves, min angle, CPU s.
+STRONG_FLOW_CASES = [
+    pytest.param(300.0, 1.0, 0.05, id="Ca300"),      # 13698 steps, 1.1 %, 18.8 deg, 554 s
+    pytest.param(1000.0, 1.0, 0.05, id="Ca1000"),    # 54306 steps, 1.0 %, 17.8 deg, 2012 s
+    pytest.param(300.0, 0.1, 0.05, id="lam0.1"),     # 25770 steps, 0.6 %, 18.2 deg, 1606 s
+    pytest.param(300.0, 10.0, 0.2, id="lam10"),      # 4209 steps, 8.1 %, 15.4 deg, 1381 s
+]
 
 
 @pytest.mark.slow
-def test_lambda_10_Ca_300_three_cycles_with_the_recipe_a_vertex_cap_and_a_smallest_edge():
-    """nu = 0.8, LAOE Ca = 300, De = 1, lambda = 10, three cycles from level 3 remeshed: the recipe
-    with the order drop, max_vertices 1500 and min_edge 0.04 (with min_edge 0.02 the compression's
-    creases at the smallest edge hold dt near 1e-6 from t = 1.556; docs/solver.md, Known limits;
-    about 30 minutes). Measured: 3334 steps, 288 rejected (8.0 % of the solves), 109 remeshes,
-    min angle 17.44 deg, D in [-0.4994, +0.4926], largest per-step change 9.94e-5, 1728 CPU s."""
-    from bisolver.surface.remesh import RemeshSettings
+@pytest.mark.parametrize("Ca, lam, rejected_fraction", STRONG_FLOW_CASES)
+def test_the_strong_flow_recipe_carries_three_cycles(Ca, lam, rejected_fraction):
+    """nu = 0.8, LAOE De = 1, three cycles from level 3 remeshed (the level-4 equilibrium sampled on
+    level 3), with ``SolverSettings.strong_flow()`` and nothing else (``bisolver run --strong-flow``):
+    issue 19's hard cases complete with min angle >= 15 deg, no per-step area or volume change
+    above 1e-4 before the projection, and D about +-0.49 in every cycle (9 to 34 minutes each, 93 in all)."""
     v = bisolver.make_vesicle(nu=0.8, level=3, shape="prolate", relax=True, relax_level=4)
-    settings = bisolver.SolverSettings(remesh=True, tol=TOL, conservation_tol=1e-4, step_ceiling=0.9, order_drop_after=2,
-                                       remesh_options=RemeshSettings(resolution_every=1, step_angle_guard_deg=15.0,
-                                                                     max_vertices=1500, min_edge=0.04))
-    traj = bisolver.simulate(v, bisolver.LAOE(Ca=300.0, De=1.0), lam=10.0, t_end=3.0, settings=settings)
-    assert_healthy(traj, "lambda 10, Ca=300, level 3 remeshed, the recipe, three cycles", 15.0)
-    assert_three_strong_cycles(traj, 0.2)
-
-
-@pytest.mark.slow
-def test_lambda_0_1_Ca_300_three_cycles_with_the_strong_flow_recipe():
-    """nu = 0.8, LAOE Ca = 300, De = 1, lambda = 0.1, three cycles from level 3 remeshed, with the
-    bound, the per-step size check, the step ceiling and the angle guard (docs/solver.md, hard
-    cases; about 30 minutes). Measured (``conservation_bound.py --cases lam0.1 --variants guard``):
-    23908 steps, 152 rejected (0.6 %), 73 remeshes, min angle 18.9 deg, D in [-0.4901, +0.4891],
-    largest per-step change 9.91e-5, 1728 CPU s beside one other job."""
-    from bisolver.surface.remesh import RemeshSettings
-    v = bisolver.make_vesicle(nu=0.8, level=3, shape="prolate", relax=True, relax_level=4)
-    settings = bisolver.SolverSettings(remesh=True, tol=TOL, conservation_tol=1e-4, step_ceiling=0.9,
-                                       remesh_options=RemeshSettings(resolution_every=1, step_angle_guard_deg=15.0))
-    traj = bisolver.simulate(v, bisolver.LAOE(Ca=300.0, De=1.0), lam=0.1, t_end=3.0, settings=settings)
-    assert_healthy(traj, "lambda 0.1, Ca=300, level 3 remeshed, the recipe, three cycles", REMESHED_MIN_ANGLE_DEG)
-    assert_three_strong_cycles(traj, 0.05)
+    traj = bisolver.simulate(v, bisolver.LAOE(Ca=Ca, De=1.0), lam=lam, t_end=3.0,
+                             settings=bisolver.SolverSettings.strong_flow())
+    assert_healthy(traj, f"Ca={Ca}, lambda {lam}, the strong-flow recipe, three cycles", 15.0)
+    assert_three_strong_cycles(traj, rejected_fraction)
 
 
 @pytest.mark.slow
