@@ -81,12 +81,19 @@ class VesicleConfig:
     shape: Literal["prolate", "oblate", "sphere"] = spec("prolate", doc="initial shape")
     tol: float = spec(2e-4, lo=1e-6, hi=1e-2, unit="a",
                       doc="BI step tolerance: local error per step in units of a (cost and accuracy: docs/accuracy.md)")
+    solver: Literal["default", "strong-flow"] = spec(
+        "default", doc="BI model: 'strong-flow' is bisolver's strong-flow recipe, the mesh following the shape with "
+                       "the safeguards that carry Ca 300-1000 (docs/solver.md, 'Strong-flow recipe'; measured with "
+                       "tol = 1e-3)")
     x0_um: float = spec(0.0, lo=-200.0, hi=200.0, unit="um", doc="initial x offset from the stagnation point")
     y0_um: float = spec(0.0, lo=-200.0, hi=200.0, unit="um", doc="initial y offset")
 
     def __post_init__(self) -> None:
         if self.shape == "sphere" and self.nu != 1.0:
             raise ValueError(f"shape: 'sphere' needs nu = 1, got nu = {self.nu}")
+        if self.solver != "default" and self.model != "bi":
+            raise ValueError(f"solver: {self.solver!r} is for the boundary-integral model (model = \"bi\"), "
+                             f"got model = {self.model!r}")
         if self.model == "quasi-spherical" and self.nu >= 1.0:
             raise ValueError("nu: must be < 1 for the quasi-spherical model (a sphere has no l = 2 modes)")
 

@@ -240,19 +240,26 @@ class BoundaryIntegralModel(DeformableVesicle):
     The solver takes its own accuracy-controlled steps (not one per control period): a step
     [t_n, t_n + dt] is taken once the loop has realised the gradient over all of it, and in
     between the shape is extrapolated linearly from the last two solver states (error O(dt^2),
-    within the step tolerance). ``last_stresslet_per_volume`` is S~/V of the last solver state.
+    within the step tolerance; not across a remesh, which changes the vertices).
+    ``last_stresslet_per_volume`` is S~/V of the last solver state. ``strong_flow``: the solver
+    runs ``bisolver.SolverSettings.strong_flow(tol=tol)`` (remeshed) from the next level's
+    equilibrium sampled on this level's mesh, as ``bisolver run --strong-flow`` does.
     """
 
     tol: float = 2e-4               # solver step tolerance (bisolver.SolverSettings.tol)
+    strong_flow: bool = False
     stepper: Any = None
     last_stresslet_per_volume: np.ndarray | None = None
     _tau_now: float = 0.0
-    _prev: tuple[float, np.ndarray] | None = None
+    _prev: tuple[float, np.ndarray, int] | None = None   # (t, vertices, remeshes so far) before the last step
 
     def __post_init__(self) -> None:
         import bisolver
-        v = bisolver.make_vesicle(nu=self.nu, level=self.level, shape=self.shape, relax=True)
-        self.stepper = bisolver.Stepper(v, lam=self.lam, settings=bisolver.SolverSettings(tol=self.tol))
+        finer = self.level + 1 if self.strong_flow and self.level < 5 and self.nu < 1.0 else None
+        v = bisolver.make_vesicle(nu=self.nu, level=self.level, shape=self.shape, relax=True, relax_level=finer)
+        settings = (bisolver.SolverSettings.strong_flow(tol=self.tol) if self.strong_flow
+                    else bisolver.SolverSettings(tol=self.tol))
+        self.stepper = bisolver.Stepper(v, lam=self.lam, settings=settings)
 
     def sync(self, t_s: float) -> None:
         """Take every solver step that the realised gradient up to t_s fully covers."""
@@ -263,7 +270,7 @@ class BoundaryIntegralModel(DeformableVesicle):
         grad = self.history.gradient_function(self.tau_b_s)
         st = self.stepper.state
         while st.t + st.dt_next <= tau:
-            prev = (st.t, np.array(st.vertices))
+            prev = (st.t, np.array(st.vertices), len(self.stepper.remesh_events))
             self.stepper.step(grad, st.t + st.dt_next)
             st = self.stepper.state
             self._prev = prev
@@ -281,8 +288,8 @@ class BoundaryIntegralModel(DeformableVesicle):
     def unit_surface(self):
         st = self.stepper.state
         v = st.vertices
-        if self._prev is not None and self._tau_now > st.t:
-            t0, v0 = self._prev
+        if self._prev is not None and self._tau_now > st.t and self._prev[2] == len(self.stepper.remesh_events):
+            t0, v0, _ = self._prev
             v = v + (self._tau_now - st.t) / (st.t - t0) * (v - v0)
         return np.asarray(v), np.asarray(self.stepper.faces)
 

@@ -194,3 +194,27 @@ def test_true_D_is_the_smooth_surface_D():
     m.level = 3
     assert fine > 0.2                                  # the shape is really deformed
     assert abs(m.true_D - fine) < 0.2 * abs(box_D(v) - fine)
+
+
+def test_a_strong_flow_bi_vesicle_remeshes_under_the_realised_gradient():
+    """vesicle.solver = "strong-flow": the BI model runs bisolver's strong-flow recipe, so its mesh
+    follows the shape. The shape it hands to the camera and the sensors stays one consistent
+    mesh across remeshes: between solver steps it is extrapolated from the last two states, but
+    not across a remesh, where the vertices are new (the extrapolation failed there, N changing)."""
+    import bisolver
+    from stokestrap.experiment.build import build_vesicle
+    s = stokestrap.Scene.from_dict({"vesicle": {"model": "bi", "nu": 0.8, "level": 2, "solver": "strong-flow",
+                                                "tol": 1e-3},
+                                    "protocol": {"Ca": 100.0, "De": 10.0, "cycles": 0.25, "equilibration_s": 0.0}})
+    ves = build_vesicle(s)
+    assert ves.stepper.settings == bisolver.SolverSettings.strong_flow(tol=1e-3)
+    eps = 100.0 / ves.tau_b_s                       # steady extension at Ca 100, in 1/s
+    times = np.linspace(0.0, 0.03, 61) * ves.tau_b_s
+    n0 = len(ves.unit_surface()[0])
+    for t0, t1 in zip(times[:-1], times[1:]):
+        ves.history.extend(np.array([t0]), np.array([eps]))
+        ves.sync(t1)
+        v, f = ves.unit_surface()
+        assert f.max() == len(v) - 1 and np.all(np.isfinite(v))
+    assert len(ves.stepper.remesh_events) >= 1 and len(v) != n0
+    assert 0.3 < ves.true_D < 0.9

@@ -56,6 +56,8 @@ def test_toml_round_trip(tmp_path):
                                                                   "k_p_per_s"]),
     ({"controller": {"type": "none", "settings": {"horizon": 10}}}, ["controller.settings", "takes no settings"]),
     ({"device": {"crossslot": {"width_m": 2.0}}}, ["device.crossslot.width_m", "(0.0, 0.1)"]),
+    ({"vesicle": {"solver": "strong-flow"}}, ["vesicle", "solver", "model = \"bi\"", "'tracer'"]),
+    ({"vesicle": {"model": "bi", "solver": "fast"}}, ["vesicle.solver", "'strong-flow'"]),
 ])
 def test_bad_scenes_fail_with_clear_messages(data, words):
     data.setdefault("protocol", {"eps0_per_s": 1.0, "period_s": 2.0})

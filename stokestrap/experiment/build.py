@@ -54,7 +54,8 @@ def build_vesicle(scene: Scene) -> TracerVesicle:
         from ..vesicle_models import DropletModel
         return DropletModel(lam=v.lam, level=v.level, tol=v.tol, **common)
     from ..vesicle_models import BoundaryIntegralModel
-    return BoundaryIntegralModel(nu=v.nu, lam=v.lam, shape=v.shape, level=v.level, tol=v.tol, **common)
+    return BoundaryIntegralModel(nu=v.nu, lam=v.lam, shape=v.shape, level=v.level, tol=v.tol,
+                                 strong_flow=v.solver == "strong-flow", **common)
 
 
 def build_camera(scene: Scene) -> Camera | None:
