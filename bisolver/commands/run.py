@@ -137,10 +137,12 @@ def _check(args: argparse.Namespace) -> None:
         if args.resolution_every < 1:
             bad("resolution-every", ">= 1", args.resolution_every)
         if not args.remesh:
-            raise ValueError("--resolution-every needs --remesh (it sets when the remesher checks the mesh)")
+            raise ValueError("--resolution-every needs --remesh or --strong-flow (it sets when the remesher checks "
+                             "the mesh)")
     for name in ("min_edge", "max_vertices"):
         if getattr(args, name) is not None and not args.remesh:
-            raise ValueError(f"--{name.replace('_', '-')} needs --remesh (it sets the remesher's size field)")
+            raise ValueError(f"--{name.replace('_', '-')} needs --remesh or --strong-flow (it sets the remesher's "
+                             "size field)")
     if args.min_edge is not None and not (math.isfinite(args.min_edge) and 0 < args.min_edge <= 1):
         bad("min-edge", "in (0, 1] (units of a)", args.min_edge)
     if args.max_vertices is not None and args.max_vertices < 12:
@@ -149,7 +151,8 @@ def _check(args: argparse.Namespace) -> None:
         if not (math.isfinite(args.angle_guard) and 0 <= args.angle_guard < 60):
             bad("angle-guard", "in [0, 60) degrees", args.angle_guard)
         if not args.remesh:
-            raise ValueError("--angle-guard needs --remesh (without it no remesh repairs the mesh after a step)")
+            raise ValueError("--angle-guard needs --remesh or --strong-flow (without it no remesh repairs the mesh "
+                             "after a step)")
     if args.snapshot_every is not None and not (math.isfinite(args.snapshot_every) and args.snapshot_every > 0):
         bad("snapshot-every", "> 0", args.snapshot_every)
     if args.ade_alpha is not None and not (math.isfinite(args.ade_alpha) and 0 <= args.ade_alpha <= 1e6):
