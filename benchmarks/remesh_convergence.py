@@ -1,7 +1,7 @@
 """Mesh convergence and accuracy against cost of the remeshed solver on one strong case (issue 19).
 
 Run: ``python benchmarks/remesh_convergence.py [--runs DIR] [--ca 300] [--cycles 1] [--tol 1e-3]
-[--perturb 1e-6] [--tight]``
+[--perturb 1e-6] [--tight] [--finer]``
 
 nu = 0.8 (equilibrium prolate), LAOE Ca = 300, De = 1, lambda = 1, from level 3 (the level-4
 equilibrium sampled on level 3, as ``bisolver run --remesh`` starts), tol 1e-3, at
@@ -11,6 +11,7 @@ max_edge), R the smallest radius of curvature):
 * ``coarse``: c = 0.5, max_edge = 1.3 x the level-3 mean edge;
 * ``default``: c = 0.35, max_edge = the level-3 mean edge (``--remesh`` as it ships);
 * ``fine``: c = 0.25, max_edge = 0.7 x the level-3 mean edge;
+* ``finer`` (with ``--finer``): c = 0.18, max_edge = 0.5 x the level-3 mean edge;
 
 and on the fixed level-3 mesh; with ``--perturb EPS`` also ``perturbed``, the default
 resolution from the start displaced by EPS x a standard normal per vertex coordinate (seed 7),
@@ -19,8 +20,8 @@ vertex counts, steps, rejected steps, remeshes, the smallest angle, CPU seconds 
 and the differences from the finest run: the largest and the rms difference in D(t) (interpolated
 onto the finest run's times), the difference of the D extremes, the largest shift of the times
 where D changes sign, and the largest difference in N1(t) away from the flow's reversals
-(|Ca_x| > 0.1 Ca, where it changes sign within a step). A second table splits the largest
-difference in D of each run from ``default`` into the start (t < 0.1, where the vesicle flips
+(|Ca_x| > 0.1 Ca, where it changes sign within a step). Two more tables split the largest
+difference in D of each run from the finest run and from ``default`` into the start (t < 0.1, where the vesicle flips
 into the first half cycle), the dwell before the first reversal (0.1 <= t < 0.45), the flip
 (0.45 <= t < 0.6) and the rest: the flip amplifies whatever difference the
 dwell carries, whether it comes from the mesh, the step tolerance or the perturbation.
@@ -36,7 +37,7 @@ import numpy as np
 import bisolver
 from bisolver.surface.remesh import RemeshSettings, mean_edge_length
 
-RESOLUTIONS = {"coarse": (0.5, 1.3), "default": (0.35, 1.0), "fine": (0.25, 0.7)}   # c, max_edge / level-3 mean edge
+RESOLUTIONS = {"coarse": (0.5, 1.3), "default": (0.35, 1.0), "fine": (0.25, 0.7), "finer": (0.18, 0.5)}   # c, max_edge / level-3 mean edge
 
 
 def run(name: str, out: Path, Ca: float, cycles: float, tol: float, perturb: float = 0.0) -> float:
@@ -74,15 +75,16 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--ca", type=float, default=300.0)
     p.add_argument("--cycles", type=float, default=1.0)
     p.add_argument("--tol", type=float, default=1e-3)
-    p.add_argument("--only", nargs="*", default=None, help="run only these (coarse default fine fixed perturbed tight)")
+    p.add_argument("--only", nargs="*", default=None, help="run only these (coarse default fine finer fixed perturbed tight)")
     p.add_argument("--tight", action="store_true", help="also run 'tight' (the default resolution at tol / 4)")
+    p.add_argument("--finer", action="store_true", help="also run 'finer' (c 0.18, max_edge 0.5 x), the reference then")
     p.add_argument("--perturb", type=float, default=0.0, help="also run 'perturbed' (the default resolution, "
                    "start displaced by this, e.g. 1e-6)")
     a = p.parse_args(argv)
     if not (np.isfinite(a.perturb) and a.perturb >= 0):
         p.error(f"--perturb must be >= 0, got {a.perturb}")
     a.runs.mkdir(parents=True, exist_ok=True)
-    names = (["coarse", "default", "fine", "fixed"] + (["perturbed"] if a.perturb > 0 else [])
+    names = (["coarse", "default", "fine", "fixed"] + (["finer"] if a.finer else []) + (["perturbed"] if a.perturb > 0 else [])
              + (["tight"] if a.tight else []))
     cpu = {}
     for name in names:
@@ -97,7 +99,7 @@ def main(argv: list[str] | None = None) -> None:
             trajs[name] = bisolver.Trajectory.from_hdf5(out)
             f = a.runs / f"ca{a.ca:g}_{name}.cpu"
             cpu[name] = float(f.read_text()) if f.exists() else float("nan")
-    ref_name = next(n for n in ("fine", "default", "coarse") if n in trajs)
+    ref_name = next(n for n in ("finer", "fine", "default", "coarse") if n in trajs)
     ref = trajs[ref_name]
     strong = np.abs(ref.Ca_x) > 0.1 * a.ca
     print(f"nu 0.8, LAOE Ca {a.ca:g}, De 1, {a.cycles:g} cycle(s), tol {a.tol:g}; differences from '{ref_name}'")
@@ -119,21 +121,22 @@ def main(argv: list[str] | None = None) -> None:
         print(f"{name:>8} {n:>11} {tr.t[-1]:6.3f} {steps:6d} {100 * rej / max(steps + rej, 1):6.1f} {len(tr.remesh):6d} "
               f"{np.nanmin(tr.min_angle_deg):7.1f} {cpu[name]:7.0f} {dD:8.4f} {np.sqrt(np.mean(d ** 2)):7.4f} "
               f"{extremes:7.4f} {shift:8.1e} {dN1:8.3f} [{tr.D.min():+.3f}, {tr.D.max():+.3f}]")
-    if "default" in trajs:
-        base = trajs["default"]
-        print("\nlargest |D - D_default| by phase: the start (its own flip, t < 0.1), the dwell before the "
-              "first reversal, the flip after it, the rest")
-        print(f"{'mesh':>9} {'t < 0.1':>9} {'dwell':>9} {'flip':>9} {'t >= 0.6':>9} {'flip / dwell':>12}")
+    for base_name in dict.fromkeys([ref_name, "default"]):   # by phase, against the finest run and the default
+        if base_name not in trajs:
+            continue
+        base = trajs[base_name]
+        print(f"\nlargest |D - D_{base_name}| by phase: the start (its own flip, t < 0.1), the dwell before the "
+              "first reversal, the flip after it, the rest; and the share of the samples where it exceeds 0.01")
+        print(f"{'mesh':>9} {'t < 0.1':>9} {'dwell':>9} {'flip':>9} {'t >= 0.6':>9} {'flip / dwell':>12} {'> 0.01':>8}")
         for name, tr in trajs.items():
-            if name == "default":
+            if name == base_name:
                 continue
             upto = base.t <= tr.t[-1]
             tb, d = base.t[upto], np.abs(np.interp(base.t[upto], tr.t, tr.D) - base.D[upto])
             parts = [d[m].max() if m.any() else float("nan")
                      for m in (tb < 0.1, (tb >= 0.1) & (tb < 0.45), (tb >= 0.45) & (tb < 0.6), tb >= 0.6)]
             print(f"{name:>9} {parts[0]:9.4f} {parts[1]:9.4f} {parts[2]:9.4f} {parts[3]:9.4f} "
-                  f"{parts[2] / parts[1]:12.0f}")
-
+                  f"{parts[2] / parts[1]:12.0f} {np.mean(d > 0.01):8.2%}")
 
 if __name__ == "__main__":
     main()
