@@ -112,7 +112,7 @@ def test_strong_flow_sets_the_recipe_and_each_flag_given_replaces_its_part(tmp_p
     out = tmp_path / "strong.h5"
     rc = main(["run", "--nu", "0.9", "--ca", "2", "--cycles", "0.002", "--level", "2", "--strong-flow",
                "--max-vertices", "900", "--step-ceiling", "0.8", "--out", str(out), "--no-progress"])
-    assert rc == 0 and "remeshes" in capsys.readouterr().out
+    assert rc == 0 and "held short of the size field by --max-vertices" in capsys.readouterr().out
     with h5py.File(out, "r") as h:
         a = h.attrs
         assert a["solver_remesh"] and a["solver_tol"] == pytest.approx(recipe.tol) == pytest.approx(1e-3)

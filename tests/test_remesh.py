@@ -144,7 +144,9 @@ def test_remeshed_runs_are_recorded_and_resume_across_remeshes(tmp_path):
     ref = bisolver.simulate(v, flow, output=tmp_path / "ref.h5", **kw)
     assert len(ref.remesh) >= 2 and len({len(ref.shape(k).vertices) for k in range(len(ref.shape_t))}) >= 2
     back = bisolver.Trajectory.from_hdf5(tmp_path / "ref.h5")
-    assert back.remesh[["t", "n_before", "n_after"]].equals(ref.remesh[["t", "n_before", "n_after"]])
+    cols = ["t", "n_before", "n_after", "capped"]
+    assert back.remesh[cols].equals(ref.remesh[cols])
+    _a_file_from_before_the_capped_record_reads_and_rewrites(tmp_path / "ref.h5", tmp_path)
     np.testing.assert_array_equal(back.D, ref.D)
     assert len(back.final.vertices) == len(ref.final.vertices) != len(v.vertices)
     with __import__("h5py").File(tmp_path / "ref.h5", "r") as h:
@@ -161,6 +163,23 @@ def test_remeshed_runs_are_recorded_and_resume_across_remeshes(tmp_path):
     assert back.attrs["futile_remeshes"] == ref.attrs["futile_remeshes"]       # and in the file
     _the_plot_marks_the_remeshes(back)
     _the_export_plays_the_changing_mesh(tmp_path / "ref.h5", back, tmp_path)
+
+
+def _a_file_from_before_the_capped_record_reads_and_rewrites(run, tmp_path):
+    """Remesh events gained ``capped``; a file without it reads as 0 (not known to be capped)
+    and can be written again (``Trajectory.to_hdf5``)."""
+    import shutil
+
+    import h5py
+    old = tmp_path / "before_capped.h5"
+    shutil.copy(run, old)
+    with h5py.File(old, "a") as h:
+        del h["remesh/capped"]
+    traj = bisolver.Trajectory.from_hdf5(old)
+    assert len(traj.remesh) >= 1 and (traj.remesh["capped"] == 0).all()
+    traj.to_hdf5(tmp_path / "rewritten.h5")
+    again = bisolver.Trajectory.from_hdf5(tmp_path / "rewritten.h5")
+    assert again.remesh[["t", "n_after", "capped"]].equals(traj.remesh[["t", "n_after", "capped"]])
 
 
 def _the_plot_marks_the_remeshes(traj):
@@ -371,8 +390,9 @@ def test_a_mesh_the_vertex_cap_holds_short_is_judged_from_where_the_remesh_left_
     fine = RemeshSettings(curvature_fraction=0.2, max_vertices=900)
     assert not remesh(v, f, RemeshSettings(curvature_fraction=0.2)).capped   # (1815 vertices: the cap 8000 not reached)
     s = StepperState(t=0.5, vertices=v, dt=1e-3, area0=A0, volume0=V0, faces=f)
-    new, f2, _ = remesh_state(s, f, fine, L0)
+    new, f2, event = remesh_state(s, f, fine, L0)
     assert len(new.vertices) <= 900 and new.resolution_slack > 1.0
+    assert event.capped == 1                                                # and the record says so
     x = new.vertices
     assert new.resolution_slack == size_field_slack(x, f2, fine, L0)
     assert off_size_field(x, f2, fine, L0)                                  # short of the field: always off
@@ -382,6 +402,6 @@ def test_a_mesh_the_vertex_cap_holds_short_is_judged_from_where_the_remesh_left_
     coarse = RemeshSettings(curvature_fraction=0.35 * 4, max_vertices=900)
     assert off_size_field(x, f2, coarse, 4 * L0, new.resolution_slack)     # far too fine: not eased
     # an uncapped remesh sets no slack, and the slack is checkpointed
-    met, _, _ = remesh_state(s, f, RemeshSettings(curvature_fraction=0.25), L0)
-    assert met.resolution_slack == 1.0
+    met, _, met_event = remesh_state(s, f, RemeshSettings(curvature_fraction=0.25), L0)
+    assert met.resolution_slack == 1.0 and met_event.capped == 0
     assert StepperState.from_checkpoint(new.checkpoint()).resolution_slack == new.resolution_slack

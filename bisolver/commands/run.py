@@ -310,7 +310,8 @@ def run(args: argparse.Namespace) -> int:
           f"{args.scheme}: {traj.attrs.get('steps', len(D))} steps ({_rejected(traj.attrs)}) "
           f"in {wall:.1f} s to t={traj.t[-1]:.4g}; D in [{D.min():+.3f}, {D.max():+.3f}], area drift {dA:.1e}, "
           f"volume drift {dV:.1e}, min angle {traj.attrs.get('min_angle_deg', float('nan')):.1f} deg"
-          + (f", {len(traj.remesh)} remeshes ({traj.attrs.get('futile_remeshes', 0)} more dropped as futile; "
+          + (f", {len(traj.remesh)} remeshes ({traj.attrs.get('futile_remeshes', 0)} more dropped as futile, "
+             f"{int(traj.remesh['capped'].sum())} held short of the size field by --max-vertices; "
              f"{len(traj.final.vertices)} vertices at the end)" if args.remesh else "")
           + (f", ADE alpha {v.ade.alpha:g} delta_a0 {v.ade.delta_a0:.4f}" if v.ade is not None else "")
           + f" -> {args.out}")

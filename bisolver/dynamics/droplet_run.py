@@ -141,7 +141,7 @@ class DropletStepper:
         # area_correction 0: a drop's area is free, only its volume is restored
         self.remesh_events.append(RemeshEvent(self.t, len(self.vertices), len(x), res.min_angle_before_deg,
                                               min_angle_deg(x, res.faces), 0.0, float(dV), res.splits,
-                                              res.collapses, res.flips, time.perf_counter() - t0))
+                                              res.collapses, res.flips, time.perf_counter() - t0, int(res.capped)))
         self.vertices, self.faces, self._ev, self.since_remesh = x, np.asarray(res.faces, dtype=np.int64), None, 0
         return True
 

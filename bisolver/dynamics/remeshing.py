@@ -52,7 +52,9 @@ FUTILE_ANGLE_GAIN_DEG = 1.0   # a remesh that keeps N and raises the smallest an
 @dataclass(frozen=True)
 class RemeshEvent:
     """One remesh: time, vertex counts, smallest angles (deg) before and after, the relative
-    area and volume corrections the projection made, the edits and the wall time (s)."""
+    area and volume corrections the projection made, the edits, the wall time (s), and whether
+    ``RemeshSettings.max_vertices`` left splits undone (1: the size field is not met; 0 also in
+    files that predate the field)."""
 
     t: float
     n_before: int
@@ -65,6 +67,7 @@ class RemeshEvent:
     collapses: int
     flips: int
     seconds: float
+    capped: int = 0
 
 
 def needs_remesh(s: "StepperState", faces: np.ndarray, opts: RemeshSettings, max_edge: float,
@@ -200,5 +203,5 @@ def remesh_state(s: "StepperState", faces: np.ndarray, opts: RemeshSettings, max
     new = replace(s, vertices=x, vertices_prev=vertices_prev, un_prev=None, un_prev2=None, factorization=None,
                   lagged_iterations=0, min_angle_deg=angle, resolution_slack=slack, dt_ceiling=float("inf"))
     event = RemeshEvent(s.t, len(s.vertices), len(x), res.min_angle_before_deg, angle, float(dA), float(dV),
-                        res.splits, res.collapses, res.flips, perf_counter() - t0)
+                        res.splits, res.collapses, res.flips, perf_counter() - t0, int(res.capped))
     return new, f_new, event

@@ -25,8 +25,8 @@ from ..surface.extents import surface_lengths
 SERIES = ("t", "D", "lx", "ly", "lz", "area", "volume", "Ca_x", "N1", "N2", "asymmetry", "step_area_change",
           "step_volume_change", "min_angle_deg")
 REMESH_FIELDS = ("t", "n_before", "n_after", "min_angle_deg", "min_angle_before_deg", "area_correction",
-                 "volume_correction", "splits", "collapses", "flips", "seconds")
-REMESH_INT_FIELDS = ("n_before", "n_after", "splits", "collapses", "flips")
+                 "volume_correction", "splits", "collapses", "flips", "seconds", "capped")
+REMESH_INT_FIELDS = ("n_before", "n_after", "splits", "collapses", "flips", "capped")
 
 
 def _row(t: float, vertices: np.ndarray, faces: np.ndarray, S: np.ndarray, Ca_x: float,
@@ -90,7 +90,7 @@ class Trajectory:
     def remesh(self):
         """The remeshes of the run: a pandas.DataFrame with t, n_before, n_after, min_angle_deg
         (after), min_angle_before_deg, area_correction, volume_correction, splits, collapses,
-        flips, seconds (empty without remeshing)."""
+        flips, seconds, capped (1 where max_vertices stopped the refinement; empty without remeshing)."""
         import pandas as pd
         return pd.DataFrame(self.remesh_events, columns=list(REMESH_FIELDS))
 
@@ -228,7 +228,9 @@ class Trajectory:
             if "remesh" in h:
                 g = h["remesh"]
                 m = int(g.attrs.get("n_events", 0))
-                cols = {k: g[k][:m] for k in REMESH_FIELDS if k in g}
+                # a field the file predates: 0 for the counts (capped: not known, so not flagged), NaN otherwise
+                cols = {k: g[k][:m] if k in g else np.full(m, 0 if k in REMESH_INT_FIELDS else np.nan)
+                        for k in REMESH_FIELDS}
                 traj.remesh_events = [{k: (int(c[i]) if k in REMESH_INT_FIELDS else float(c[i]))
                                        for k, c in cols.items()} for i in range(m)]
         return traj
