@@ -67,10 +67,9 @@ def run(case: dict, variant: str, t_end: float | None = None, max_vertices: int 
                               relax_level=case.get("relax_level"))
     Ca, De = case["flow"]
     if variant == "recipe":
-        recipe = bisolver.SolverSettings.strong_flow()
+        settings = bisolver.SolverSettings.strong_flow()
         remesh = {k: val for k, val in (("max_vertices", max_vertices), ("min_edge", min_edge)) if val}
-        settings = bisolver.SolverSettings.strong_flow(
-            remesh_options=dataclasses.replace(recipe.remesh_options, **remesh)) if remesh else recipe
+        settings.remesh_options = dataclasses.replace(settings.remesh_options, **remesh)
         return _measured(v, case, Ca, De, t_end, settings)
     extra = {}
     if variant != "none":

@@ -242,16 +242,15 @@ def _settings(args: argparse.Namespace) -> SolverSettings:
     settings it has no flag for, UNFLAGGED_SETTINGS, as the run in --out had them)."""
     from ..dynamics.settings import STRONG_FLOW, STRONG_FLOW_REMESH, SolverSettings
     from ..surface.remesh import RemeshSettings
-    given = {"resolution_every": args.resolution_every, "step_angle_guard_deg": args.angle_guard,
-             "min_edge": args.min_edge, "max_vertices": args.max_vertices}
-    given = {k: v for k, v in given.items() if v is not None}
-    if args.strong_flow:
-        given = {**STRONG_FLOW_REMESH, **given}
-    remesh = {"remesh_options": RemeshSettings(**given)} if given else {}
-    flagged = {"conservation_tol": args.conservation_tol, "step_ceiling": args.step_ceiling,
-               "order_drop_after": args.order_drop_after}
+    def given(values: dict) -> dict:
+        return {k: v for k, v in values.items() if v is not None}
+    flagged = given({"conservation_tol": args.conservation_tol, "step_ceiling": args.step_ceiling,
+                     "order_drop_after": args.order_drop_after})
+    remesh_flagged = given({"resolution_every": args.resolution_every, "step_angle_guard_deg": args.angle_guard,
+                            "min_edge": args.min_edge, "max_vertices": args.max_vertices})
     if args.strong_flow:   # the recipe, each flag given replacing its part (--tol and --remesh reach simulate)
-        flagged = {**STRONG_FLOW, **{k: v for k, v in flagged.items() if v is not None}}
+        flagged, remesh_flagged = {**STRONG_FLOW, **flagged}, {**STRONG_FLOW_REMESH, **remesh_flagged}
+    remesh = {"remesh_options": RemeshSettings(**remesh_flagged)} if remesh_flagged else {}
     unflagged = {}
     if args.resume:
         import h5py
