@@ -1,7 +1,7 @@
 """Mesh convergence and accuracy against cost of the remeshed solver on one strong case (issue 19).
 
 Run: ``python benchmarks/remesh_convergence.py [--runs DIR] [--ca 300] [--cycles 1] [--tol 1e-3]
-[--perturb 1e-6] [--tight] [--finer]``
+[--perturb 1e-6] [--perturb-at default] [--tight] [--finer] [--controls default|strong-flow] [--recipe]``
 
 nu = 0.8 (equilibrium prolate), LAOE Ca = 300, De = 1, lambda = 1, from level 3 (the level-4
 equilibrium sampled on level 3, as ``bisolver run --remesh`` starts), tol 1e-3, at
@@ -13,9 +13,15 @@ max_edge), R the smallest radius of curvature):
 * ``fine``: c = 0.25, max_edge = 0.7 x the level-3 mean edge;
 * ``finer`` (with ``--finer``): c = 0.18, max_edge = 0.5 x the level-3 mean edge;
 
-and on the fixed level-3 mesh; with ``--perturb EPS`` also ``perturbed``, the default
-resolution from the start displaced by EPS x a standard normal per vertex coordinate (seed 7),
-and with ``--tight`` also ``tight``, the default resolution at tol / 4. Runs already in ``--runs`` are read, not repeated. Printed: the
+and on the fixed level-3 mesh; with ``--perturb EPS`` also ``perturbed``, the resolution
+``--perturb-at`` (default: ``default``) from the start displaced by EPS x a standard normal per
+vertex coordinate (seed 7), and with ``--tight`` also ``tight``, the default resolution at
+tol / 4. With ``--controls strong-flow`` every run takes the step control of
+``SolverSettings.strong_flow()`` (the conservation bound, the step ceiling, the order drop) and
+its per-step size-field check and angle guard, each with its own resolution (not the recipe's
+min_edge and vertex cap, which would hold the finer meshes short); ``--recipe`` adds ``recipe``,
+``SolverSettings.strong_flow()`` as it ships. Runs already in ``--runs`` are read, not repeated
+(use one folder per ``--controls``). Printed: the
 vertex counts, steps, rejected steps, remeshes, the smallest angle, CPU seconds of each run,
 and the differences from the finest run: the largest and the rms difference in D(t) (interpolated
 onto the finest run's times), the difference of the D extremes, the largest shift of the times
@@ -35,24 +41,32 @@ from pathlib import Path
 import numpy as np
 
 import bisolver
+from bisolver.dynamics.settings import STRONG_FLOW_REMESH
 from bisolver.surface.remesh import RemeshSettings, mean_edge_length
 
 RESOLUTIONS = {"coarse": (0.5, 1.3), "default": (0.35, 1.0), "fine": (0.25, 0.7), "finer": (0.18, 0.5)}   # c, max_edge / level-3 mean edge
 
 
-def run(name: str, out: Path, Ca: float, cycles: float, tol: float, perturb: float = 0.0) -> float:
-    """Simulate one resolution (``perturbed``: the default one from a start displaced by
-    ``perturb``; ``tight``: the default one at tol / 4) into ``out``; returns the CPU seconds."""
+def run(name: str, out: Path, Ca: float, cycles: float, tol: float, perturb: float = 0.0,
+        perturb_at: str = "default", controls: str = "default") -> float:
+    """Simulate one resolution (``perturbed``: ``perturb_at`` from a start displaced by
+    ``perturb``; ``tight``: the default one at tol / 4; ``recipe``: ``SolverSettings.strong_flow()``)
+    into ``out`` with the step ``controls`` (module docstring); returns the CPU seconds."""
     v = bisolver.make_vesicle(nu=0.8, level=3, shape="prolate", relax=True, relax_level=4)
     if name == "perturbed":
         x = v.vertices + perturb * np.random.default_rng(7).standard_normal(v.vertices.shape)
         v = bisolver.Vesicle(vertices=x, faces=v.faces)
-    if name == "fixed":
-        settings = bisolver.SolverSettings(remesh=False)
+    strong = controls == "strong-flow"
+    if name == "recipe":
+        settings = bisolver.SolverSettings.strong_flow()
+    elif name == "fixed":
+        settings = (bisolver.SolverSettings.strong_flow(remesh=False) if strong else bisolver.SolverSettings(remesh=False))
     else:
-        c, scale = RESOLUTIONS["default" if name in ("perturbed", "tight") else name]
-        opts = RemeshSettings(curvature_fraction=c, max_edge=scale * mean_edge_length(v.vertices, v.faces))
-        settings = bisolver.SolverSettings(remesh=True, remesh_options=opts)
+        c, scale = RESOLUTIONS[{"perturbed": perturb_at, "tight": "default"}.get(name, name)]
+        per_step = {k: STRONG_FLOW_REMESH[k] for k in ("resolution_every", "step_angle_guard_deg")} if strong else {}
+        opts = RemeshSettings(curvature_fraction=c, max_edge=scale * mean_edge_length(v.vertices, v.faces), **per_step)
+        settings = (bisolver.SolverSettings.strong_flow(remesh_options=opts) if strong
+                    else bisolver.SolverSettings(remesh=True, remesh_options=opts))
     c0 = time.process_time()
     try:
         bisolver.simulate(v, bisolver.LAOE(Ca=Ca, De=1.0), t_end=cycles, tol=tol / 4 if name == "tight" else tol,
@@ -75,22 +89,26 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--ca", type=float, default=300.0)
     p.add_argument("--cycles", type=float, default=1.0)
     p.add_argument("--tol", type=float, default=1e-3)
-    p.add_argument("--only", nargs="*", default=None, help="run only these (coarse default fine finer fixed perturbed tight)")
+    p.add_argument("--only", nargs="*", default=None, help="run only these (coarse default fine finer fixed perturbed tight recipe)")
     p.add_argument("--tight", action="store_true", help="also run 'tight' (the default resolution at tol / 4)")
     p.add_argument("--finer", action="store_true", help="also run 'finer' (c 0.18, max_edge 0.5 x), the reference then")
-    p.add_argument("--perturb", type=float, default=0.0, help="also run 'perturbed' (the default resolution, "
+    p.add_argument("--perturb", type=float, default=0.0, help="also run 'perturbed' (the --perturb-at resolution, "
                    "start displaced by this, e.g. 1e-6)")
+    p.add_argument("--perturb-at", choices=sorted(RESOLUTIONS), default="default", help="the resolution 'perturbed' runs at")
+    p.add_argument("--controls", choices=("default", "strong-flow"), default="default",
+                   help="the step control of every run: SolverSettings() or strong_flow()'s with each resolution")
+    p.add_argument("--recipe", action="store_true", help="also run 'recipe' (SolverSettings.strong_flow() as it ships)")
     a = p.parse_args(argv)
     if not (np.isfinite(a.perturb) and a.perturb >= 0):
         p.error(f"--perturb must be >= 0, got {a.perturb}")
     a.runs.mkdir(parents=True, exist_ok=True)
     names = (["coarse", "default", "fine", "fixed"] + (["finer"] if a.finer else []) + (["perturbed"] if a.perturb > 0 else [])
-             + (["tight"] if a.tight else []))
+             + (["tight"] if a.tight else []) + (["recipe"] if a.recipe else []))
     cpu = {}
     for name in names:
         out = a.runs / f"ca{a.ca:g}_{name}.h5"
         if not out.exists() and (a.only is None or name in a.only):
-            cpu[name] = run(name, out, a.ca, a.cycles, a.tol, a.perturb)
+            cpu[name] = run(name, out, a.ca, a.cycles, a.tol, a.perturb, a.perturb_at, a.controls)
             (a.runs / f"ca{a.ca:g}_{name}.cpu").write_text(f"{cpu[name]:.1f}\n")
     trajs = {}
     for name in names:
@@ -102,7 +120,8 @@ def main(argv: list[str] | None = None) -> None:
     ref_name = next(n for n in ("finer", "fine", "default", "coarse") if n in trajs)
     ref = trajs[ref_name]
     strong = np.abs(ref.Ca_x) > 0.1 * a.ca
-    print(f"nu 0.8, LAOE Ca {a.ca:g}, De 1, {a.cycles:g} cycle(s), tol {a.tol:g}; differences from '{ref_name}'")
+    print(f"nu 0.8, LAOE Ca {a.ca:g}, De 1, {a.cycles:g} cycle(s), tol {a.tol:g}, {a.controls} controls"
+          + (f", 'perturbed' at {a.perturb_at}" if a.perturb > 0 else "") + f"; differences from '{ref_name}'")
     print(f"{'mesh':>8} {'N':>11} {'t end':>6} {'steps':>6} {'rej %':>6} {'remesh':>6} {'min ang':>7} "
           f"{'CPU s':>7} {'max|dD|':>8} {'rms dD':>7} {'d extr':>7} {'d t0':>8} {'max|dN1|':>8} {'D range':>17}")
     for name, tr in trajs.items():
@@ -112,7 +131,8 @@ def main(argv: list[str] | None = None) -> None:
              else str(len(tr.final_vertices)))
         upto = ref.t <= tr.t[-1]
         dD = np.abs(np.interp(ref.t[upto], tr.t, tr.D) - ref.D[upto]).max()
-        dN1 = np.abs(np.interp(ref.t[upto & strong], tr.t, tr.N1) - ref.N1[upto & strong]).max()
+        both = upto & strong
+        dN1 = np.abs(np.interp(ref.t[both], tr.t, tr.N1) - ref.N1[both]).max() if both.any() else float("nan")
         d = np.interp(ref.t[upto], tr.t, tr.D) - ref.D[upto]
         extremes = max(abs(tr.D.min() - ref.D.min()), abs(tr.D.max() - ref.D.max()))
         z, zr = zero_crossings(tr.t, tr.D), zero_crossings(ref.t[upto], ref.D[upto])
