@@ -7,8 +7,9 @@ paper's three regimes at De = 1; a drop runs at least 8 relaxation times. ``--la
 deform as much as the vesicles (|D| up to 0.39, beyond the steady breakup limit Ca_d 0.1225 for
 part of each half cycle), on a mesh that follows the shape (``simulate(..., remesh=True)``).
 For each run, on the last cycle: D_max, D_min, the asymmetry ||D_max| - |D_min|| (the paper's
-symmetrical threshold is 0.01), the regime by the paper's rule, and the largest even harmonic of N1 over the first (bisolver.fourier_modes). The figure
-shows D over the last two cycles and the N1 spectra of a drop and a vesicle.
+symmetrical threshold is 0.01), the regime by the paper's rule, and the largest even harmonic of
+N1 over the first (bisolver.fourier_modes). The figure shows D over the last two cycles and the
+N1 spectra of a drop and a vesicle.
 """
 from __future__ import annotations
 

@@ -139,6 +139,27 @@ def test_ade_changes_the_lowest_shape_class(level):
             assert min(e, key=e.get) == lower
 
 
+def test_the_tube_prefers_the_oblate_only_below_a_crossover_delta_a0():
+    """nu 0.64, alpha 4 (the paper's tube; docs/ade.md, "How far delta_a0 must fall"): the
+    relaxed ADE branches of the reference cross where the Helfrich shapes, frozen, predict,
+    W_p + 8 pi^2 alpha (Da_p - x)^2 = W_o + 8 pi^2 alpha (Da_o - x)^2 (the shapes' Delta a hardly
+    move under ADE), about 10 % below the tube's own Delta a. (The mesh's relaxation is not
+    compared: on a fixed level-3 mesh the tube's ADE descent at these delta_a0 ends either held
+    by the smoothing or in a degenerate mesh, docs/ade.md.)"""
+    nu, alpha = 0.64, 4.0
+    pro, obl = ref.equilibrium(nu, "prolate"), ref.equilibrium(nu, "oblate")
+    assert obl.energy < pro.energy                          # without ADE the tube is the metastable branch
+    c = 8 * np.pi ** 2 * alpha
+    dp, do = pro.area_difference, obl.area_difference
+    frozen = ((pro.energy - obl.energy) / c + dp ** 2 - do ** 2) / (2 * (dp - do))
+
+    def gap(x):
+        return ref.equilibrium(nu, "prolate", ade=(alpha, x)).energy - ref.equilibrium(nu, "oblate", ade=(alpha, x)).energy
+
+    assert gap(frozen - 0.01) > 0 > gap(frozen + 0.01)   # the relaxed crossover is within 0.01 of the frozen one
+    assert 0.12 < dp - frozen < 0.16
+
+
 def test_ade_equilibrium_stays_at_rest_in_the_dynamics():
     """Without flow the ADE-relaxed disc keeps its thickness with ADE in the traction and
     thins toward the Helfrich disc (0.893) without it."""
