@@ -160,6 +160,16 @@ def test_the_tube_prefers_the_oblate_only_below_a_crossover_delta_a0():
     assert 0.12 < dp - frozen < 0.16
 
 
+def test_a_relaxation_held_above_its_lowest_energy_by_the_smoothing_is_not_reported_converged():
+    """The tube with ADE alpha 4 and delta_a0 1.15 (docs/ade.md, "Relaxing with a strong ADE
+    term"): the smoothing sweeps drag W back up until the stagnation test stops, above the
+    start's W; the report must not call that converged."""
+    tube = bisolver.make_vesicle(0.64, level=3, shape="prolate", relax=True, relax_level=4)
+    v, rep = relax(bisolver.Vesicle(tube.vertices, tube.faces, ADE(4.0, 1.15)), return_report=True)
+    assert rep.energy > min(rep.history) * (1 + 1e-3)
+    assert not rep.converged
+
+
 def test_ade_equilibrium_stays_at_rest_in_the_dynamics():
     """Without flow the ADE-relaxed disc keeps its thickness with ADE in the traction and
     thins toward the Helfrich disc (0.893) without it."""

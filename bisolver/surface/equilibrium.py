@@ -23,7 +23,10 @@ non-axisymmetric shapes for these nu - reachable, and the prolate on its axis.
 Mesh quality: during the first part of the descent the vertices are also smoothed
 tangentially (moved in the tangent plane towards the centroid of their neighbours), which
 changes the shape only at O(h^2) and is corrected by the following steps; the final phase
-is pure descent, so the result is a stationary point of the discrete energy.
+is pure descent, so the result is a stationary point of the discrete energy. The sweeps are
+not checked against the energy: where they raise W faster than the descent lowers it (the long
+prolates at level 3, nu 0.64 and 0.69; a strong ADE term, docs/ade.md) the stagnation test
+stops at their balance, above the lowest W reached, and the report says ``converged=False``.
 """
 from __future__ import annotations
 
@@ -53,7 +56,7 @@ class RelaxReport:
     volume_rel_error: float
     min_angle_deg: float
     seconds: float
-    converged: bool
+    converged: bool                 # stopped by its tests within tol x W of the lowest W it reached
     axis: int | None
     history: list[float] = field(default_factory=list)   # W per iteration
     predicted: list[float] = field(default_factory=list)  # |G.d|/W per iteration
@@ -256,7 +259,9 @@ def relax(vesicle: Vesicle, tol: float = 1e-4, max_iter: int = 2000, progress: b
             bar.update(1)
             bar.set_postfix(W8pi=f"{W / (8 * np.pi):.6f}", dec=f"{pred:.1e}", refresh=False)
         if pred < tol or (it > 40 and abs(history[-1] - history[-26]) < 0.1 * tol * W):
-            converged = True      # small predicted decrease, or W stagnant (smoothing-limited)
+            # small predicted decrease, or W stagnant: converged, unless the smoothing sweeps hold W
+            # above the lowest it reached (then it stopped where they balance the descent; module doc)
+            converged = bool(history[-1] <= min(history) + tol * abs(W))
             break
         if it > smooth_limit:
             smoothing = False
