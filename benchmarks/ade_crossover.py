@@ -26,7 +26,6 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 import axisym_reference as ref  # noqa: E402
 
 
-
 def reduced(shape: ref.AxisymShape) -> float:
     """W / 8 pi kappa."""
     return shape.energy / (8 * np.pi)
