@@ -50,9 +50,12 @@ def main(argv: list[str] | None = None) -> None:
     a = p.parse_args(argv)
     if not 0.5 <= a.nu < 1.0:
         p.error(f"--nu must be in [0.5, 1), got {a.nu}")
-    alphas = [float(x) for x in a.alphas.split(",")]
+    try:
+        alphas = [float(x) for x in a.alphas.split(",")]
+    except ValueError:
+        alphas = [float("nan")]
     if any(not (np.isfinite(x) and x > 0) for x in alphas):
-        p.error(f"--alphas must be numbers > 0, got {a.alphas}")
+        p.error(f"--alphas must be numbers > 0, comma-separated, got {a.alphas!r}")
     pro, obl = ref.equilibrium(a.nu, "prolate"), ref.equilibrium(a.nu, "oblate")
     print(f"nu {a.nu:g}, Helfrich (reference): prolate W/8pi {reduced(pro):.5f}, Delta a {pro.area_difference:.4f}; "
           f"oblate W/8pi {reduced(obl):.5f}, Delta a {obl.area_difference:.4f}\n")
