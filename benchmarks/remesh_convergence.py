@@ -158,5 +158,6 @@ def main(argv: list[str] | None = None) -> None:
             print(f"{name:>9} {parts[0]:9.4f} {parts[1]:9.4f} {parts[2]:9.4f} {parts[3]:9.4f} "
                   f"{parts[2] / parts[1]:12.0f} {np.mean(d > 0.01):8.2%}")
 
+
 if __name__ == "__main__":
     main()

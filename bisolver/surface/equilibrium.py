@@ -25,7 +25,7 @@ tangentially (moved in the tangent plane towards the centroid of their neighbour
 changes the shape only at O(h^2) and is corrected by the following steps; the final phase
 is pure descent, so the result is a stationary point of the discrete energy. The sweeps are
 not checked against the energy: where they raise W faster than the descent lowers it (the long
-prolates at level 3, nu 0.64 and 0.69; a strong ADE term, docs/ade.md) the stagnation test
+prolate at level 3, nu 0.64; a strong ADE term, docs/ade.md) the stagnation test
 stops at their balance, above the lowest W reached, and the report says ``converged=False``.
 """
 from __future__ import annotations
